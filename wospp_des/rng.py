@@ -1,0 +1,134 @@
+"""Order-independent random numbers: counter-based draws keyed by what they are for.
+
+A discrete-event run processes simultaneous events in some order. If random draws came
+from one shared stream, that order would leak into the results. Instead every draw is a
+pure function of a *key*: the run's seed, the purpose of the draw (initial timer, loss
+on a link, delay on a link, angular noise, ...) and integers that identify it (an agent
+and that agent's draw counter; a sender, receiver and broadcast time). The same key
+gives the same number in any processing order, and a vectorised engine can reproduce
+a run bit for bit.
+
+The mixing function is SplitMix64's finaliser applied to a running 64-bit state; it is
+implemented twice, once on Python integers (:func:`uniform`) and once on numpy uint64
+arrays (:func:`uniform_array`). The two agree exactly (tested). Per-purpose 64-bit keys
+come from :class:`numpy.random.SeedSequence`, so user seeds of any size are accepted.
+"""
+
+from __future__ import annotations
+
+import math
+import zlib
+
+import numpy as np
+
+__all__ = [
+    "PURPOSES",
+    "Keys",
+    "mix",
+    "uniform",
+    "uniform_array",
+    "normal",
+    "time_key",
+]
+
+_MASK = (1 << 64) - 1
+_GOLDEN = 0x9E3779B97F4A7C15
+_M1 = 0xBF58476D1CE4E5B9
+_M2 = 0x94D049BB133111EB
+_INV53 = 1.0 / (1 << 53)
+
+#: Named purposes of draws; each gets its own key derived from the run seed.
+PURPOSES = (
+    "timer",  # timer draws by code blocks: (agent, draw counter)
+    "loss",  # per-link, per-ping loss: (sender, receiver, broadcast time)
+    "delay",  # per-link, per-ping delay: (sender, receiver, broadcast time)
+    "noise",  # angular noise of direction of arrival: (receiver, sender, time)
+    "primitive",  # primitive-specific draws: (agent, draw counter)
+    "fault",  # agent faults and joins
+)
+
+
+def _fmix(z: int) -> int:
+    z = ((z ^ (z >> 30)) * _M1) & _MASK
+    z = ((z ^ (z >> 27)) * _M2) & _MASK
+    return z ^ (z >> 31)
+
+
+def mix(key: int, *ints: int) -> int:
+    """Hash a key and a tuple of non-negative integers to a 64-bit integer."""
+    z = key
+    for i in ints:
+        z = _fmix((z + _GOLDEN + (i & _MASK)) & _MASK)
+    return z
+
+
+def uniform(key: int, *ints: int) -> float:
+    """A uniform number in [0, 1) that is a pure function of ``key`` and ``ints``."""
+    return (mix(key, *ints) >> 11) * _INV53
+
+
+def normal(key: int, *ints: int) -> float:
+    """A standard normal number keyed like :func:`uniform` (Box-Muller on two draws)."""
+    u1 = uniform(key, *ints, 0)
+    u2 = uniform(key, *ints, 1)
+    return math.sqrt(-2.0 * math.log1p(-u1)) * math.cos(2.0 * math.pi * u2)
+
+
+def _fmix_array(z: np.ndarray) -> np.ndarray:
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(_M1)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(_M2)
+    return z ^ (z >> np.uint64(31))
+
+
+def uniform_array(key: int, head: tuple[int, ...], last: np.ndarray) -> np.ndarray:
+    """Vectorised :func:`uniform`: ``uniform(key, *head, x)`` for every ``x`` in ``last``.
+
+    ``uniform_array(k, (a, b), xs)[j] == uniform(k, a, b, xs[j])`` exactly.
+    """
+    z = mix(key, *head)
+    with np.errstate(over="ignore"):
+        zz = np.uint64((z + _GOLDEN) & _MASK) + np.asarray(last, dtype=np.uint64)
+        zz = _fmix_array(zz)
+    return (zz >> np.uint64(11)).astype(np.float64) * _INV53
+
+
+def time_key(t: float) -> int:
+    """Map a simulation time to a non-negative integer for keying draws.
+
+    Integer times map to themselves; other times to their IEEE-754 bit pattern with
+    the top bit set, so they never collide with integer times.
+    """
+    if t == int(t) and t >= 0:
+        return int(t)
+    return int(np.float64(t).view(np.uint64)) | (1 << 63)
+
+
+class Keys:
+    """The per-purpose 64-bit keys of one run, derived from its seed.
+
+    Parameters
+    ----------
+    seed
+        Any non-negative integer or a :class:`numpy.random.SeedSequence`.
+
+    Examples
+    --------
+    >>> keys = Keys(7)
+    >>> 0.0 <= uniform(keys.timer, 3, 0) < 1.0
+    True
+    """
+
+    __slots__ = ("seed", *PURPOSES)
+
+    def __init__(self, seed: int | np.random.SeedSequence) -> None:
+        ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
+        self.seed = ss
+        for i, purpose in enumerate(PURPOSES):
+            child = np.random.SeedSequence(ss.entropy, spawn_key=(*ss.spawn_key, 1000 + i))
+            setattr(self, purpose, int(child.generate_state(1, dtype=np.uint64)[0]))
+
+    def generator(self, purpose: str) -> np.random.Generator:
+        """A numpy Generator for bulk draws made once, up front (e.g. building a topology)."""
+        ss = self.seed
+        idx = zlib.crc32(purpose.encode())
+        return np.random.default_rng(np.random.SeedSequence(ss.entropy, spawn_key=(*ss.spawn_key, idx)))
