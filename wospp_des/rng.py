@@ -25,10 +25,10 @@ __all__ = [
     "PURPOSES",
     "Keys",
     "mix",
-    "uniform",
-    "uniform_array",
     "normal",
     "time_key",
+    "uniform",
+    "uniform_array",
 ]
 
 _MASK = (1 << 64) - 1
@@ -131,4 +131,6 @@ class Keys:
         """A numpy Generator for bulk draws made once, up front (e.g. building a topology)."""
         ss = self.seed
         idx = zlib.crc32(purpose.encode())
-        return np.random.default_rng(np.random.SeedSequence(ss.entropy, spawn_key=(*ss.spawn_key, idx)))
+        return np.random.default_rng(
+            np.random.SeedSequence(ss.entropy, spawn_key=(*ss.spawn_key, idx))
+        )

@@ -1,0 +1,308 @@
+"""The fixed agent loop of Algorithm 1, as a SimPy process.
+
+Every agent runs the same loop; primitives only supply the Initiate and Relay code
+blocks (:class:`wospp_des.primitives.Primitive`). An agent is *inactive*, *active* or
+*refractory*:
+
+* it becomes **active** when, inactive, it hears a ping (Relay block runs) or when its
+  timer expires (Initiate block runs);
+* ``t_activate`` later it **broadcasts** once and is **refractory** for ``t_ref``;
+* then it is **inactive** again. Only inactive agents hear pings.
+
+Refractory is a timestamp (``busy_until``), not an event: the end of a refractory
+period costs nothing. The process waits on one wake-up event, which the kernel
+triggers when the agent hears or its timer fires, and then runs the code block. The
+kernel's phase order (see :mod:`wospp_des.kernel`) makes "refractory ends, then pings
+are heard, then timers fire" hold at every instant.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any
+
+import simpy
+
+from wospp_des import rng as keyed
+from wospp_des.errors import ConfigError
+
+if TYPE_CHECKING:
+    from wospp_des.simulation import Simulation
+
+__all__ = ["ACTIVE", "INACTIVE", "REFRACTORY", "Agent"]
+
+INACTIVE = "inactive"
+ACTIVE = "active"
+REFRACTORY = "refractory"
+
+_RELAY = 1
+_INITIATE = 2
+
+
+class Agent:
+    """One swarm member: its place in the loop, its timer, and the primitive's state.
+
+    Code blocks receive the agent and use its public API: :attr:`mem` (the primitive's
+    per-agent state), :attr:`now`, the timer methods (:meth:`set_timer`,
+    :meth:`random_timer`, :meth:`deactivate_timer`), keyed random draws
+    (:meth:`uniform`, :meth:`randint`), :meth:`go_silent`, :attr:`pos` and
+    :meth:`move` (mobile channels), and :attr:`payload` for multi-bit variants.
+    """
+
+    __slots__ = (
+        "_active",
+        "_bpending",
+        "_busy",
+        "_channel",
+        "_draws",
+        "_gen",
+        "_inactive_row",
+        "_kernel",
+        "_raw",
+        "_rec",
+        "_t_act",
+        "_t_ref",
+        "_wake",
+        "_wave",
+        "alive",
+        "env",
+        "index",
+        "label",
+        "mem",
+        "payload",
+        "primitive",
+        "sim",
+        "timer_at",
+    )
+
+    def __init__(self, sim: Simulation, index: int, label: Any) -> None:
+        self.sim = sim
+        self.env = sim.env
+        self.index = index
+        self.label = label
+        self.primitive = sim.primitive
+        self._kernel = sim.kernel
+        self._channel = sim.channel
+        self._busy = sim.busy_until
+        self._rec = sim.recorder
+        self._t_act = sim.params.t_activate
+        self._t_ref = sim.params.t_ref
+        self._active = False
+        self._bpending = False
+        self._gen = 0
+        self._draws = 0
+        self._wave: tuple | None = None
+        self._raw: list | None = None
+        self._inactive_row = -1
+        self.timer_at: float | None = None
+        self.alive = True
+        self.payload: Any = None
+        self.mem: Any = None
+        self._wake = simpy.Event(self.env)
+        self.env.process(self._loop())
+
+    # -- the loop ----------------------------------------------------------------
+    def _loop(self):
+        """Wait to be woken, run the matching code block, schedule the broadcast."""
+        env = self.env
+        prim = self.primitive
+        direction = prim.needs_direction
+        while True:
+            cause = yield self._wake
+            self._wake = simpy.Event(env)
+            if cause == _RELAY:
+                raw = self._raw
+                self._raw = None
+                prim.relay(self, self._channel.pings(self.index, raw, env.now, direction))
+            else:
+                prim.initiate(self)
+            if self._active and not self._bpending:
+                self._bpending = True
+                self._kernel.instant(env.now + self._t_act).broadcasts.append(self)
+
+    def _activate(self, now: float) -> None:
+        self._active = True
+        self._busy[self.index] = now + self._t_act + self._t_ref
+
+    # -- called by the kernel --------------------------------------------------------
+    def _hear(self, raw: list[tuple]) -> None:
+        """Pings arrive now. Inactive: hear them all and relay. Busy: hear nothing."""
+        now = self.env.now
+        rec = self._rec
+        if self._active or self._busy[self.index] > now or not self.alive:
+            if rec is not None:
+                for p in raw:
+                    rec.ping_event(now, self.index, "busy", p[0], p[1])
+            return
+        if len(raw) > 1:
+            raw.sort(key=_sender)
+        self._activate(now)
+        self._kernel.n_relays += 1
+        self._wave = raw[0][1]
+        if rec is not None:
+            for p in raw:
+                rec.ping_event(now, self.index, "hear", p[0], p[1])
+            rec.event(now, self.index, "relay", self._wave, raw[0][0])
+        self._raw = raw
+        self._wake.succeed(_RELAY)
+
+    def _expire(self, gen: int) -> None:
+        """The timer of generation ``gen`` expires now (stale generations are ignored)."""
+        if gen != self._gen or not self.alive:
+            return
+        now = self.env.now
+        rec = self._rec
+        if not self._active and self._busy[self.index] <= now:
+            self.timer_at = None
+            self._activate(now)
+            self._kernel.n_initiations += 1
+            self._wave = (self.index, now)
+            if rec is not None:
+                rec.event(now, self.index, "initiate", self._wave)
+            self._wake.succeed(_INITIATE)
+            return
+        rule = self.sim.params.expiry
+        if rule == "defer":
+            t = self._busy[self.index]
+            self.timer_at = t
+            self._kernel.add_timer(t, self, gen)
+            if rec is not None:
+                rec.event(now, self.index, "deferred", self._wave)
+            return
+        self.timer_at = None
+        if rule == "skip":
+            if rec is not None:
+                rec.event(now, self.index, "skipped", self._wave)
+            self._wake.succeed(_INITIATE)
+            return
+        # literal: initiate anyway. Active already: both blocks run, one broadcast.
+        self._kernel.n_initiations += 1
+        if not self._active:
+            if rec is not None and self._inactive_row >= 0:
+                rec.withdraw(self._inactive_row)
+            self._activate(now)
+            self._wave = (self.index, now)
+        if rec is not None:
+            rec.event(now, self.index, "initiate", (self.index, now))
+        self._wake.succeed(_INITIATE)
+
+    def _broadcast(self, now: float) -> None:
+        """Send the ping of this activation and become refractory."""
+        if not self._bpending:  # withdrawn by go_silent or a fault
+            return
+        self._active = False
+        self._bpending = False
+        if not self.alive:
+            return
+        self._busy[self.index] = now + self._t_ref
+        self._kernel.n_broadcasts += 1
+        rec = self._rec
+        if rec is not None:
+            rec.event(now, self.index, "broadcast", self._wave)
+            self._inactive_row = rec.event(now + self._t_ref, self.index, "inactive", self._wave)
+        self._channel.transmit(self.index, now, self._wave, self.payload)
+
+    # -- public API for code blocks --------------------------------------------------
+    @property
+    def now(self) -> float:
+        """Current simulation time (steps)."""
+        return self.env.now
+
+    @property
+    def phase(self) -> str:
+        """``"active"``, ``"refractory"`` or ``"inactive"`` right now."""
+        if self._active:
+            return ACTIVE
+        return REFRACTORY if self._busy[self.index] > self.env.now else INACTIVE
+
+    @property
+    def params(self):
+        """The run's :class:`~wospp_des.params.Params`."""
+        return self.sim.params
+
+    @property
+    def timer_remaining(self) -> float | None:
+        """Steps until the timer expires, or ``None`` if it is deactivated."""
+        return None if self.timer_at is None else self.timer_at - self.env.now
+
+    def set_timer(self, steps: float) -> None:
+        """Set the timer to expire ``steps`` from now (replacing any running timer)."""
+        if not steps > 0:
+            raise ConfigError(f"timer must be set to a positive number of steps, got {steps!r}")
+        self._gen += 1
+        t = self.env.now + steps
+        self.timer_at = t
+        self._kernel.add_timer(t, self, self._gen)
+
+    def random_timer(self) -> None:
+        """Set the timer to a uniform integer in 1..tp_max (the paper's fresh timer)."""
+        self.set_timer(self.randint(1, self.sim.params.tp_max))
+
+    def deactivate_timer(self) -> None:
+        """Stop the timer: no expiry until a code block sets it again."""
+        self._gen += 1
+        self.timer_at = None
+
+    def uniform(self) -> float:
+        """A keyed uniform draw in [0, 1): a function of (seed, agent, draw counter)."""
+        u = keyed.uniform(self.sim.keys.timer, self.index, self._draws)
+        self._draws += 1
+        return u
+
+    def randint(self, low: int, high: int) -> int:
+        """A keyed uniform integer in ``low..high`` inclusive."""
+        return low + int(self.uniform() * (high - low + 1))
+
+    def go_silent(self) -> None:
+        """Leave the active state without broadcasting (Algorithm 4's "state <- inactive").
+
+        Only effective inside a code block, before the broadcast has been scheduled.
+        """
+        if self._active and not self._bpending:
+            self._active = False
+            self._busy[self.index] = self.env.now
+            if self._rec is not None:
+                self._rec.event(self.env.now, self.index, "silent", self._wave)
+
+    @property
+    def pos(self) -> tuple[float, float] | None:
+        """The agent's position, or ``None`` on graphs without positions."""
+        ch = self._channel
+        if ch.x is None:
+            return None
+        return (ch.x[self.index], ch.y[self.index])
+
+    def move(self, dx: float, dy: float) -> None:
+        """Move by ``(dx, dy)`` (needs a mobile channel)."""
+        x, y = self.pos
+        self._channel.move(self.index, x + dx, y + dy)
+
+    def move_towards(self, bearing: float, step: float) -> None:
+        """Move ``step`` along ``bearing`` (radians); negative ``step`` moves away."""
+        self.move(step * math.cos(bearing), step * math.sin(bearing))
+
+    def fail(self) -> None:
+        """Stop taking part: no sending, no hearing, no timer."""
+        self.alive = False
+        self._bpending = False
+        self._active = False
+        self._gen += 1
+        self.timer_at = None
+        self._busy[self.index] = math.inf
+        if self._rec is not None:
+            self._rec.event(self.env.now, self.index, "fail", None)
+
+    def join(self) -> None:
+        """Start (or resume) taking part; the primitive's ``setup`` runs again."""
+        self.alive = True
+        self._busy[self.index] = self.env.now
+        if self._rec is not None:
+            self._rec.event(self.env.now, self.index, "join", None)
+        self.primitive.setup(self)
+
+    def __repr__(self) -> str:
+        return f"Agent({self.label!r}, {self.phase})"
+
+
+def _sender(ping: tuple) -> int:
+    return ping[0]

@@ -1,0 +1,347 @@
+"""The channel: who hears a broadcast, when, and from which direction.
+
+:class:`ChannelSpec` is the validated description (global loss and delay, delay
+distribution, direction sensing). :class:`Channel` is its runtime over one graph. A
+broadcast is delivered in bulk: for each out-neighbour the channel decides loss and
+delay, skips receivers that are certainly deaf at the arrival time (active or
+refractory: a timestamp comparison), and appends the ping to the kernel's bucket for
+the arrival instant. No SimPy event is created per neighbour.
+
+Loss and random delays are keyed draws (:mod:`wospp_des.rng`) of
+``(sender, receiver, broadcast time)``, so they do not depend on the order in which
+simultaneous broadcasts are processed. Per-edge attributes ``p_loss`` and ``delay``
+override the global values link by link.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import networkx as nx
+import numpy as np
+
+from wospp_des import rng as keyed
+from wospp_des.errors import ConfigError
+
+__all__ = ["DELAY_DISTRIBUTIONS", "Channel", "ChannelSpec", "DelayDistribution", "Ping"]
+
+DELAY_DISTRIBUTIONS = ("uniform", "uniform_int", "exponential")
+
+
+@dataclass(frozen=True)
+class DelayDistribution:
+    """A per-link, per-ping random delay, sampled by inverse transform of a keyed uniform.
+
+    Parameters
+    ----------
+    dist
+        ``"uniform"`` (continuous on [low, high]), ``"uniform_int"`` (integers
+        low..high inclusive) or ``"exponential"`` (``low`` plus an exponential of mean
+        ``mean``).
+    low, high, mean
+        The distribution's parameters (steps).
+    """
+
+    dist: str
+    low: float = 0.0
+    high: float = 0.0
+    mean: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.dist not in DELAY_DISTRIBUTIONS:
+            raise ConfigError(
+                f"channel.delay.dist must be one of {', '.join(DELAY_DISTRIBUTIONS)}, "
+                f"got {self.dist!r}"
+            )
+        for name in ("low", "high", "mean"):
+            v = getattr(self, name)
+            if not isinstance(v, int | float) or isinstance(v, bool) or not math.isfinite(v):
+                raise ConfigError(f"channel.delay.{name} must be a finite number, got {v!r}")
+        if self.low < 0:
+            raise ConfigError(f"channel.delay.low must be >= 0, got {self.low!r}")
+        if self.dist != "exponential" and self.high < self.low:
+            raise ConfigError(
+                f"channel.delay.high must be >= channel.delay.low, got {self.high!r} < {self.low!r}"
+            )
+        if self.dist == "uniform_int" and (
+            self.low != int(self.low) or self.high != int(self.high)
+        ):
+            raise ConfigError("channel.delay.low and .high must be integers for uniform_int")
+        if self.dist == "exponential" and self.mean <= 0:
+            raise ConfigError(f"channel.delay.mean must be > 0, got {self.mean!r}")
+
+    def sample(self, u: np.ndarray) -> np.ndarray:
+        """Delays for uniforms ``u`` in [0, 1)."""
+        if self.dist == "uniform":
+            return self.low + u * (self.high - self.low)
+        if self.dist == "uniform_int":
+            return self.low + np.floor(u * (self.high - self.low + 1))
+        return self.low - self.mean * np.log1p(-u)
+
+
+def _parse_delay(delay: Any) -> float | DelayDistribution:
+    if isinstance(delay, DelayDistribution):
+        return delay
+    if isinstance(delay, Mapping):
+        extra = set(delay) - {"dist", "low", "high", "mean"}
+        if extra or "dist" not in delay:
+            raise ConfigError(
+                "channel.delay as a table needs 'dist' and may have 'low', 'high', 'mean'; "
+                f"got keys {sorted(delay)}"
+            )
+        return DelayDistribution(**dict(delay))
+    if not isinstance(delay, int | float) or isinstance(delay, bool) or not math.isfinite(delay):
+        raise ConfigError(f"channel.delay must be a number of steps or a table, got {delay!r}")
+    if delay < 0:
+        raise ConfigError(f"channel.delay must be >= 0, got {delay!r}")
+    return delay
+
+
+@dataclass(frozen=True, kw_only=True)
+class ChannelSpec:
+    """How pings travel: loss, delay and direction sensing.
+
+    Parameters
+    ----------
+    p_loss
+        Probability in [0, 1] that a ping is lost on a link, independently per link and
+        per ping. An edge attribute ``p_loss`` overrides it for that link.
+    delay
+        Steps from broadcast to arrival: a number (>= 0), or a
+        :class:`DelayDistribution` (or a mapping with ``dist`` and its parameters)
+        sampled per link and per ping. An edge attribute ``delay`` overrides it.
+    noise
+        Standard deviation (radians) of Gaussian noise added to the perceived bearing.
+    sectors
+        If > 0, the perceived bearing is quantised to the centre of one of ``sectors``
+        equal sectors (sector 0 is centred on bearing 0, i.e. the +x axis).
+    """
+
+    p_loss: float = 0.0
+    delay: Any = 0
+    noise: float = 0.0
+    sectors: int = 0
+    _delay: Any = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        p = self.p_loss
+        if not isinstance(p, int | float) or isinstance(p, bool) or not 0.0 <= p <= 1.0:
+            raise ConfigError(f"channel.p_loss must be a probability in [0, 1], got {p!r}")
+        object.__setattr__(self, "_delay", _parse_delay(self.delay))
+        n = self.noise
+        if (
+            not isinstance(n, int | float)
+            or isinstance(n, bool)
+            or not (n >= 0 and math.isfinite(n))
+        ):
+            raise ConfigError(f"channel.noise must be a finite number >= 0, got {n!r}")
+        k = self.sectors
+        if not isinstance(k, int) or isinstance(k, bool) or k < 0:
+            raise ConfigError(f"channel.sectors must be an integer >= 0, got {k!r}")
+
+    @property
+    def delay_model(self) -> float | DelayDistribution:
+        """The parsed delay: a constant or a :class:`DelayDistribution`."""
+        return self._delay
+
+
+class Ping:
+    """What a code block learns from one heard ping: its direction of arrival.
+
+    The protocol is 1-bit: a ping carries no sender id and no wave tag. ``bearing`` is
+    the angle (radians, counter-clockwise from +x) from the receiver to the sender at
+    broadcast time, after noise and quantisation; ``None`` when the graph has no
+    positions or the primitive does not use direction. ``payload`` is ``None`` for
+    1-bit primitives.
+    """
+
+    __slots__ = ("bearing", "payload")
+
+    def __init__(self, bearing: float | None, payload: Any = None) -> None:
+        self.bearing = bearing
+        self.payload = payload
+
+    def __repr__(self) -> str:
+        return f"Ping(bearing={self.bearing!r}, payload={self.payload!r})"
+
+
+class Channel:
+    """Runtime channel over one graph (static positions).
+
+    Parameters
+    ----------
+    graph
+        :class:`networkx.Graph` or :class:`networkx.DiGraph`; node order defines the
+        agent indices.
+    spec
+        The channel description.
+    keys
+        The run's keyed random streams.
+    kernel
+        The kernel whose instants receive deliveries.
+    busy_until
+        Shared list: the time until which each agent is certainly deaf.
+    recorder
+        Trace recorder or ``None``.
+    """
+
+    def __init__(
+        self,
+        graph: nx.Graph,
+        spec: ChannelSpec,
+        keys: keyed.Keys,
+        kernel: Any,
+        busy_until: list[float],
+        recorder: Any = None,
+    ) -> None:
+        self.spec = spec
+        self.keys = keys
+        self.kernel = kernel
+        self.busy = busy_until
+        self.recorder = recorder
+        nodes = list(graph.nodes)
+        index = {v: i for i, v in enumerate(nodes)}
+        self.n = len(nodes)
+        self.directed = graph.is_directed()
+        adj = graph.succ if self.directed else graph.adj
+        self.out: list[list[int]] = [[index[u] for u in adj[v]] for v in nodes]
+        self._out_arr = [np.array(o, dtype=np.uint64) for o in self.out]
+        # Per-link loss and delay: None means "all links use the global value".
+        self._ploss = self._edge_values(graph, nodes, adj, "p_loss", spec.p_loss)
+        self._delay = self._edge_values(graph, nodes, adj, "delay", None)
+        model = spec.delay_model
+        self._dist = model if isinstance(model, DelayDistribution) else None
+        self._d0 = 0.0 if self._dist is not None else model
+        self._fast = (
+            self._ploss is None
+            and spec.p_loss == 0.0
+            and self._delay is None
+            and self._dist is None
+        )
+        pos = nx.get_node_attributes(graph, "pos")
+        self.has_positions = len(pos) == self.n and self.n > 0
+        if self.has_positions:
+            self.x = [float(pos[v][0]) for v in nodes]
+            self.y = [float(pos[v][1]) for v in nodes]
+        else:
+            self.x = self.y = None
+        self.n_sent = 0
+        self.n_lost = 0
+        self._sector = 2.0 * math.pi / spec.sectors if spec.sectors else 0.0
+
+    @staticmethod
+    def _edge_values(graph: nx.Graph, nodes: list, adj: Any, attr: str, default: Any) -> Any:
+        if not any(attr in d for _, _, d in graph.edges(data=True)):
+            return None
+        out = []
+        for v in nodes:
+            row = []
+            for _u, d in adj[v].items():
+                val = d.get(attr, default)
+                if attr == "p_loss":
+                    ok = isinstance(val, int | float) and 0.0 <= val <= 1.0
+                else:
+                    ok = val is None or (isinstance(val, int | float) and val >= 0)
+                if not ok:
+                    raise ConfigError(f"edge {v!r}->{_u!r}: {attr} must be valid, got {val!r}")
+                row.append(val)
+            out.append(np.array(row, dtype=float) if attr == "p_loss" else row)
+        return out
+
+    # -- transmission -----------------------------------------------------------
+    def transmit(self, sender: int, now: float, wave: tuple, payload: Any = None) -> None:
+        """Deliver one broadcast of ``sender`` at time ``now`` to its neighbours."""
+        x = self.x[sender] if self.x is not None else None
+        y = self.y[sender] if self.y is not None else None
+        ping = (sender, wave, x, y, payload)
+        targets = self.out[sender]
+        self.n_sent += len(targets)
+        if not targets:
+            return
+        busy = self.busy
+        rec = self.recorder
+        if self._fast:
+            arrival = now + self._d0
+            dl = self.kernel.instant(arrival).deliveries
+            for r in targets:
+                if busy[r] > arrival:
+                    if rec is not None:
+                        rec.ping_event(arrival, r, "busy", sender, wave)
+                    continue
+                lst = dl.get(r)
+                if lst is None:
+                    dl[r] = [ping]
+                else:
+                    lst.append(ping)
+            return
+        self._transmit_general(sender, now, ping, targets)
+
+    def _transmit_general(self, sender: int, now: float, ping: tuple, targets: list[int]) -> None:
+        keys = self.keys
+        tkey = keyed.time_key(now)
+        arr = self._out_arr[sender]
+        ploss = self._ploss[sender] if self._ploss is not None else self.spec.p_loss
+        if self._ploss is not None or ploss > 0.0:
+            lost = (keyed.uniform_array(keys.loss, (sender, tkey), arr) < ploss).tolist()
+        else:
+            lost = None
+        if self._dist is not None:
+            delays = self._dist.sample(
+                keyed.uniform_array(keys.delay, (sender, tkey), arr)
+            ).tolist()
+        else:
+            delays = None
+        edge_delay = self._delay[sender] if self._delay is not None else None
+        busy = self.busy
+        rec = self.recorder
+        wave = ping[1]
+        kernel = self.kernel
+        for j, r in enumerate(targets):
+            if lost is not None and lost[j]:
+                self.n_lost += 1
+                if rec is not None:
+                    rec.ping_event(now, r, "lost", sender, wave)
+                continue
+            if edge_delay is not None and edge_delay[j] is not None:
+                d = edge_delay[j]
+            elif delays is not None:
+                d = delays[j]
+            else:
+                d = self._d0
+            arrival = now + d
+            if busy[r] > arrival:
+                if rec is not None:
+                    rec.ping_event(arrival, r, "busy", sender, wave)
+                continue
+            dl = kernel.instant(arrival).deliveries
+            lst = dl.get(r)
+            if lst is None:
+                dl[r] = [ping]
+            else:
+                lst.append(ping)
+
+    # -- direction of arrival -----------------------------------------------------
+    def bearing(self, receiver: int, ping: tuple, now: float) -> float | None:
+        """Perceived bearing from ``receiver`` to the sender of ``ping`` (radians)."""
+        if ping[2] is None or self.x is None:
+            return None
+        b = math.atan2(ping[3] - self.y[receiver], ping[2] - self.x[receiver])
+        spec = self.spec
+        if spec.noise > 0.0:
+            b += spec.noise * keyed.normal(self.keys.noise, receiver, ping[0], keyed.time_key(now))
+        if self._sector:
+            b = round(b / self._sector) * self._sector
+        return math.remainder(b, 2.0 * math.pi)
+
+    def pings(self, receiver: int, raw: list[tuple], now: float, direction: bool) -> list[Ping]:
+        """The :class:`Ping` objects a code block sees for the raw pings it heard."""
+        if direction:
+            return [Ping(self.bearing(receiver, p, now), p[4]) for p in raw]
+        return [Ping(None, p[4]) for p in raw]
+
+    def move(self, agent: int, x: float, y: float) -> None:
+        """Static channels do not support movement; see the mobile channel."""
+        raise ConfigError("this topology is static; locomotion primitives need a mobile channel")

@@ -1,0 +1,140 @@
+"""The event kernel: a SimPy environment plus one bucket of work per instant.
+
+Pings are delivered in bulk. A broadcast does not schedule one SimPy event per
+neighbour; it appends its ping to the *instant* at which it arrives, and each instant
+that has work costs one SimPy event per phase. Within one instant the phases run in the
+order the model prescribes (DESIGN section 2), enforced with SimPy event priorities
+(events at equal times run in priority order, then first-in first-out):
+
+1. ``PRIO_DELIVER`` -- refractory ends (implicit: refractory is a timestamp), due
+   broadcasts are sent, and the pings arriving now are heard. Agents that hear are
+   woken and run their Relay block (SimPy process resumptions at normal priority, so
+   they run right after this phase).
+2. ``PRIO_TIMER`` -- expired timers fire; agents run their Initiate block.
+3. ``PRIO_SAMPLE`` -- metrics are sampled, seeing the state at the end of the instant.
+4. ``PRIO_STOP`` -- the horizon: an instant at the horizon is simulated in full.
+
+An idle agent costs nothing: it sits in its process waiting on one wake-up event.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import simpy
+from simpy.core import NORMAL
+
+__all__ = ["PRIO_DELIVER", "PRIO_SAMPLE", "PRIO_STOP", "PRIO_TIMER", "Instant", "Kernel"]
+
+PRIO_DELIVER = NORMAL
+PRIO_TIMER = NORMAL + 1
+PRIO_SAMPLE = NORMAL + 2
+PRIO_STOP = NORMAL + 3
+
+
+class Instant:
+    """Work due at one simulation time: broadcasts to send and pings arriving.
+
+    ``deliveries`` maps a receiver index to the pings arriving for it, in the order they
+    were sent. Each ping is a tuple ``(sender, wave, x, y, payload)`` created once per
+    broadcast and shared by all its receivers.
+    """
+
+    __slots__ = ("broadcasts", "deliveries", "time")
+
+    def __init__(self, time: float) -> None:
+        self.time = time
+        self.broadcasts: list[Any] = []
+        self.deliveries: dict[int, list[tuple]] = {}
+
+
+def at(env: simpy.Environment, delay: float, priority: int, callback: Callable) -> simpy.Event:
+    """Schedule ``callback(event)`` after ``delay`` with an explicit SimPy priority.
+
+    ``simpy.Timeout`` always uses normal priority; this builds the equivalent
+    triggered event and schedules it with the priority the phase needs.
+    """
+    ev = simpy.Event(env)
+    ev._ok = True  # a triggered event, as simpy.Timeout makes it
+    ev._value = None
+    ev.callbacks.append(callback)
+    env.schedule(ev, priority, delay)
+    return ev
+
+
+class Kernel:
+    """Owns the clock and the per-instant buckets of one simulation.
+
+    Parameters
+    ----------
+    env
+        The SimPy environment (one per simulation; no state is shared between runs).
+    """
+
+    def __init__(self, env: simpy.Environment) -> None:
+        self.env = env
+        self._instants: dict[float, Instant] = {}
+        self._timers: dict[float, list[tuple[Any, int]]] = {}
+        self.current: Instant | None = None
+        self.agents: list[Any] = []
+        self.n_instants = 0
+        self.n_initiations = 0
+        self.n_relays = 0
+        self.n_broadcasts = 0
+
+    # -- scheduling -------------------------------------------------------------
+    def instant(self, time: float) -> Instant:
+        """The bucket for ``time`` (now or later), created and scheduled if new."""
+        inst = self._instants.get(time)
+        if inst is None:
+            cur = self.current
+            if cur is not None and cur.time == time:
+                return cur
+            inst = self._instants[time] = Instant(time)
+            at(self.env, time - self.env.now, PRIO_DELIVER, self._deliver_phase)
+        return inst
+
+    def add_timer(self, time: float, agent: Any, gen: int) -> None:
+        """Register that ``agent``'s timer (generation ``gen``) expires at ``time``."""
+        lst = self._timers.get(time)
+        if lst is None:
+            lst = self._timers[time] = []
+            at(self.env, time - self.env.now, PRIO_TIMER, self._timer_phase)
+        lst.append((agent, gen))
+
+    # -- phases -----------------------------------------------------------------
+    def _deliver_phase(self, _event: simpy.Event) -> None:
+        now = self.env.now
+        inst = self._instants.pop(now)
+        self.current = inst
+        self.n_instants += 1
+        for agent in inst.broadcasts:
+            agent._broadcast(now)
+        agents = self.agents
+        for receiver, pings in inst.deliveries.items():
+            agents[receiver]._hear(pings)
+        self.current = None
+
+    def _timer_phase(self, _event: simpy.Event) -> None:
+        for agent, gen in self._timers.pop(self.env.now):
+            agent._expire(gen)
+
+    def every(self, interval: float, until: float, callback: Callable[[float], None]) -> None:
+        """Call ``callback(now)`` at 0, interval, 2*interval, ... <= until, after all else."""
+
+        def tick(_event: simpy.Event) -> None:
+            now = self.env.now
+            callback(now)
+            if now + interval <= until:
+                at(self.env, interval, PRIO_SAMPLE, tick)
+
+        at(self.env, 0, PRIO_SAMPLE, tick)
+
+    def run(self, until: float) -> None:
+        """Simulate every instant up to and including ``until``."""
+        stop = simpy.Event(self.env)
+        stop._ok = True
+        stop._value = None
+        self.env.schedule(stop, PRIO_STOP, until - self.env.now)
+        self.env.run(until=stop)

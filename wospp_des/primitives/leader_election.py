@@ -1,0 +1,60 @@
+"""Leader election (paper section 5.1, Algorithm 2).
+
+All agents start as candidates with random timers. An agent that hears a ping stops
+being a candidate and deactivates its timer; a candidate that initiates draws a new
+random timer. After a few rounds one candidate is left: the leader.
+
+Metrics: ``candidates`` over time; summary ``candidates_final``,
+``time_to_one_leader`` (exact time of the relay that left one candidate, NaN if never)
+and ``leader`` (the node id, when exactly one is left).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from wospp_des.primitives.base import Primitive
+
+__all__ = ["LeaderElection"]
+
+
+class LeaderElection(Primitive):
+    """Algorithm 2: relaying ends candidacy; candidates keep initiating."""
+
+    name = "leader_election"
+
+    def begin(self, sim) -> None:
+        self.candidates = 0
+        self.time_to_one = math.nan
+
+    def setup(self, agent) -> None:
+        if agent.mem is not True:
+            self.candidates += 1
+        agent.mem = True  # candidate
+        agent.random_timer()
+
+    def initiate(self, agent) -> None:
+        agent.random_timer()
+
+    def relay(self, agent, pings) -> None:
+        agent.deactivate_timer()
+        if agent.mem:
+            agent.mem = False
+            self.candidates -= 1
+            if self.candidates == 1 and math.isnan(self.time_to_one):
+                self.time_to_one = agent.now
+
+    def sample(self, sim) -> dict[str, float]:
+        return {"candidates": float(sum(1 for a in sim.agents if a.alive and a.mem))}
+
+    def summarize(self, sim, metrics) -> dict[str, Any]:
+        left = [a.label for a in sim.agents if a.alive and a.mem]
+        return {
+            "candidates_final": len(left),
+            "time_to_one_leader": self.time_to_one,
+            "leader": left[0] if len(left) == 1 else None,
+        }
+
+    def agent_table(self, sim) -> dict[str, list]:
+        return {"candidate": [bool(a.mem) for a in sim.agents]}

@@ -1,0 +1,67 @@
+"""Synchronisation (paper section 5.2, Algorithm 3).
+
+Every agent starts with a random timer; both code blocks reset the timer to
+``tp_max``. The first wave resets every agent it reaches, so afterwards the swarm pings
+within the time a wave needs to cross it.
+
+Metrics: ``dphi_max`` (the order parameter Δφ_max, radians) sampled over time;
+summary ``dphi_max_final`` (last sample), ``time_to_sync`` (first sample time from
+which Δφ_max stays at or below ``threshold``) and ``sync_threshold``. The default
+threshold is the phase a wave needs to cross the swarm, ``2*pi*(D + 1)/tp_max`` with D
+the hop diameter.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from wospp_des.errors import ConfigError
+from wospp_des.metrics import dphi_max, first_time_stays, hop_diameter
+from wospp_des.primitives.base import Primitive
+
+__all__ = ["Synchronization"]
+
+
+class Synchronization(Primitive):
+    """Algorithm 3: reset the timer to ``tp_max`` in both code blocks.
+
+    Options
+    -------
+    threshold
+        Δφ_max (radians) counted as synchronised; ``None`` means
+        ``2*pi*(hop diameter + 1)/tp_max``.
+    """
+
+    name = "synchronization"
+    options = {"threshold": None}
+
+    def validate(self) -> None:
+        th = self.opts["threshold"]
+        if th is not None and not (isinstance(th, int | float) and 0 < th <= 2 * math.pi):
+            raise ConfigError(f"primitive.threshold must be in (0, 2*pi], got {th!r}")
+
+    def begin(self, sim) -> None:
+        th = self.opts["threshold"]
+        if th is None:
+            th = 2.0 * math.pi * (hop_diameter(sim.graph) + 1) / sim.params.tp_max
+        self.threshold = float(th)
+
+    def initiate(self, agent) -> None:
+        agent.set_timer(agent.params.tp_max)
+
+    def relay(self, agent, pings) -> None:
+        agent.set_timer(agent.params.tp_max)
+
+    def sample(self, sim) -> dict[str, float]:
+        timers = [a.timer_at - sim.now for a in sim.agents if a.alive and a.timer_at is not None]
+        return {"dphi_max": dphi_max(timers, sim.params.tp_max)}
+
+    def summarize(self, sim, metrics) -> dict[str, Any]:
+        s = metrics[metrics["metric"] == "dphi_max"]
+        final = float(s["value"].iloc[-1]) if len(s) else math.nan
+        t_sync = first_time_stays(s["time"], s["value"] <= self.threshold + 1e-12)
+        return {"dphi_max_final": final, "time_to_sync": t_sync, "sync_threshold": self.threshold}
+
+    def agent_table(self, sim) -> dict[str, list]:
+        return {"timer": [a.timer_remaining for a in sim.agents]}

@@ -1,0 +1,215 @@
+"""One simulation: wires the graph, channel, kernel, agents and recorder; runs it.
+
+A :class:`Simulation` owns all of its state (SimPy environment, keyed random streams,
+recorder), so any number can run side by side in one process. A run is a pure function
+of its inputs and seed.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import time as _time
+from dataclasses import dataclass, field
+from typing import Any
+
+import networkx as nx
+import numpy as np
+import pandas as pd
+import simpy
+
+from wospp_des import rng as keyed
+from wospp_des.agent import Agent
+from wospp_des.channel import Channel, ChannelSpec
+from wospp_des.errors import ConfigError
+from wospp_des.kernel import Kernel
+from wospp_des.params import Params
+from wospp_des.primitives import Primitive, get
+from wospp_des.trace import Recorder, wave_table
+
+__all__ = ["Result", "Simulation", "parse_horizon"]
+
+_HORIZON = re.compile(r"^\s*([0-9]*\.?[0-9]+)\s*(?:\*\s*)?tp_max\s*$")
+
+
+def parse_horizon(horizon: int | float | str, tp_max: int) -> float:
+    """Horizon in steps from a number of steps or a string like ``"20 tp_max"``."""
+    if isinstance(horizon, str):
+        m = _HORIZON.match(horizon)
+        if not m:
+            raise ConfigError(
+                f"experiment.horizon must be a number of steps or '<k> tp_max', got {horizon!r}"
+            )
+        return float(m.group(1)) * tp_max
+    if isinstance(horizon, bool) or not isinstance(horizon, int | float) or not horizon >= 0:
+        raise ConfigError(f"experiment.horizon must be a number of steps >= 0, got {horizon!r}")
+    if not math.isfinite(horizon):
+        raise ConfigError(f"experiment.horizon must be finite, got {horizon!r}")
+    return horizon
+
+
+@dataclass
+class Result:
+    """What a run gives back.
+
+    Attributes
+    ----------
+    summary
+        One-row summary: the primitive's summary metrics plus run facts (``n_agents``,
+        ``n_edges``, ``horizon``, ``seed``, event counts, ``wall_s``).
+    metrics
+        Long table ``time, metric, value`` sampled every ``sample_every`` steps.
+    trace
+        The event trace (schema in :mod:`wospp_des.trace`) or ``None`` if off.
+    agents
+        Final per-agent state: ``agent`` (node id) plus the primitive's columns.
+    """
+
+    summary: dict[str, Any]
+    metrics: pd.DataFrame
+    trace: pd.DataFrame | None
+    agents: pd.DataFrame
+    n_agents: int = field(default=0)
+
+    @property
+    def series(self) -> pd.DataFrame:
+        """The metrics in wide form: one column per metric, indexed by time."""
+        return self.metrics.pivot(index="time", columns="metric", values="value")
+
+    def waves(self) -> pd.DataFrame:
+        """Per-wave coverage and collisions (needs the trace; see :func:`wave_table`)."""
+        if self.trace is None:
+            raise ConfigError("waves() needs a trace: run with trace=True")
+        return wave_table(self.trace, self.n_agents)
+
+
+class Simulation:
+    """A WOSPP swarm on a graph, ready to run.
+
+    Parameters
+    ----------
+    graph
+        :class:`networkx.Graph` or :class:`networkx.DiGraph`. Node attribute ``pos``
+        gives positions (needed for direction of arrival); edge attributes ``p_loss``
+        and ``delay`` override the channel per link.
+    primitive
+        A registered name (``"synchronization"``, ``"size_estimation"``,
+        ``"leader_election"``, ...), a :class:`Primitive` subclass or an instance.
+    params
+        Timing parameters (default :class:`Params()`).
+    channel
+        Loss, delay and direction sensing (default lossless, delay 0).
+    seed
+        Seed of every random draw of the run (int or ``numpy.random.SeedSequence``).
+    trace
+        Record the event trace (off by default: no memory grows with the horizon).
+    sample_every
+        Metric sampling interval in steps (default ``max(1, tp_max // 10)``).
+    options
+        Options of the primitive when it is given by name.
+    """
+
+    def __init__(
+        self,
+        graph: nx.Graph,
+        primitive: str | Primitive | type[Primitive],
+        *,
+        params: Params | None = None,
+        channel: ChannelSpec | None = None,
+        seed: int | np.random.SeedSequence = 0,
+        trace: bool = False,
+        sample_every: float | None = None,
+        options: dict[str, Any] | None = None,
+    ) -> None:
+        if graph.number_of_nodes() == 0:
+            raise ConfigError("topology: the graph has no nodes")
+        self.graph = graph
+        self.params = params if params is not None else Params()
+        self.channel_spec = channel if channel is not None else ChannelSpec()
+        self.seed = seed
+        self.keys = keyed.Keys(seed)
+        if sample_every is None:
+            sample_every = max(1, self.params.tp_max // 10)
+        if isinstance(sample_every, bool) or not (
+            isinstance(sample_every, int | float) and sample_every > 0
+        ):
+            raise ConfigError(f"experiment.sample_every must be > 0 steps, got {sample_every!r}")
+        self.sample_every = sample_every
+        proto = get(primitive, **(options or {}))
+        self.env = simpy.Environment()
+        self.kernel = Kernel(self.env)
+        labels = list(graph.nodes)
+        self.recorder = Recorder(labels) if trace else None
+        self.busy_until: list[float] = [0.0] * len(labels)
+        self.channel = self._make_channel(proto)
+        if proto.needs_direction and not self.channel.has_positions:
+            raise ConfigError(
+                f"primitive {proto.name!r} needs direction of arrival, but the topology has "
+                "no node positions ('pos')"
+            )
+        self.primitive = proto.bind(self)
+        self.agents = [Agent(self, i, v) for i, v in enumerate(labels)]
+        self.kernel.agents = self.agents
+        for agent in self.agents:
+            self.primitive.setup(agent)
+        self._rows: list[tuple[float, str, float]] = []
+        self._ran = False
+
+    def _make_channel(self, proto: Primitive) -> Channel:
+        args = (
+            self.graph,
+            self.channel_spec,
+            self.keys,
+            self.kernel,
+            self.busy_until,
+            self.recorder,
+        )
+        if proto.mobile:
+            from wospp_des.mobility import MobileChannel
+
+            return MobileChannel(*args)
+        return Channel(*args)
+
+    @property
+    def now(self) -> float:
+        """Current simulation time (steps)."""
+        return self.env.now
+
+    def _sample(self, now: float) -> None:
+        for name, value in self.primitive.sample(self).items():
+            self._rows.append((now, name, float(value)))
+
+    def run(self, until: float | str) -> Result:
+        """Simulate up to and including time ``until`` (steps, or e.g. ``"20 tp_max"``).
+
+        A simulation runs once; build a new one to run again.
+        """
+        if self._ran:
+            raise ConfigError("this Simulation has already run; build a new one")
+        self._ran = True
+        horizon = parse_horizon(until, self.params.tp_max)
+        t0 = _time.perf_counter()
+        self.kernel.every(self.sample_every, horizon, self._sample)
+        self.kernel.run(horizon)
+        wall = _time.perf_counter() - t0
+        metrics = pd.DataFrame(self._rows, columns=["time", "metric", "value"])
+        summary: dict[str, Any] = dict(self.primitive.summarize(self, metrics))
+        k = self.kernel
+        summary.update(
+            n_agents=len(self.agents),
+            n_edges=self.graph.number_of_edges(),
+            horizon=horizon,
+            initiations=k.n_initiations,
+            relays=k.n_relays,
+            broadcasts=k.n_broadcasts,
+            pings_sent=self.channel.n_sent,
+            pings_lost=self.channel.n_lost,
+            sim_wall_s=wall,
+        )
+        agents = pd.DataFrame(
+            {"agent": [a.label for a in self.agents], **self.primitive.agent_table(self)}
+        )
+        trace = self.recorder.to_frame() if self.recorder is not None else None
+        return Result(
+            summary=summary, metrics=metrics, trace=trace, agents=agents, n_agents=len(self.agents)
+        )
