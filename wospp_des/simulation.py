@@ -63,12 +63,16 @@ class Result:
         The event trace (schema in :mod:`wospp_des.trace`) or ``None`` if off.
     agents
         Final per-agent state: ``agent`` (node id) plus the primitive's columns.
+    positions
+        Agent positions ``time, agent, x, y`` at every sample time for moving
+        primitives (at time 0 only for static ones); ``None`` without positions.
     """
 
     summary: dict[str, Any]
     metrics: pd.DataFrame
     trace: pd.DataFrame | None
     agents: pd.DataFrame
+    positions: pd.DataFrame | None = None
     n_agents: int = field(default=0)
 
     @property
@@ -153,6 +157,7 @@ class Simulation:
         for agent in self.agents:
             self.primitive.setup(agent)
         self._rows: list[tuple[float, str, float]] = []
+        self._pos_rows: list[tuple] = []
         self._ran = False
 
     def _make_channel(self, proto: Primitive) -> Channel:
@@ -178,6 +183,14 @@ class Simulation:
     def _sample(self, now: float) -> None:
         for name, value in self.primitive.sample(self).items():
             self._rows.append((now, name, float(value)))
+        ch = self.channel
+        if ch.x is not None and (now == 0 or self.primitive.mobile):
+            self._pos_rows.extend((now, a.label, ch.x[a.index], ch.y[a.index]) for a in self.agents)
+
+    def _positions(self) -> pd.DataFrame | None:
+        if self.channel.x is None:
+            return None
+        return pd.DataFrame(self._pos_rows, columns=["time", "agent", "x", "y"])
 
     def run(self, until: float | str) -> Result:
         """Simulate up to and including time ``until`` (steps, or e.g. ``"20 tp_max"``).
@@ -211,5 +224,10 @@ class Simulation:
         )
         trace = self.recorder.to_frame() if self.recorder is not None else None
         return Result(
-            summary=summary, metrics=metrics, trace=trace, agents=agents, n_agents=len(self.agents)
+            summary=summary,
+            metrics=metrics,
+            trace=trace,
+            agents=agents,
+            positions=self._positions(),
+            n_agents=len(self.agents),
         )
