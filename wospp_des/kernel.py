@@ -131,10 +131,10 @@ class Kernel:
 
         at(self.env, 0, PRIO_SAMPLE, tick)
 
-    def run(self, until: float) -> None:
-        """Simulate every instant up to and including ``until``."""
+    def stop_at(self, until: float) -> simpy.Event:
+        """The event that ends the run at ``until``, after everything else at that time."""
         stop = simpy.Event(self.env)
         stop._ok = True
         stop._value = None
         self.env.schedule(stop, PRIO_STOP, until - self.env.now)
-        self.env.run(until=stop)
+        return stop

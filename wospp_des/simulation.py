@@ -66,6 +66,11 @@ class Result:
     positions
         Agent positions ``time, agent, x, y`` at every sample time for moving
         primitives (at time 0 only for static ones); ``None`` without positions.
+    n_agents
+        Swarm size.
+    wall_s
+        Wall-clock seconds the run took (kept out of ``summary`` so that summaries are
+        a pure function of the inputs).
     """
 
     summary: dict[str, Any]
@@ -74,6 +79,7 @@ class Result:
     agents: pd.DataFrame
     positions: pd.DataFrame | None = None
     n_agents: int = field(default=0)
+    wall_s: float = field(default=0.0)
 
     @property
     def series(self) -> pd.DataFrame:
@@ -197,32 +203,50 @@ class Simulation:
 
         A simulation runs once; build a new one to run again.
         """
+        self.start(until)
+        self.env.run(until=self._stop)
+        return self.finish()
+
+    def start(self, until: float | str) -> None:
+        """Prepare a run to ``until`` without running it (for driving with :meth:`step`)."""
         if self._ran:
             raise ConfigError("this Simulation has already run; build a new one")
         self._ran = True
-        horizon = parse_horizon(until, self.params.tp_max)
-        t0 = _time.perf_counter()
-        self.kernel.every(self.sample_every, horizon, self._sample)
-        self.kernel.run(horizon)
-        wall = _time.perf_counter() - t0
+        self.horizon = parse_horizon(until, self.params.tp_max)
+        self._t0 = _time.perf_counter()
+        self.kernel.every(self.sample_every, self.horizon, self._sample)
+        self._stop = self.kernel.stop_at(self.horizon)
+
+    def step(self) -> bool:
+        """Process one SimPy event; ``False`` once the horizon is reached.
+
+        Lets a caller advance several simulations in lockstep (they share no state).
+        """
+        if self._stop.processed:
+            return False
+        self.env.step()
+        return True
+
+    def finish(self) -> Result:
+        """Collect the :class:`Result` of a run driven to its horizon."""
+        wall = _time.perf_counter() - self._t0
         metrics = pd.DataFrame(self._rows, columns=["time", "metric", "value"])
         summary: dict[str, Any] = dict(self.primitive.summarize(self, metrics))
         k = self.kernel
         summary.update(
             n_agents=len(self.agents),
             n_edges=self.graph.number_of_edges(),
-            horizon=horizon,
+            horizon=self.horizon,
             initiations=k.n_initiations,
             relays=k.n_relays,
             broadcasts=k.n_broadcasts,
             pings_sent=self.channel.n_sent,
             pings_lost=self.channel.n_lost,
-            sim_wall_s=wall,
         )
         agents = pd.DataFrame(
             {"agent": [a.label for a in self.agents], **self.primitive.agent_table(self)}
         )
-        trace = self.recorder.to_frame() if self.recorder is not None else None
+        trace = self.recorder.to_frame(self.horizon) if self.recorder is not None else None
         return Result(
             summary=summary,
             metrics=metrics,
@@ -230,4 +254,5 @@ class Simulation:
             agents=agents,
             positions=self._positions(),
             n_agents=len(self.agents),
+            wall_s=wall,
         )

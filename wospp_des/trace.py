@@ -98,9 +98,13 @@ class Recorder:
         """Remove a row recorded in advance that did not happen (e.g. an ``inactive``)."""
         self.rows[row] = None
 
-    def to_frame(self) -> pd.DataFrame:
-        """The trace as a DataFrame sorted stably by time (ties keep event order)."""
-        rows = [r for r in self.rows if r is not None]
+    def to_frame(self, until: float = np.inf) -> pd.DataFrame:
+        """The trace as a DataFrame sorted stably by time (ties keep event order).
+
+        Rows recorded in advance for times after ``until`` (an ``inactive`` beyond the
+        horizon) are left out.
+        """
+        rows = [r for r in self.rows if r is not None and r[0] <= until]
         if not rows:
             cols = {
                 c: pd.Series(dtype="float64" if c in ("time", "wave_start") else "object")
