@@ -8,9 +8,61 @@ Graph conventions used throughout the package:
 * edge attributes ``p_loss`` (probability that a ping on that link is lost, in [0, 1])
   and ``delay`` (steps, >= 0) override the channel's defaults per link;
 * a :class:`networkx.DiGraph` carries pings along out-edges only;
-* ``G.graph["range"]``: the perception range the graph was built with, if geometric.
+* ``G.graph["range"]``: the perception range the graph was built with, if geometric;
+  ``G.graph["name"]``: a human-readable name; ``G.graph["dropped"]``: nodes a loader or
+  :func:`validate_graph` removed, if any.
+
+Entry points: :func:`build_topology` (from a config's ``[topology]`` table; the kinds
+are the keys of :data:`KINDS`), :func:`load_dataset` (shipped deployments, see
+:data:`DATASETS`), :func:`describe` / :func:`plot_topology` (inspection).
 """
 
-from wospp_des.topology.generators import random_disc
+from wospp_des.topology.build import COMMON_KEYS, KINDS, build_topology, kind_parameters
+from wospp_des.topology.datasets import DATASETS, load_dataset
+from wospp_des.topology.generators import (
+    geometric_graph,
+    grid,
+    line,
+    random_disc,
+    random_geometric,
+    ring,
+    two_clusters,
+)
+from wospp_des.topology.io import (
+    DEFAULT_THRESHOLD,
+    read_edgelist,
+    read_gml,
+    read_graphml,
+    read_link_table,
+    read_positions,
+    read_positions_csv,
+)
+from wospp_des.topology.summary import describe, format_description, plot_topology
+from wospp_des.topology.validate import validate_graph
 
-__all__ = ["random_disc"]
+__all__ = [
+    "COMMON_KEYS",
+    "DATASETS",
+    "DEFAULT_THRESHOLD",
+    "KINDS",
+    "build_topology",
+    "describe",
+    "format_description",
+    "geometric_graph",
+    "grid",
+    "kind_parameters",
+    "line",
+    "load_dataset",
+    "plot_topology",
+    "random_disc",
+    "random_geometric",
+    "read_edgelist",
+    "read_gml",
+    "read_graphml",
+    "read_link_table",
+    "read_positions",
+    "read_positions_csv",
+    "ring",
+    "two_clusters",
+    "validate_graph",
+]

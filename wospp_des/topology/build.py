@@ -1,0 +1,282 @@
+"""One entry point for experiment configs: build a topology from a ``[topology]`` table."""
+
+from __future__ import annotations
+
+import difflib
+import inspect
+import os
+from collections.abc import Callable, Mapping
+from pathlib import Path
+
+import networkx as nx
+import numpy as np
+
+from wospp_des.errors import ConfigError, TopologyError
+from wospp_des.topology.datasets import DATASETS
+from wospp_des.topology.generators import (
+    grid,
+    line,
+    random_disc,
+    random_geometric,
+    ring,
+    two_clusters,
+)
+from wospp_des.topology.io import (
+    read_edgelist,
+    read_gml,
+    read_graphml,
+    read_link_table,
+    read_positions_csv,
+)
+from wospp_des.topology.validate import validate_graph
+
+__all__ = [
+    "COMMON_KEYS",
+    "FILE_KINDS",
+    "KINDS",
+    "build_topology",
+    "kind_parameters",
+    "parse_source",
+]
+
+#: Topology kinds: kind -> the function that builds it. A spec's other keys are that
+#: function's keyword parameters (``rng`` is supplied by :func:`build_topology`, and
+#: ``path`` is resolved against ``base_dir``). See each function for its parameters.
+KINDS: Mapping[str, Callable[..., nx.Graph]] = {
+    "random_disc": random_disc,
+    "geometric": random_geometric,
+    "random_geometric": random_geometric,
+    "grid": grid,
+    "line": line,
+    "ring": ring,
+    "two_clusters": two_clusters,
+    "graphml": read_graphml,
+    "gml": read_gml,
+    "edgelist": read_edgelist,
+    "positions_csv": read_positions_csv,
+    "link_table": read_link_table,
+    **DATASETS,
+}
+
+#: Kinds read from a file (their spec needs ``path``).
+FILE_KINDS = ("graphml", "gml", "edgelist", "positions_csv", "link_table")
+
+#: Keys every spec may have besides the kind's own parameters: ``kind``;
+#: ``on_disconnected`` (``"fail"`` (default), ``"largest"`` or ``"keep"``); ``seed``
+#: (an integer: draw the topology from its own generator, so every run of a sweep
+#: gets the same graph, instead of from the run's ``rng``).
+COMMON_KEYS = ("kind", "on_disconnected", "seed")
+
+_PATH_PARAMS = ("path", "positions")
+
+
+def kind_parameters(kind: str) -> tuple[dict[str, object], list[str]]:
+    """The parameters a kind accepts.
+
+    Parameters
+    ----------
+    kind
+        A key of :data:`KINDS`.
+
+    Returns
+    -------
+    optional : dict
+        Parameter name -> default value.
+    required : list of str
+        Parameters without a default (``path`` for file kinds).
+    """
+    func = KINDS[kind]
+    optional: dict[str, object] = {}
+    required: list[str] = []
+    for name, param in inspect.signature(func).parameters.items():
+        if name == "rng" or param.kind in (param.VAR_KEYWORD, param.VAR_POSITIONAL):
+            continue
+        if param.default is inspect.Parameter.empty:
+            required.append(name)
+        else:
+            optional[name] = param.default
+    return optional, required
+
+
+def _suggest(word: str, choices: list[str]) -> str:
+    close = difflib.get_close_matches(word, choices, n=1, cutoff=0.6)
+    return f"; did you mean {close[0]!r}?" if close else ""
+
+
+def _resolve(value: object, key: str, base_dir: Path | None) -> Path:
+    if not isinstance(value, str | os.PathLike) or not str(value):
+        raise TopologyError(f"topology.{key} must be a file path, got {value!r}")
+    path = Path(value).expanduser()
+    if not path.is_absolute() and base_dir is not None:
+        path = Path(base_dir) / path
+    if not path.is_file():
+        raise TopologyError(f"topology.{key}: file not found: {path}")
+    return path
+
+
+def build_topology(
+    spec: Mapping[str, object],
+    *,
+    rng: np.random.Generator,
+    base_dir: Path | None = None,
+) -> nx.Graph:
+    """Build the topology described by a config's ``[topology]`` table.
+
+    Parameters
+    ----------
+    spec
+        ``spec["kind"]`` is a key of :data:`KINDS` (a generator, a file format or a
+        shipped dataset name); the other keys are that kind's parameters (see
+        :func:`kind_parameters`) plus :data:`COMMON_KEYS`. Examples::
+
+            {"kind": "random_disc", "n": 50, "radius": 3.34}
+            {"kind": "geometric", "n": 1000, "mean_degree": 10, "torus": True}
+            {"kind": "graphml", "path": "net.graphml", "on_disconnected": "largest"}
+            {"kind": "intel_lab", "threshold": 0.3}
+
+    rng
+        Randomness for generators (ignored by files and datasets, and replaced by
+        ``numpy.random.default_rng(spec["seed"])`` when the spec has a ``seed``).
+    base_dir
+        Folder that relative paths are resolved against (usually the config's folder);
+        the working directory when None.
+
+    Returns
+    -------
+    networkx.Graph
+        Validated (:func:`~wospp_des.topology.validate_graph`) with the spec's
+        ``on_disconnected`` (default ``"fail"``); ``G.graph["kind"]`` is the kind.
+
+    Raises
+    ------
+    TopologyError
+        Unknown kind or key (naming ``topology.<key>`` with a suggestion), missing
+        parameter, bad value, or invalid graph.
+    """
+    if not isinstance(spec, Mapping):
+        raise TopologyError(f"topology must be a table of keys, got {type(spec).__name__}")
+    if "kind" not in spec:
+        raise TopologyError(f"topology.kind is missing (one of: {', '.join(KINDS)})")
+    kind = spec["kind"]
+    if not isinstance(kind, str) or kind not in KINDS:
+        hint = _suggest(kind, list(KINDS)) if isinstance(kind, str) else ""
+        raise TopologyError(
+            f"topology.kind: unknown kind {kind!r}{hint} (known: {', '.join(KINDS)})"
+        )
+    optional, required = kind_parameters(kind)
+    allowed = [*required, *optional, *COMMON_KEYS]
+    for key in spec:
+        if key not in allowed:
+            raise TopologyError(
+                f"topology.{key}: unknown parameter for kind {kind!r}{_suggest(str(key), allowed)} "
+                f"(parameters: {', '.join(k for k in allowed if k != 'kind')})"
+            )
+    for key in required:
+        if key not in spec:
+            raise TopologyError(f"topology.{key} is required for kind {kind!r}")
+    on_disconnected = spec.get("on_disconnected", "fail")
+    if "seed" in spec:
+        seed = spec["seed"]
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise TopologyError(f"topology.seed must be a non-negative integer, got {seed!r}")
+        rng = np.random.default_rng(seed)
+    params = {k: v for k, v in spec.items() if k not in COMMON_KEYS}
+    for key in _PATH_PARAMS:
+        if key in params and isinstance(params[key], str | os.PathLike):
+            params[key] = _resolve(params[key], key, base_dir)
+    func = KINDS[kind]
+    if "rng" in inspect.signature(func).parameters:
+        params["rng"] = rng
+    try:
+        g = func(**params)
+    except ConfigError:
+        raise
+    except TypeError as exc:
+        raise TopologyError(f"topology (kind {kind!r}): bad parameter: {exc}") from None
+    source = str(params["path"]) if "path" in params else f"topology (kind {kind!r})"
+    g = validate_graph(g, on_disconnected=str(on_disconnected), source=source)
+    g.graph["kind"] = kind
+    return g
+
+
+def _parse_value(text: str) -> object:
+    lowered = text.strip().lower()
+    if lowered in ("true", "false"):
+        return lowered == "true"
+    if lowered in ("none", "null"):
+        return None
+    for cast in (int, float):
+        try:
+            return cast(text)
+        except ValueError:
+            pass
+    return text.strip()
+
+
+def _guess_file_kind(path: Path) -> str:
+    ext = path.suffix.lower()
+    if ext in (".graphml", ".xml"):
+        return "graphml"
+    if ext == ".gml":
+        return "gml"
+    if ext in (".csv", ".tsv"):
+        # Sniff the header: x/y columns -> positions, a probability column -> link table.
+        from wospp_des.topology.io import PRR_NAMES, _rows
+
+        try:
+            _, first = next(iter(_rows(path, None)))
+        except StopIteration:
+            raise TopologyError("empty file", source=str(path)) from None
+        names = {f.strip().lower() for f in first}
+        if {"x", "y"} <= names or {"x_m", "y_m"} <= names:
+            return "positions_csv"
+        if names & set(PRR_NAMES):
+            return "link_table"
+    return "edgelist"
+
+
+def parse_source(source: str, *, base_dir: Path | None = None) -> dict[str, object]:
+    """Turn a command-line SOURCE into a topology spec for :func:`build_topology`.
+
+    Parameters
+    ----------
+    source
+        A file (kind from the extension: ``.graphml``/``.xml``, ``.gml``, ``.csv``
+        (positions if it has x, y columns, a link table if it has a probability column,
+        else an edge list), anything else an edge list); a shipped dataset or generator
+        name; or ``kind:key=value,key=value`` such as
+        ``random_disc:n=50,radius=3.34,seed=1`` or ``intel_lab:threshold=0.3``.
+    base_dir
+        Folder relative file paths are resolved against.
+
+    Returns
+    -------
+    dict
+        A spec with ``on_disconnected = "keep"`` unless given.
+
+    Raises
+    ------
+    TopologyError
+        If SOURCE is none of these.
+    """
+    kind, sep, rest = source.partition(":")
+    if kind in KINDS and (sep or kind not in FILE_KINDS):
+        spec: dict[str, object] = {"kind": kind}
+        for item in filter(None, (s.strip() for s in rest.split(","))):
+            key, eq, value = item.partition("=")
+            if not eq or not key.strip():
+                raise TopologyError(f"{source}: expected key=value, got {item!r}")
+            spec[key.strip()] = _parse_value(value)
+    else:
+        path = Path(source).expanduser()
+        if not path.is_absolute() and base_dir is not None:
+            path = Path(base_dir) / path
+        if not path.is_file():
+            hint = _suggest(kind, list(KINDS))
+            raise TopologyError(
+                f"{source!r} is not a file, a dataset name or a generator spec "
+                f"(kind:key=value,...){hint}"
+            )
+        spec = {"kind": _guess_file_kind(path), "path": str(path)}
+    spec.setdefault("on_disconnected", "keep")
+    return spec

@@ -1,0 +1,109 @@
+"""``wospp topology info|plot SOURCE``: inspect a topology from the command line.
+
+SOURCE is a topology file (kind guessed from the extension), a shipped dataset name
+(``intel_lab``), or a generator spec ``kind:key=value,...`` such as
+``random_disc:n=50,radius=3.34,seed=1``. Handlers return an exit code and raise
+:class:`~wospp_des.errors.TopologyError` on bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import networkx as nx
+import numpy as np
+
+from wospp_des.topology.build import build_topology, parse_source
+from wospp_des.topology.summary import describe, format_description, plot_topology
+from wospp_des.topology.validate import ON_DISCONNECTED
+
+__all__ = ["cmd_info", "cmd_plot", "load_source", "register_cli"]
+
+_SOURCE_HELP = (
+    "topology file (.graphml, .gml, .csv, .edgelist/.txt), shipped dataset name "
+    "(e.g. intel_lab), or generator spec like random_disc:n=50,radius=3.34,seed=1"
+)
+
+
+def load_source(source: str, *, seed: int = 0, on_disconnected: str | None = None) -> nx.Graph:
+    """Build the graph a command-line SOURCE names (see :func:`parse_source`).
+
+    Parameters
+    ----------
+    source
+        File, dataset name or ``kind:key=value,...`` spec.
+    seed
+        Seed of the generator's rng when the spec has no ``seed`` key.
+    on_disconnected
+        Override of the spec's ``on_disconnected`` (default ``"keep"`` for inspection).
+
+    Returns
+    -------
+    networkx.Graph
+    """
+    spec = parse_source(source)
+    if on_disconnected is not None:
+        spec["on_disconnected"] = on_disconnected
+    return build_topology(spec, rng=np.random.default_rng(seed))
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    """Print :func:`describe` of SOURCE (text, or JSON with ``--json``); return 0."""
+    g = load_source(args.source, seed=args.seed, on_disconnected=args.on_disconnected)
+    info = describe(g)
+    if args.json:
+        print(json.dumps(info, indent=2, default=str))
+    else:
+        print(format_description(info))
+    return 0
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    """Draw SOURCE to ``args.output`` with :func:`plot_topology`; return 0."""
+    g = load_source(args.source, seed=args.seed, on_disconnected=args.on_disconnected)
+    out = Path(args.output)
+    plot_topology(g, out)
+    print(f"wrote {out}")
+    return 0
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("source", metavar="SOURCE", help=_SOURCE_HELP)
+    p.add_argument("--seed", type=int, default=0, help="generator seed (default 0)")
+    p.add_argument(
+        "--on-disconnected",
+        choices=ON_DISCONNECTED,
+        default=None,
+        help="what to do with a disconnected graph (default: keep)",
+    )
+
+
+def register_cli(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Add ``topology info`` and ``topology plot`` to a ``wospp`` sub-command set.
+
+    Parameters
+    ----------
+    subparsers
+        The object returned by ``parser.add_subparsers()``.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The ``topology`` parser. Each leaf sets ``func``: a handler taking the parsed
+        namespace and returning an exit code.
+    """
+    top = subparsers.add_parser(
+        "topology", help="inspect topologies", description="Inspect or draw a topology."
+    )
+    verbs = top.add_subparsers(dest="topology_command", metavar="{info,plot}", required=True)
+    info = verbs.add_parser("info", help="print size, degrees, components, diameter, loss")
+    _common(info)
+    info.add_argument("--json", action="store_true", help="print JSON instead of text")
+    info.set_defaults(func=cmd_info)
+    plot = verbs.add_parser("plot", help="draw the topology to an image file")
+    _common(plot)
+    plot.add_argument("-o", "--output", required=True, metavar="FILE", help="image file (.png...)")
+    plot.set_defaults(func=cmd_plot)
+    return top
