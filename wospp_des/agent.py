@@ -118,33 +118,38 @@ class Agent:
                 prim.initiate(self)
             if self._active and not self._bpending:
                 self._bpending = True
-                self._kernel.instant(env.now + self._t_act).broadcasts.append(self)
+                self._kernel.schedule_broadcast(env.now + self._t_act, self)
 
     def _activate(self, now: float) -> None:
         self._active = True
         self._busy[self.index] = now + self._t_act + self._t_ref
 
     # -- called by the kernel --------------------------------------------------------
-    def _hear(self, raw: list[tuple]) -> None:
-        """Pings arrive now. Inactive: hear them all and relay. Busy: hear nothing."""
-        now = self.env.now
+    def _hear(self, raw: list[tuple], now: float, ordered: bool) -> None:
+        """Pings arrive now. Inactive: hear them all and relay. Busy: hear nothing.
+
+        ``ordered`` tells whether ``raw`` is already in sender order (the kernel
+        guarantees it when every ping of the instant was sent at one time).
+        """
         rec = self._rec
-        if self._active or self._busy[self.index] > now or not self.alive:
+        i = self.index
+        if self._active or self._busy[i] > now or not self.alive:
             if rec is not None:
                 for p in raw:
-                    rec.ping_event(now, self.index, "busy", p[0], p[1])
+                    rec.ping_event(now, i, "busy", p[0], p[1])
             return
-        if len(raw) > 1:
+        if not ordered and len(raw) > 1:
             raw.sort(key=_sender)
-        self._activate(now)
+        self._active = True
+        self._busy[i] = now + self._t_act + self._t_ref
         self._kernel.n_relays += 1
         self._wave = raw[0][1]
         if rec is not None:
             for p in raw:
-                rec.ping_event(now, self.index, "hear", p[0], p[1])
-            rec.event(now, self.index, "relay", self._wave, raw[0][0])
+                rec.ping_event(now, i, "hear", p[0], p[1])
+            rec.event(now, i, "relay", self._wave, raw[0][0])
         self._raw = raw
-        self._wake.succeed(_RELAY)
+        self._kernel.wake(self._wake, _RELAY)
 
     def _expire(self, gen: int) -> None:
         """The timer of generation ``gen`` expires now (stale generations are ignored)."""
@@ -159,7 +164,7 @@ class Agent:
             self._wave = (self.index, now)
             if rec is not None:
                 rec.event(now, self.index, "initiate", self._wave)
-            self._wake.succeed(_INITIATE)
+            self._kernel.wake(self._wake, _INITIATE)
             return
         rule = self.sim.params.expiry
         if rule == "defer":
@@ -173,7 +178,7 @@ class Agent:
         if rule == "skip":
             if rec is not None:
                 rec.event(now, self.index, "skipped", self._wave)
-            self._wake.succeed(_INITIATE)
+            self._kernel.wake(self._wake, _INITIATE)
             return
         # literal: initiate anyway. Active already: both blocks run, one broadcast.
         self._kernel.n_initiations += 1
@@ -184,7 +189,7 @@ class Agent:
             self._wave = (self.index, now)
         if rec is not None:
             rec.event(now, self.index, "initiate", (self.index, now))
-        self._wake.succeed(_INITIATE)
+        self._kernel.wake(self._wake, _INITIATE)
 
     def _broadcast(self, now: float) -> None:
         """Send the ping of this activation and become refractory."""

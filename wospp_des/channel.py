@@ -155,7 +155,7 @@ class Ping:
     the angle (radians, counter-clockwise from +x) from the receiver to the sender at
     broadcast time, after noise and quantisation; ``None`` when the graph has no
     positions or the primitive does not use direction. ``payload`` is ``None`` for
-    1-bit primitives.
+    1-bit primitives. Treat pings as read-only: one object may be shared.
     """
 
     __slots__ = ("bearing", "payload")
@@ -166,6 +166,10 @@ class Ping:
 
     def __repr__(self) -> str:
         return f"Ping(bearing={self.bearing!r}, payload={self.payload!r})"
+
+
+#: The ping seen by code blocks that use neither direction nor payload (shared).
+_BLANK = Ping(None, None)
 
 
 class Channel:
@@ -230,6 +234,7 @@ class Channel:
             self.x = self.y = None
         self.n_sent = 0
         self.n_lost = 0
+        self._payloads = False
         self._sector = 2.0 * math.pi / spec.sectors if spec.sectors else 0.0
 
     @staticmethod
@@ -257,7 +262,9 @@ class Channel:
         x = self.x[sender] if self.x is not None else None
         y = self.y[sender] if self.y is not None else None
         ping = (sender, wave, x, y, payload)
-        targets = self.out[sender]
+        if payload is not None:
+            self._payloads = True
+        targets = self.targets(sender)
         self.n_sent += len(targets)
         if not targets:
             return
@@ -279,10 +286,19 @@ class Channel:
             return
         self._transmit_general(sender, now, ping, targets)
 
+    def targets(self, sender: int) -> list[int]:
+        """Indices of the agents a broadcast of ``sender`` reaches now (its out-neighbours).
+
+        Subclasses override this (the mobile channel answers from current positions);
+        they then set ``_out_arr`` to ``None`` so keyed draws use the returned list.
+        """
+        return self.out[sender]
+
     def _transmit_general(self, sender: int, now: float, ping: tuple, targets: list[int]) -> None:
         keys = self.keys
         tkey = keyed.time_key(now)
-        arr = self._out_arr[sender]
+        out_arr = self._out_arr
+        arr = out_arr[sender] if out_arr is not None else np.array(targets, dtype=np.uint64)
         ploss = self._ploss[sender] if self._ploss is not None else self.spec.p_loss
         if self._ploss is not None or ploss > 0.0:
             lost = (keyed.uniform_array(keys.loss, (sender, tkey), arr) < ploss).tolist()
@@ -316,7 +332,9 @@ class Channel:
                 if rec is not None:
                     rec.ping_event(arrival, r, "busy", sender, wave)
                 continue
-            dl = kernel.instant(arrival).deliveries
+            inst = kernel.instant(arrival)
+            inst.mixed = True
+            dl = inst.deliveries
             lst = dl.get(r)
             if lst is None:
                 dl[r] = [ping]
@@ -340,6 +358,8 @@ class Channel:
         """The :class:`Ping` objects a code block sees for the raw pings it heard."""
         if direction:
             return [Ping(self.bearing(receiver, p, now), p[4]) for p in raw]
+        if not self._payloads:
+            return [_BLANK] * len(raw)
         return [Ping(None, p[4]) for p in raw]
 
     def move(self, agent: int, x: float, y: float) -> None:

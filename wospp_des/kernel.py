@@ -41,12 +41,14 @@ class Instant:
     broadcast and shared by all its receivers.
     """
 
-    __slots__ = ("broadcasts", "deliveries", "time")
+    __slots__ = ("broadcasts", "deliveries", "mixed", "time")
 
     def __init__(self, time: float) -> None:
         self.time = time
         self.broadcasts: list[Any] = []
         self.deliveries: dict[int, list[tuple]] = {}
+        #: True once pings sent at different times (or out of sender order) arrive here.
+        self.mixed = False
 
 
 def at(env: simpy.Environment, delay: float, priority: int, callback: Callable) -> simpy.Event:
@@ -63,6 +65,10 @@ def at(env: simpy.Environment, delay: float, priority: int, callback: Callable) 
     return ev
 
 
+def _index(agent: Any) -> int:
+    return agent.index
+
+
 class Kernel:
     """Owns the clock and the per-instant buckets of one simulation.
 
@@ -77,6 +83,8 @@ class Kernel:
         self._instants: dict[float, Instant] = {}
         self._timers: dict[float, list[tuple[Any, int]]] = {}
         self.current: Instant | None = None
+        self._bc_time = -1.0
+        self._bc_list: list[Any] = []
         self.agents: list[Any] = []
         self.n_instants = 0
         self.n_initiations = 0
@@ -95,6 +103,19 @@ class Kernel:
             at(self.env, time - self.env.now, PRIO_DELIVER, self._deliver_phase)
         return inst
 
+    def schedule_broadcast(self, time: float, agent: Any) -> None:
+        """Queue ``agent``'s broadcast for ``time`` (the bucket of the last call is cached)."""
+        if time != self._bc_time:
+            self._bc_time = time
+            self._bc_list = self.instant(time).broadcasts
+        self._bc_list.append(agent)
+
+    def wake(self, event: simpy.Event, cause: int) -> None:
+        """Trigger an agent's wake-up event now (``event.succeed(cause)`` without checks)."""
+        event._ok = True
+        event._value = cause
+        self.env.schedule(event, PRIO_DELIVER)
+
     def add_timer(self, time: float, agent: Any, gen: int) -> None:
         """Register that ``agent``'s timer (generation ``gen``) expires at ``time``."""
         lst = self._timers.get(time)
@@ -109,11 +130,18 @@ class Kernel:
         inst = self._instants.pop(now)
         self.current = inst
         self.n_instants += 1
-        for agent in inst.broadcasts:
+        # Broadcasts go out in agent-index order, so each receiver's pings of this
+        # instant arrive sorted by sender: the canonical order, whatever the order in
+        # which the agents were scheduled.
+        bl = inst.broadcasts
+        if len(bl) > 1:
+            bl.sort(key=_index)
+        for agent in bl:
             agent._broadcast(now)
         agents = self.agents
+        ordered = not inst.mixed
         for receiver, pings in inst.deliveries.items():
-            agents[receiver]._hear(pings)
+            agents[receiver]._hear(pings, now, ordered)
         self.current = None
 
     def _timer_phase(self, _event: simpy.Event) -> None:
