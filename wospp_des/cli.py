@@ -1,0 +1,264 @@
+"""The ``wospp`` command line.
+
+Verbs are added by ``register_cli(subparsers)`` functions: this module registers
+``run``; the topology and analysis subsystems register theirs
+(:data:`EXTENSIONS`, skipped while a module does not exist). Each verb's parser sets
+``handler``, a function of the parsed arguments returning the exit status.
+
+Exit status: 0 success; 1 internal error, or some runs of a sweep failed (they are
+recorded with status ``failed``); 2 invalid input (config, topology, options), with a
+message naming the file, line and key, never a traceback; 130 interrupted.
+
+Also runnable as ``python -m wospp_des.cli``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import math
+import sys
+import traceback
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from wospp_des.errors import ConfigError
+
+__all__ = ["EXTENSIONS", "build_parser", "format_plan", "format_summary", "main", "register_cli"]
+
+#: Modules whose ``register_cli(subparsers)`` adds further verbs, if they exist.
+EXTENSIONS = ("wospp_des.topology.cli", "wospp_des.analysis.cli")
+
+_BOOKKEEPING = (
+    "run_id",
+    "replicate",
+    "seed",
+    "status",
+    "error",
+    "wall_s",
+    "version",
+    "config_hash",
+)
+
+
+def register_cli(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Add the ``run`` verb to a CLI's subparsers.
+
+    Parameters
+    ----------
+    subparsers
+        The object returned by :meth:`argparse.ArgumentParser.add_subparsers`.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The ``run`` parser; it sets ``handler`` to :func:`run_command`.
+    """
+    p = subparsers.add_parser(
+        "run",
+        help="run an experiment config (one run or a sweep) into a results directory",
+        description=(
+            "Validate CONFIG, then run every run of its sweep that DIR does not hold yet "
+            "and write DIR/runs.parquet, DIR/metrics.parquet (and DIR/traces.parquet). "
+            "Rerunning the same command resumes an interrupted sweep."
+        ),
+    )
+    p.add_argument("config", metavar="CONFIG", type=Path, help="experiment config (TOML)")
+    p.add_argument(
+        "--out",
+        metavar="DIR",
+        type=Path,
+        default=None,
+        help="results directory (default: results/<experiment name>)",
+    )
+    p.add_argument("--workers", type=int, default=None, help="parallel runs (default: all cores)")
+    p.add_argument(
+        "--executor",
+        choices=("local", "dask"),
+        default="local",
+        help="local processes (default) or a Dask distributed cluster",
+    )
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        default=None,
+        help="Dask scheduler address (with --executor dask; default: start a local cluster)",
+    )
+    p.add_argument("--dry-run", action="store_true", help="validate and list the runs, run nothing")
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="replace another config's results in DIR (removes only its result files)",
+    )
+    p.add_argument(
+        "--retry-failed", action="store_true", help="redo runs stored with status 'failed'"
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--debug",
+        action="store_true",
+        default=argparse.SUPPRESS,
+        help="show the traceback of internal errors",
+    )
+    p.set_defaults(handler=run_command)
+    return p
+
+
+def _cell(value: Any) -> str:
+    if isinstance(value, float):
+        return "nan" if math.isnan(value) else f"{value:.6g}"
+    return str(value)
+
+
+def format_plan(experiment: Any) -> str:
+    """The dry-run listing: one line per run and the count.
+
+    Parameters
+    ----------
+    experiment
+        A :class:`wospp_des.config.Experiment`.
+    """
+    keys = list(experiment.sweep_keys)
+    header = ["run_id", "replicate", "seed", *keys]
+    rows = []
+    for spec in experiment.runs():
+        rows.append(
+            [spec.run_id, str(spec.replicate), str(spec.seed)]
+            + [_cell(spec.columns.get(k)) for k in keys]
+        )
+    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(header)]
+    lines = [
+        f"experiment {experiment.name!r} (config_hash {experiment.config_hash}): "
+        f"{len(experiment.points)} point(s) x {len(experiment.replicates)} seed(s)",
+        "  ".join(h.ljust(w) for h, w in zip(header, widths, strict=True)).rstrip(),
+    ]
+    lines += ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip() for r in rows]
+    lines.append(f"{experiment.n_runs} run(s)")
+    return "\n".join(lines)
+
+
+def format_summary(row: Mapping[str, Any]) -> str:
+    """A single run's ``runs`` row as a two-column table (summary metrics first)."""
+    params = [k for k in row if "." in k or k == "primitive"]
+    metrics = [k for k in row if k not in params and k not in _BOOKKEEPING]
+    keys = [*metrics, "status", "error", "seed", "wall_s"]
+    keys = [k for k in keys if k in row and not (k == "error" and row[k] is None)]
+    width = max(len(k) for k in keys)
+    return "\n".join(f"{k.ljust(width)}  {_cell(row[k])}" for k in keys)
+
+
+def run_command(args: argparse.Namespace) -> int:
+    """``wospp run``: validate, then run (or list, with ``--dry-run``) an experiment.
+
+    Returns
+    -------
+    int
+        0 if every run is ok; 1 if some runs failed (a message on standard error says
+        how many and where to look).
+
+    Raises
+    ------
+    ConfigError
+        Invalid config, options or results directory.
+    """
+    from wospp_des.config import load_config
+    from wospp_des.runner import run_experiment
+
+    experiment = load_config(args.config)
+    if args.dry_run:
+        print(format_plan(experiment))
+        return 0
+    out = args.out if args.out is not None else Path.cwd() / "results" / experiment.name
+    report = run_experiment(
+        experiment,
+        out,
+        workers=args.workers,
+        executor=args.executor,
+        scheduler=args.scheduler,
+        force=args.force,
+        retry_failed=args.retry_failed,
+        progress=not args.no_progress,
+    )
+    if report.single is not None:
+        print(format_summary(report.single))
+    print(
+        f"{out}: {report.total} run(s): {report.done} done now, "
+        f"{report.skipped} already there, {report.failed} failed"
+    )
+    if report.failed:
+        print(
+            f"wospp: {report.failed} of {report.done} run(s) failed; see the 'status' and "
+            f"'error' columns of {out / 'runs.parquet'} (rerun with --retry-failed to redo them)",
+            file=sys.stderr,
+        )
+        return 1
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``wospp`` parser with ``run`` and every available extension verb."""
+    parser = argparse.ArgumentParser(
+        prog="wospp", description="WOSPP discrete-event simulation: experiments and tools."
+    )
+    parser.add_argument(
+        "--debug", action="store_true", help="show the traceback of internal errors"
+    )
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
+    register_cli(subparsers)
+    for name in EXTENSIONS:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name is not None and name.startswith(exc.name):
+                continue  # that subsystem is not there (yet)
+            raise
+        module.register_cli(subparsers)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``wospp``.
+
+    Parameters
+    ----------
+    argv
+        Arguments without the program name (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The exit status (see the module docstring).
+    """
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help or a usage error (argparse prints it)
+        return int(exc.code or 0)
+    handler = getattr(args, "handler", None)
+    if handler is None:
+        parser.print_help(sys.stderr)
+        return 2
+    debug = bool(getattr(args, "debug", False))
+    try:
+        return int(handler(args))
+    except ConfigError as exc:
+        print(f"wospp: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("wospp: interrupted; rerun the same command to resume", file=sys.stderr)
+        return 130
+    except Exception as exc:
+        if debug:
+            traceback.print_exc()
+        else:
+            print(
+                f"wospp: internal error: {type(exc).__name__}: {exc} "
+                "(rerun with --debug for the traceback)",
+                file=sys.stderr,
+            )
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,355 @@
+"""Run an experiment: one run as a pure function, many runs on local processes or Dask.
+
+:func:`run_one` turns a :class:`~wospp_des.config.RunSpec` into a :class:`RunOutput`
+(the ``runs`` row, the metric series and the trace); it depends on nothing but its
+argument, so results are identical bit for bit whatever executes it. An exception
+inside the run becomes a ``failed`` row with the error text; it never stops a sweep.
+
+:func:`run_experiment` skips the runs already in the results directory, hands the rest
+to an executor -- in-process (one worker), a :class:`~concurrent.futures.ProcessPoolExecutor`
+(spawned processes) or a Dask distributed cluster -- with a bounded number of runs in
+flight, and writes each output as soon as it arrives, then drops it: the driver never
+holds more than a few runs' results.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing
+import os
+import sys
+import time
+import traceback
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from wospp_des.config import Experiment, RunSpec, build_simulation
+from wospp_des.errors import ConfigError
+from wospp_des.store import BOOKKEEPING_TYPES, ResultStore, column_types
+
+__all__ = [
+    "EXECUTORS",
+    "RunOutput",
+    "SweepReport",
+    "default_workers",
+    "run_experiment",
+    "run_one",
+]
+
+#: Executors :func:`run_experiment` knows.
+EXECUTORS = ("local", "dask")
+
+
+@dataclass
+class RunOutput:
+    """What one run gives back to the driver.
+
+    Attributes
+    ----------
+    run_id
+        The run's id.
+    row
+        Its ``runs`` row: bookkeeping, parameters and summary metrics.
+    metrics
+        ``run_id, time, metric, value`` (None for a failed run).
+    trace
+        The trace with a leading ``run_id`` column (None if off or failed).
+    """
+
+    run_id: str
+    row: dict[str, Any]
+    metrics: pd.DataFrame | None
+    trace: pd.DataFrame | None
+
+    @property
+    def ok(self) -> bool:
+        """True if the run finished without an exception."""
+        return self.row["status"] == "ok"
+
+
+@dataclass
+class SweepReport:
+    """What :func:`run_experiment` did.
+
+    Attributes
+    ----------
+    out
+        The results directory.
+    total
+        Runs in the experiment.
+    skipped
+        Runs already in the directory (not redone).
+    done
+        Runs done now.
+    failed
+        Runs done now whose status is ``failed``.
+    single
+        The ``runs`` row when the experiment is a single run, else None.
+    """
+
+    out: Path
+    total: int
+    skipped: int = 0
+    done: int = 0
+    failed: int = 0
+    single: dict[str, Any] | None = None
+    failed_ids: list[str] = field(default_factory=list)
+
+
+def _describe(exc: BaseException) -> str:
+    """``Type: message (at file:line in function)`` for a run's error column."""
+    text = f"{type(exc).__name__}: {exc}"
+    frames = traceback.extract_tb(exc.__traceback__)
+    if frames:
+        last = frames[-1]
+        text += f" (at {Path(last.filename).name}:{last.lineno} in {last.name})"
+    return text
+
+
+def run_one(spec: RunSpec) -> RunOutput:
+    """Do one run: build its topology and simulation, run to the horizon, tabulate.
+
+    Parameters
+    ----------
+    spec
+        The run (from :meth:`Experiment.runs`).
+
+    Returns
+    -------
+    RunOutput
+        Status ``ok`` with the summary metrics, or ``failed`` with the error text if
+        anything raised inside the run. ``wall_s`` is the run's wall time (topology
+        included); everything else is a pure function of ``spec``.
+    """
+    from wospp_des import __version__
+
+    t0 = time.perf_counter()
+    row: dict[str, Any] = {
+        "run_id": spec.run_id,
+        "replicate": spec.replicate,
+        "seed": spec.seed,
+        "status": "ok",
+        "error": None,
+        "wall_s": 0.0,
+        "version": __version__,
+        "config_hash": spec.config_hash,
+        **spec.columns,
+    }
+    base_dir = Path(spec.base_dir) if spec.base_dir is not None else None
+    try:
+        sim, horizon = build_simulation(spec.config, spec.seed, base_dir=base_dir)
+        result = sim.run(horizon)
+    except Exception as exc:
+        row.update(status="failed", error=_describe(exc), wall_s=time.perf_counter() - t0)
+        return RunOutput(spec.run_id, row, None, None)
+    for key, value in result.summary.items():
+        row.setdefault(key, value)
+    metrics = result.metrics.astype({"time": "float64", "value": "float64"})
+    metrics.insert(0, "run_id", spec.run_id)
+    trace = None
+    if result.trace is not None:
+        trace = result.trace.copy()
+        trace.insert(0, "run_id", spec.run_id)
+    row["wall_s"] = time.perf_counter() - t0
+    return RunOutput(spec.run_id, row, metrics, trace)
+
+
+def default_workers() -> int:
+    """Number of cores this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+# -- executors ---------------------------------------------------------------------------
+def _windowed_local(
+    pool: cf.Executor, specs: Iterable[RunSpec], window: int
+) -> Iterator[RunOutput]:
+    """Outputs as they finish, with at most ``window`` runs submitted at a time."""
+    todo = iter(specs)
+    pending: set[cf.Future] = set()
+    for spec in todo:
+        pending.add(pool.submit(run_one, spec))
+        if len(pending) >= window:
+            break
+    while pending:
+        done, pending = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
+        for fut in done:
+            yield fut.result()
+            nxt = next(todo, None)
+            if nxt is not None:
+                pending.add(pool.submit(run_one, nxt))
+
+
+def _local(specs: Sequence[RunSpec], workers: int) -> Iterator[RunOutput]:
+    if workers == 1:
+        for spec in specs:
+            yield run_one(spec)
+        return
+    ctx = multiprocessing.get_context("spawn")
+    pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+    try:
+        yield from _windowed_local(pool, specs, 2 * workers)
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _dask(specs: Sequence[RunSpec], workers: int, scheduler: str | None) -> Iterator[RunOutput]:
+    try:
+        import distributed
+    except ImportError:
+        raise ConfigError(
+            "--executor dask needs the 'distributed' package (pip install 'wospp-des[dask]')"
+        ) from None
+    cluster = None
+    if scheduler is None:
+        cluster = distributed.LocalCluster(
+            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
+        )
+        client = distributed.Client(cluster)
+    else:
+        try:
+            client = distributed.Client(scheduler, timeout="20s")
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise ConfigError(f"--scheduler {scheduler}: cannot connect: {exc}") from None
+    try:
+        window = 2 * max(workers, sum(client.nthreads().values()) or 1)
+        todo = iter(specs)
+        queue = distributed.as_completed()
+
+        def submit(spec: RunSpec) -> None:
+            queue.add(client.submit(run_one, spec, key=f"wospp-run-{spec.run_id}", pure=False))
+
+        for spec in todo:
+            submit(spec)
+            if queue.count() >= window:
+                break
+        for fut in queue:
+            out = fut.result()
+            fut.release()
+            yield out
+            nxt = next(todo, None)
+            if nxt is not None:
+                submit(nxt)
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def _progress(total: int, initial: int, desc: str, enabled: bool) -> Any:
+    from tqdm import tqdm
+
+    return tqdm(
+        total=total,
+        initial=initial,
+        desc=desc,
+        unit="run",
+        file=sys.stderr,
+        disable=not enabled,
+        dynamic_ncols=True,
+    )
+
+
+def run_experiment(
+    experiment: Experiment,
+    out: str | Path,
+    *,
+    workers: int | None = None,
+    executor: str = "local",
+    scheduler: str | None = None,
+    force: bool = False,
+    retry_failed: bool = False,
+    progress: bool = True,
+    on_output: Callable[[RunOutput], None] | None = None,
+) -> SweepReport:
+    """Run the runs of ``experiment`` that ``out`` does not hold yet; store each one.
+
+    Parameters
+    ----------
+    experiment
+        A validated experiment (:func:`wospp_des.config.load_config`).
+    out
+        The results directory (see :mod:`wospp_des.store`).
+    workers
+        Parallel runs (default: all cores). 1 runs in this process.
+    executor
+        ``"local"`` (processes on this machine) or ``"dask"``.
+    scheduler
+        Address of a running Dask scheduler; without it ``"dask"`` starts a local
+        cluster of ``workers`` single-threaded processes.
+    force
+        Replace results of another config in ``out`` (see :meth:`ResultStore.open`).
+    retry_failed
+        Redo runs stored with status ``failed``.
+    progress
+        Show a progress bar on standard error.
+    on_output
+        Called with each output after it is stored (for tests and tools).
+
+    Returns
+    -------
+    SweepReport
+        Counts of runs skipped, done and failed.
+
+    Raises
+    ------
+    ConfigError
+        Bad executor, workers or scheduler, or ``out`` holds another config's results.
+    """
+    if executor not in EXECUTORS:
+        raise ConfigError(f"--executor must be one of {', '.join(EXECUTORS)}, got {executor!r}")
+    if scheduler is not None and executor != "dask":
+        raise ConfigError("--scheduler needs --executor dask")
+    if workers is None:
+        workers = default_workers()
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ConfigError(f"--workers must be an integer >= 1, got {workers!r}")
+    first = [p.columns for p in experiment.points]
+    types = column_types(first)
+    ordered = {k: types[k] for k in experiment.sweep_keys if k in types}
+    ordered.update({k: v for k, v in types.items() if k not in ordered})
+    for key in BOOKKEEPING_TYPES:
+        ordered.pop(key, None)
+    store = ResultStore.open(
+        out,
+        manifest=experiment.manifest(),
+        config_text=experiment.text,
+        run_types=ordered,
+        traces=any(p.config["output"].get("traces", False) for p in experiment.points),
+        force=force,
+    )
+    done_ids = store.completed(retry_failed=retry_failed)
+    specs = [s for s in experiment.runs() if s.run_id not in done_ids]
+    report = SweepReport(out=Path(out), total=experiment.n_runs)
+    report.skipped = report.total - len(specs)
+    if specs:
+        n = min(workers, len(specs))
+        outputs = _dask(specs, n, scheduler) if executor == "dask" else _local(specs, n)
+        bar = _progress(report.total, report.skipped, experiment.name, progress)
+        try:
+            for output in outputs:
+                store.write(output.run_id, output.row, output.metrics, output.trace)
+                report.done += 1
+                if not output.ok:
+                    report.failed += 1
+                    report.failed_ids.append(output.run_id)
+                    bar.set_postfix(failed=report.failed, refresh=False)
+                if on_output is not None:
+                    on_output(output)
+                if experiment.n_runs == 1:
+                    report.single = output.row
+                del output
+                bar.update(1)
+        finally:
+            bar.close()
+            if hasattr(outputs, "close"):
+                outputs.close()
+    if experiment.n_runs == 1 and report.single is None:
+        report.single = store.read_run(next(experiment.runs()).run_id)
+    return report
