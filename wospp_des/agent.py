@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING, Any
 import simpy
 
 from wospp_des import rng as keyed
+from wospp_des.channel import BLANK_PING
 from wospp_des.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -106,6 +107,7 @@ class Agent:
         """Wait to be woken, run the matching code block, schedule the broadcast."""
         env = self.env
         prim = self.primitive
+        channel = self._channel
         direction = prim.needs_direction
         while True:
             cause = yield self._wake
@@ -113,7 +115,10 @@ class Agent:
             if cause == _RELAY:
                 raw = self._raw
                 self._raw = None
-                prim.relay(self, self._channel.pings(self.index, raw, env.now, direction))
+                if direction or channel._payloads:
+                    prim.relay(self, channel.pings(self.index, raw, env.now, direction))
+                else:
+                    prim.relay(self, [BLANK_PING] * len(raw))
             else:
                 prim.initiate(self)
             if self._active and not self._bpending:

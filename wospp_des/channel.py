@@ -26,7 +26,14 @@ import numpy as np
 from wospp_des import rng as keyed
 from wospp_des.errors import ConfigError
 
-__all__ = ["DELAY_DISTRIBUTIONS", "Channel", "ChannelSpec", "DelayDistribution", "Ping"]
+__all__ = [
+    "BLANK_PING",
+    "DELAY_DISTRIBUTIONS",
+    "Channel",
+    "ChannelSpec",
+    "DelayDistribution",
+    "Ping",
+]
 
 DELAY_DISTRIBUTIONS = ("uniform", "uniform_int", "exponential")
 
@@ -169,7 +176,7 @@ class Ping:
 
 
 #: The ping seen by code blocks that use neither direction nor payload (shared).
-_BLANK = Ping(None, None)
+BLANK_PING = Ping(None, None)
 
 
 class Channel:
@@ -234,6 +241,8 @@ class Channel:
             self.x = self.y = None
         self.n_sent = 0
         self.n_lost = 0
+        self._dl_time = -1.0
+        self._dl: dict[int, list[tuple]] = {}
         self._payloads = False
         self._sector = 2.0 * math.pi / spec.sectors if spec.sectors else 0.0
 
@@ -264,7 +273,8 @@ class Channel:
         ping = (sender, wave, x, y, payload)
         if payload is not None:
             self._payloads = True
-        targets = self.targets(sender)
+        # the static channel's targets are its adjacency lists (no method call)
+        targets = self.out[sender] if self._out_arr is not None else self.targets(sender)
         self.n_sent += len(targets)
         if not targets:
             return
@@ -272,7 +282,10 @@ class Channel:
         rec = self.recorder
         if self._fast:
             arrival = now + self._d0
-            dl = self.kernel.instant(arrival).deliveries
+            if arrival != self._dl_time:  # every broadcast of an instant shares one bucket
+                self._dl_time = arrival
+                self._dl = self.kernel.instant(arrival).deliveries
+            dl = self._dl
             for r in targets:
                 if busy[r] > arrival:
                     if rec is not None:
@@ -359,7 +372,7 @@ class Channel:
         if direction:
             return [Ping(self.bearing(receiver, p, now), p[4]) for p in raw]
         if not self._payloads:
-            return [_BLANK] * len(raw)
+            return [BLANK_PING] * len(raw)
         return [Ping(None, p[4]) for p in raw]
 
     def move(self, agent: int, x: float, y: float) -> None:
