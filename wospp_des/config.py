@@ -525,12 +525,18 @@ class _Lines:
                 line = self.keys.get((section, ".".join(parts[:n])))
                 if line is not None:
                     return line
+        if key is not None and f"{section}.{key}" in self.headers:
+            return self.headers[f"{section}.{key}"]
         if section in self.headers:
             return self.headers[section]
         return self.keys.get(("", section))
 
-    def find_after(self, start: int | None, key: str) -> int | None:
-        """First line at or after ``start`` that assigns ``key`` (inline tables included)."""
+    def find_after(self, start: int | None, key: str, skip: int = 0) -> int | None:
+        """Line of the ``skip``-th assignment of ``key`` at or after line ``start``.
+
+        Inline tables count (``{ "params.t_ref" = 3 }``), so with one point per line
+        ``skip`` = the number of earlier points setting ``key`` finds a point's line.
+        """
         if start is None:
             return None
         pattern = re.compile(
@@ -538,7 +544,9 @@ class _Lines:
         )
         for no in range(start, len(self.lines) + 1):
             if pattern.search(self.lines[no - 1]):
-                return no
+                if skip == 0:
+                    return no
+                skip -= 1
         return None
 
 
@@ -552,6 +560,7 @@ class _Validator:
         self.lines = _Lines(text)
         self.base_dir = path.parent.resolve() if path is not None else None
         self.grid: dict[str, list[Any]] = {}
+        self.entries: list[dict[str, Any]] = []
 
     # errors
     def fail(self, message: str, line: int | None) -> ConfigError:
@@ -602,7 +611,7 @@ class _Validator:
         if "kind" not in base["topology"]:
             raise self.at("topology", None, "kind is missing (for instance 'random_disc')")
         grid, entries = self.check_sweep(raw.get("sweep", {}))
-        self.grid = grid
+        self.grid, self.entries = grid, entries
         points = self.expand(base, grid, entries)
         config_hash = self.config_hash(base, grid, entries)
         sweep_keys: dict[str, None] = {}
@@ -716,8 +725,9 @@ class _Validator:
                     line,
                 )
             for key in entry:
+                skip = sum(1 for e in values[:i] if isinstance(e, dict) and key in e)
                 self.check_sweep_key(
-                    key, self.lines.find_after(line, key) or line, f"sweep.points[{i}]"
+                    key, self.lines.find_after(line, key, skip) or line, f"sweep.points[{i}]"
                 )
             text = canonical_json(entry)
             if text in seen:
@@ -765,12 +775,10 @@ class _Validator:
                     f"{', '.join(CHANNEL_KEYS)}",
                     line,
                 )
-        elif section == "params":
-            if len(rest) != 1:
-                raise self.fail(f"{prefix} names nothing: params keys are not tables", line)
-            # Options depend on the point's primitive: checked per point, see _check_params.
-        elif section == "topology" and not rest:
-            pass
+        elif section == "params" and len(rest) != 1:
+            raise self.fail(f"{prefix} names nothing: params keys are not tables", line)
+        # Option names depend on the point's primitive, and topology parameters on the
+        # point's kind: both are checked per point (check_point).
 
     def expand(
         self,
@@ -782,10 +790,10 @@ class _Validator:
         combos = [dict(zip(keys, c, strict=True)) for c in itertools.product(*grid.values())]
         points = []
         graphs: dict[str, nx.Graph] = {}
-        for entry in entries or [{}]:
+        for index, entry in enumerate(entries or [{}]):
             for combo in combos:
                 values = {**entry, **combo}
-                points.append(self.point(base, values, graphs, bool(entry)))
+                points.append(self.point(base, values, graphs, index if entries else None))
         return points
 
     def point(
@@ -793,18 +801,18 @@ class _Validator:
         base: dict[str, dict[str, Any]],
         values: dict[str, Any],
         graphs: dict[str, nx.Graph],
-        from_points: bool,
+        entry: int | None,
     ) -> Point:
         config = {s: json.loads(json.dumps(t)) for s, t in base.items()}
         for key, value in values.items():
-            self.apply(config, key, value, from_points)
+            self.apply(config, key, value, entry)
         try:
             self.check_point(config, values, graphs)
         except ConfigError as exc:
-            raise self.point_error(exc, values, from_points) from None
+            raise self.point_error(exc, values, entry) from None
         return Point(values=dict(values), config=config, columns=self.columns(config))
 
-    def apply(self, config: dict[str, Any], key: str, value: Any, from_points: bool) -> None:
+    def apply(self, config: dict[str, Any], key: str, value: Any, entry: int | None) -> None:
         parts = key.split(".")
         node = config
         for i, part in enumerate(parts[:-1]):
@@ -813,27 +821,29 @@ class _Validator:
                 child = node[part] = {}
             if not isinstance(child, dict):
                 inside = ".".join(parts[: i + 1])
-                raise self.sweep_error(key, f"{inside} is not a table", from_points)
+                raise self.sweep_error(key, f"{inside} is not a table", entry)
             node = child
         if len(parts) == 1 and not isinstance(value, dict):
             raise self.sweep_error(
                 key,
                 f"replaces the whole [{key}] table, so its values must be tables, got {value!r}",
-                from_points,
+                entry,
             )
         node[parts[-1]] = value
 
-    def sweep_line(self, key: str, from_points: bool) -> int | None:
-        if from_points:
-            start = self.lines.find("sweep", "points")
-            return self.lines.find_after(start, key) or start
-        return self.lines.find("sweep", key)
+    def sweep_line(self, key: str, entry: int | None) -> int | None:
+        """Line where ``key`` is swept: its grid line, or the line of points[entry]."""
+        if entry is None or key in self.grid:
+            return self.lines.find("sweep", key)
+        start = self.lines.find("sweep", "points")
+        skip = sum(1 for e in self.entries[:entry] if key in e)
+        return self.lines.find_after(start, key, skip) or start
 
-    def sweep_error(self, key: str, message: str, from_points: bool) -> ConfigError:
-        return self.fail(f"sweep: {key!r} {message}", self.sweep_line(key, from_points))
+    def sweep_error(self, key: str, message: str, entry: int | None) -> ConfigError:
+        return self.fail(f"sweep: {key!r} {message}", self.sweep_line(key, entry))
 
     def point_error(
-        self, exc: ConfigError, values: dict[str, Any], from_points: bool
+        self, exc: ConfigError, values: dict[str, Any], entry: int | None
     ) -> ConfigError:
         """Re-raise a point's error with the file, the line and the point."""
         message = str(exc)
@@ -843,7 +853,7 @@ class _Validator:
             dotted = m.group(0)
             swept = [k for k in values if dotted == k or dotted.startswith(k + ".")]
             if swept:
-                line = self.sweep_line(swept[0], from_points and swept[0] not in self.grid)
+                line = self.sweep_line(swept[0], entry)
             else:
                 line = self.lines.find(m.group(1), m.group(2))
         if not values:

@@ -1,0 +1,403 @@
+"""Experiment configs: parsing, validation messages, sweep expansion, seeds."""
+
+from __future__ import annotations
+
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from wospp_des.config import (
+    canonical_json,
+    load_config,
+    parse_config,
+    primitive_class,
+    run_id,
+    run_seed,
+)
+from wospp_des.errors import ConfigError
+
+ROOT = Path(__file__).resolve().parents[1]
+EXPERIMENTS = ROOT / "experiments"
+HELPERS = Path(__file__).resolve().parent / "helpers"
+
+BASE = """\
+[experiment]
+name = "t"
+seeds = 2
+horizon = "2 tp_max"
+
+[primitive]
+name = "synchronization"
+
+[params]
+t_ref = 5
+tp_max = 20
+
+[topology]
+kind = "random_disc"
+n = 8
+radius = 1.0
+
+[channel]
+p_loss = 0.0
+"""
+
+
+def write(tmp_path: Path, text: str, name: str = "exp.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(textwrap.dedent(text), encoding="utf-8")
+    return path
+
+
+def error_of(tmp_path: Path, text: str) -> str:
+    path = write(tmp_path, text)
+    with pytest.raises(ConfigError) as info:
+        load_config(path)
+    return str(info.value)
+
+
+def line_of(text: str, needle: str) -> int:
+    return next(i for i, line in enumerate(text.splitlines(), 1) if needle in line)
+
+
+# -- parsing -----------------------------------------------------------------------------
+def test_base_config_parses(tmp_path):
+    exp = load_config(write(tmp_path, BASE))
+    assert exp.name == "t"
+    assert exp.replicates == (0, 1)
+    assert exp.root_seed == 0
+    assert exp.n_runs == 2
+    assert exp.sweep_keys == ()
+    (point,) = exp.points
+    assert point.values == {}
+    cols = point.columns
+    assert cols["primitive"] == "synchronization"
+    assert cols["params.t_ref"] == 5
+    assert cols["params.t_activate"] == 1  # default filled in
+    assert cols["params.threshold"] is None  # primitive option default
+    assert cols["topology.kind"] == "random_disc"
+    assert cols["channel.p_loss"] == 0.0
+    assert cols["channel.sectors"] == 0
+    assert cols["experiment.sample_every"] == 2  # engine default tp_max // 10
+
+
+def test_name_defaults_to_file_stem(tmp_path):
+    text = BASE.replace('name = "t"\n', "")
+    assert load_config(write(tmp_path, text, "my_study.toml")).name == "my_study"
+
+
+def test_seeds_list_gives_replicate_indices(tmp_path):
+    count = load_config(write(tmp_path, BASE.replace("seeds = 2", "seeds = 5"), "a.toml"))
+    listed = load_config(write(tmp_path, BASE.replace("seeds = 2", "seeds = [1, 4]"), "b.toml"))
+    seeds = {s.replicate: s.seed for s in count.runs()}
+    assert [(s.replicate, s.seed) for s in listed.runs()] == [(1, seeds[1]), (4, seeds[4])]
+
+
+def test_module_class_primitive(monkeypatch):
+    monkeypatch.syspath_prepend(str(HELPERS))
+    cls = primitive_class("wospp_failing_primitive:Exploding")
+    assert cls.__name__ == "Exploding"
+    with pytest.raises(ConfigError, match="cannot import module"):
+        primitive_class("no_such_module_xyz:Thing")
+    with pytest.raises(ConfigError, match="not a Primitive subclass"):
+        primitive_class("wospp_failing_primitive:Nope")
+
+
+# -- validation: one test per kind of error ----------------------------------------------
+def test_toml_syntax_error_names_file_and_line(tmp_path):
+    text = BASE.replace("t_ref = 5", "t_ref = = 5")
+    msg = error_of(tmp_path, text)
+    assert "exp.toml:" in msg and "not valid TOML" in msg
+    assert f":{line_of(text, 't_ref = = 5')}:" in msg
+
+
+def test_unknown_section(tmp_path):
+    text = BASE.replace("[channel]", "[chanel]")
+    msg = error_of(tmp_path, text)
+    assert f"exp.toml:{line_of(text, '[chanel]')}:" in msg
+    assert "chanel" in msg and "did you mean 'channel'" in msg
+
+
+def test_unknown_key_in_experiment(tmp_path):
+    text = BASE.replace("seeds = 2", "seeds = 2\nhorizn = 5")
+    msg = error_of(tmp_path, text)
+    assert f"exp.toml:{line_of(text, 'horizn')}: experiment.horizn" in msg
+    assert "did you mean 'horizon'" in msg
+
+
+def test_unknown_params_key(tmp_path):
+    text = BASE.replace("tp_max = 20", "tp_mx = 20")
+    msg = error_of(tmp_path, text)
+    assert f"exp.toml:{line_of(text, 'tp_mx')}: params.tp_mx" in msg
+    assert "did you mean 'tp_max'" in msg
+
+
+def test_unknown_channel_key(tmp_path):
+    text = BASE.replace("p_loss = 0.0", "ploss = 0.0")
+    msg = error_of(tmp_path, text)
+    assert f"exp.toml:{line_of(text, 'ploss')}: channel.ploss" in msg
+    assert "did you mean 'p_loss'" in msg
+
+
+def test_unknown_topology_parameter(tmp_path):
+    text = BASE.replace("radius = 1.0", "radios = 1.0")
+    msg = error_of(tmp_path, text)
+    assert f"exp.toml:{line_of(text, 'radios')}:" in msg
+    assert "topology.radios" in msg and "radius" in msg
+
+
+def test_wrong_type_of_seeds(tmp_path):
+    text = BASE.replace("seeds = 2", 'seeds = "ten"')
+    msg = error_of(tmp_path, text)
+    assert f"exp.toml:{line_of(text, 'seeds')}: experiment.seeds" in msg
+    assert "a string" in msg
+
+
+def test_wrong_type_of_param(tmp_path):
+    text = BASE.replace("t_ref = 5", 't_ref = "5"')
+    msg = error_of(tmp_path, text)
+    assert f"exp.toml:{line_of(text, 't_ref')}:" in msg and "params.t_ref" in msg
+
+
+def test_out_of_range_param(tmp_path):
+    text = BASE.replace("tp_max = 20", "tp_max = 0")
+    msg = error_of(tmp_path, text)
+    assert f"exp.toml:{line_of(text, 'tp_max = 0')}:" in msg
+    assert "params.tp_max must be >= 1" in msg
+
+
+def test_out_of_range_channel(tmp_path):
+    text = BASE.replace("p_loss = 0.0", "p_loss = 1.5")
+    msg = error_of(tmp_path, text)
+    assert f"exp.toml:{line_of(text, 'p_loss = 1.5')}:" in msg
+    assert "channel.p_loss must be a probability" in msg
+
+
+def test_bad_horizon(tmp_path):
+    text = BASE.replace('"2 tp_max"', '"two tp_max"')
+    msg = error_of(tmp_path, text)
+    assert f"exp.toml:{line_of(text, 'horizon')}:" in msg and "experiment.horizon" in msg
+
+
+def test_missing_horizon(tmp_path):
+    text = BASE.replace('horizon = "2 tp_max"\n', "")
+    msg = error_of(tmp_path, text)
+    assert f"exp.toml:{line_of(text, '[experiment]')}:" in msg and "horizon is missing" in msg
+
+
+def test_unknown_primitive(tmp_path):
+    text = BASE.replace('"synchronization"', '"synchronisation"')
+    msg = error_of(tmp_path, text)
+    assert f"exp.toml:{line_of(text, 'synchronisation')}: primitive.name" in msg
+    assert "did you mean 'synchronization'" in msg
+
+
+def test_sweep_key_naming_nothing(tmp_path):
+    text = BASE + '\n[sweep]\n"channel.ploss" = [0.0, 0.1]\n'
+    msg = error_of(tmp_path, text)
+    assert f"exp.toml:{line_of(text, 'channel.ploss')}:" in msg
+    assert "names nothing" in msg and "did you mean 'channel.p_loss'" in msg
+
+
+def test_sweep_key_in_unknown_section(tmp_path):
+    text = BASE + '\n[sweep]\n"param.t_ref" = [1, 2]\n'
+    msg = error_of(tmp_path, text)
+    assert f"exp.toml:{line_of(text, 'param.t_ref')}:" in msg
+    assert "names nothing" in msg and "did you mean 'params'" in msg
+
+
+def test_sweep_params_key_naming_nothing(tmp_path):
+    text = BASE + '\n[sweep]\n"params.tp_mx" = [10, 20]\n'
+    msg = error_of(tmp_path, text)
+    assert f"exp.toml:{line_of(text, 'params.tp_mx')}:" in msg
+    assert "params.tp_mx" in msg and "did you mean 'tp_max'" in msg
+
+
+def test_sweep_value_must_be_a_list(tmp_path):
+    text = BASE + '\n[sweep]\n"channel.p_loss" = 0.5\n'
+    msg = error_of(tmp_path, text)
+    line = line_of(text, "= 0.5")
+    assert f"exp.toml:{line}: sweep.channel.p_loss" in msg
+    assert "non-empty list" in msg
+
+
+def test_bad_swept_value_is_caught_before_running(tmp_path):
+    text = BASE + '\n[sweep]\n"channel.p_loss" = [0.1, 2.0]\n'
+    msg = error_of(tmp_path, text)
+    assert f"exp.toml:{line_of(text, '[0.1, 2.0]')}:" in msg
+    assert "channel.p_loss must be a probability" in msg
+    assert "sweep point channel.p_loss = 2" in msg
+
+
+def test_duplicate_sweep_value(tmp_path):
+    text = BASE + '\n[sweep]\n"channel.p_loss" = [0.1, 0.1]\n'
+    assert "twice" in error_of(tmp_path, text)
+
+
+def test_point_conflicting_with_grid(tmp_path):
+    text = BASE + '\n[sweep]\n"params.t_ref" = [1, 2]\npoints = [{ "params.t_ref" = 3 }]\n'
+    msg = error_of(tmp_path, text)
+    assert "both a grid key and set by a point" in msg
+    assert f"exp.toml:{line_of(text, 'points')}:" in msg
+
+
+def test_bad_value_in_points(tmp_path):
+    text = (
+        BASE + '\n[sweep]\npoints = [\n  { "params.t_ref" = 3 },\n  { "params.t_ref" = -1 },\n]\n'
+    )
+    msg = error_of(tmp_path, text)
+    assert f"exp.toml:{line_of(text, '-1')}:" in msg and "params.t_ref must be >= 0" in msg
+
+
+def test_unknown_option_of_swept_primitive(tmp_path):
+    text = (
+        BASE.replace("t_ref = 5", "t_ref = 5\nthreshold = 0.5")
+        + '\n[sweep]\n"primitive.name" = ["synchronization", "size_estimation"]\n'
+    )
+    msg = error_of(tmp_path, text)
+    assert "params.threshold: unknown key" in msg and "size_estimation" in msg
+
+
+# -- expansion ---------------------------------------------------------------------------
+def test_grid_expands_as_full_product_in_order(tmp_path):
+    text = BASE + '\n[sweep]\n"channel.p_loss" = [0.0, 0.5]\n"topology.n" = [5, 6, 7]\n'
+    exp = load_config(write(tmp_path, text))
+    assert exp.sweep_keys == ("channel.p_loss", "topology.n")
+    assert [p.values for p in exp.points] == [
+        {"channel.p_loss": a, "topology.n": b} for a in (0.0, 0.5) for b in (5, 6, 7)
+    ]
+    assert exp.n_runs == 12
+    assert exp.points[4].config["topology"]["n"] == 6
+    assert exp.points[4].columns["channel.p_loss"] == 0.5
+
+
+def test_points_combine_with_grid_and_tables_replace(tmp_path):
+    text = BASE + textwrap.dedent(
+        """
+        [sweep]
+        "channel.p_loss" = [0.0, 0.5]
+        topology = [{ kind = "random_disc", n = 5, radius = 1.0 }, { kind = "line", n = 4 }]
+        points = [
+            { "primitive.name" = "synchronization", "params.t_ref" = 3 },
+            { "primitive.name" = "leader_election", "params.t_ref" = 4 },
+        ]
+        """
+    )
+    exp = load_config(write(tmp_path, text))
+    assert len(exp.points) == 2 * 2 * 2
+    assert exp.sweep_keys[:2] == ("primitive", "params.t_ref")
+    assert {"topology.kind", "topology.n", "topology.radius", "channel.p_loss"} <= set(
+        exp.sweep_keys
+    )
+    line_point = next(p for p in exp.points if p.values["topology"]["kind"] == "line")
+    assert line_point.config["topology"] == {"kind": "line", "n": 4}
+    assert "topology.radius" not in line_point.columns
+    assert {p.columns["primitive"] for p in exp.points} == {
+        "synchronization",
+        "leader_election",
+    }
+
+
+def test_canonical_json_ignores_int_float_and_key_order():
+    assert canonical_json({"b": 1.0, "a": [0, 2.5]}) == canonical_json({"a": [0.0, 2.5], "b": 1})
+
+
+# -- seeds and ids -----------------------------------------------------------------------
+def _ids(exp):
+    return {(canonical_json(s.point), s.replicate): (s.run_id, s.seed) for s in exp.runs()}
+
+
+def test_seeds_stable_when_sweep_grows(tmp_path):
+    small = load_config(
+        write(tmp_path, BASE + '\n[sweep]\n"channel.p_loss" = [0.0, 0.2]\n', "a.toml")
+    )
+    big = load_config(
+        write(tmp_path, BASE + '\n[sweep]\n"channel.p_loss" = [0.0, 0.1, 0.2, 0.3]\n', "b.toml")
+    )
+    assert small.config_hash == big.config_hash
+    old, new = _ids(small), _ids(big)
+    assert old.items() <= new.items()
+    assert len(new) == 8
+
+
+def test_seeds_stable_when_seeds_grow(tmp_path):
+    text = BASE + '\n[sweep]\n"topology.n" = [5, 6]\n'
+    few = load_config(write(tmp_path, text, "a.toml"))
+    many = load_config(write(tmp_path, text.replace("seeds = 2", "seeds = 7"), "b.toml"))
+    assert few.config_hash == many.config_hash
+    assert _ids(few).items() <= _ids(many).items()
+    assert len({seed for _, seed in _ids(many).values()}) == 14
+
+
+def test_seed_and_hash_depend_on_what_matters(tmp_path):
+    a = load_config(write(tmp_path, BASE, "a.toml"))
+    b = load_config(write(tmp_path, BASE.replace("seeds = 2", "seeds = 2\nseed = 1"), "b.toml"))
+    c = load_config(write(tmp_path, BASE.replace("t_ref = 5", "t_ref = 6"), "c.toml"))
+    renamed = load_config(write(tmp_path, BASE.replace('name = "t"', 'name = "u"'), "d.toml"))
+    assert a.config_hash != b.config_hash != c.config_hash
+    assert renamed.config_hash == a.config_hash
+    assert [s.seed for s in a.runs()] != [s.seed for s in b.runs()]
+    # the root seed and the point decide the seed; the rest of the config does not
+    assert [s.seed for s in a.runs()] == [s.seed for s in c.runs()]
+    assert [s.run_id for s in a.runs()] != [s.run_id for s in c.runs()]
+
+
+def test_run_seed_and_id_are_fixed_functions():
+    assert run_seed(0, {}, 0) == run_seed(0, {}, 0)
+    assert run_seed(0, {"channel.p_loss": 0}, 0) == run_seed(0, {"channel.p_loss": 0.0}, 0)
+    assert run_seed(0, {}, 0) != run_seed(0, {}, 1)
+    assert 0 <= run_seed(123, {"x": 1}, 5) < 2**63
+    assert len(run_id("abc", {}, 0)) == 16
+
+
+def test_parse_config_without_file():
+    exp = parse_config(BASE)
+    assert exp.path is None and exp.n_runs == 2
+
+
+# -- shipped experiments -----------------------------------------------------------------
+SHIPPED = sorted(EXPERIMENTS.glob("*.toml"))
+
+
+def _needs_intel_lab(path: Path) -> bool:
+    return "intel_lab" in path.read_text(encoding="utf-8")
+
+
+def _has_intel_lab() -> bool:
+    try:
+        from wospp_des.topology import KINDS
+    except ImportError:
+        return False
+    return "intel_lab" in KINDS
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=[p.name for p in SHIPPED])
+def test_shipped_config_validates(path):
+    if _needs_intel_lab(path) and not _has_intel_lab():
+        pytest.skip("the topology package with the intel_lab dataset is not available")
+    exp = load_config(path)
+    assert exp.n_runs >= 1
+
+
+def test_shipped_configs_cover_the_paper():
+    names = {p.stem for p in SHIPPED}
+    assert {
+        "quickstart",
+        "fig04_leader_election",
+        "fig05_synchronization",
+        "fig08_size_estimation",
+        "fig09_size_estimation",
+        "resilience",
+    } <= names
+
+
+def test_figure_9_grid():
+    exp = load_config(EXPERIMENTS / "fig09_size_estimation.toml")
+    ns = sorted({p.columns["topology.n"] for p in exp.points})
+    tps = sorted({p.columns["params.tp_max"] for p in exp.points})
+    assert ns == list(range(10, 101, 10))
+    assert tps == list(range(100, 1501, 100))
+    assert {p.columns["topology.radius"] for p in exp.points} == {1.0}
+    assert {p.columns["params.t_ref"] for p in exp.points} == {5}
+    assert {p.columns["experiment.horizon"] for p in exp.points} == {"25 tp_max"}
