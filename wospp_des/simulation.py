@@ -7,9 +7,12 @@ of its inputs and seed.
 
 from __future__ import annotations
 
+import gc
 import math
 import re
 import time as _time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -46,6 +49,28 @@ def parse_horizon(horizon: int | float | str, tp_max: int) -> float:
     if not math.isfinite(horizon):
         raise ConfigError(f"experiment.horizon must be finite, got {horizon!r}")
     return horizon
+
+
+@contextmanager
+def _quiet_gc() -> Iterator[None]:
+    """Make Python's cyclic garbage collector rare while a run is in progress.
+
+    A run allocates millions of short-lived objects (events, ping tuples) that
+    reference counting frees, and creates no cycles of its own; but every allocation
+    burst triggers a collection that traverses all live agents. Freezing the objects
+    that exist at the start and raising the generation-0 threshold doubled throughput
+    at N = 100,000 (35k -> 71k relays per CPU second) and gained a third at N = 10,000.
+    The previous thresholds are restored afterwards; collection is never switched off,
+    so cycles a user's code block creates are still collected.
+    """
+    old = gc.get_threshold()
+    gc.freeze()
+    gc.set_threshold(100_000, 50, 100)
+    try:
+        yield
+    finally:
+        gc.set_threshold(*old)
+        gc.unfreeze()
 
 
 @dataclass
@@ -204,7 +229,8 @@ class Simulation:
         A simulation runs once; build a new one to run again.
         """
         self.start(until)
-        self.env.run(until=self._stop)
+        with _quiet_gc():
+            self.env.run(until=self._stop)
         return self.finish()
 
     def start(self, until: float | str) -> None:
