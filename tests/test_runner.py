@@ -309,3 +309,24 @@ def test_single_run_report_carries_the_row(tmp_path):
     assert report.single is not None and report.single["status"] == "ok"
     again = run_experiment(exp, tmp_path / "out", workers=1, progress=False)
     assert again.single["run_id"] == report.single["run_id"]
+
+
+def test_store_widens_column_types_across_parts(tmp_path):
+    import pyarrow as pa
+
+    from wospp_des.store import PartTable, frame_table, row_table
+
+    table = PartTable(tmp_path / "t.parquet", {"run_id": pa.string()})
+    table.write("b", row_table({"run_id": "b", "leader": None, "x": 1}))
+    table.write("a", row_table({"run_id": "a", "leader": 7, "x": 2.5}))
+    table.write("c", row_table({"run_id": "c", "leader": "node-3", "y": True}))
+    df = pd.read_parquet(tmp_path / "t.parquet").sort_values("run_id").reset_index(drop=True)
+    assert list(df.columns) == ["run_id", "leader", "x", "y"]
+    assert df["leader"][0] == "7" and pd.isna(df["leader"][1]) and df["leader"][2] == "node-3"
+    assert df["x"].dtype == "float64" and df["x"].tolist()[:2] == [2.5, 1.0]
+    # node ids Arrow cannot type as one scalar become JSON text
+    frame = pd.DataFrame({"agent": [(0, 1), (2, 3)], "event": pd.Categorical(["a", "b"])})
+    assert frame_table(frame).to_pylist() == [
+        {"agent": "[0, 1]", "event": "a"},
+        {"agent": "[2, 3]", "event": "b"},
+    ]

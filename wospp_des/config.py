@@ -18,6 +18,7 @@ Each run's seed is a pure function of the root seed, the point and the replicate
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import difflib
 import hashlib
@@ -111,7 +112,9 @@ def canonical_json(value: Any) -> str:
     str
         The same text for values that are equal as configs (``0`` and ``0.0`` included).
     """
-    return json.dumps(_canonical(value), sort_keys=True, separators=(",", ":"), ensure_ascii=False)
+    return json.dumps(
+        _canonical(value), sort_keys=True, separators=(",", ":"), ensure_ascii=False, default=str
+    )
 
 
 def _sha256(text: str) -> bytes:
@@ -803,13 +806,16 @@ class _Validator:
         graphs: dict[str, nx.Graph],
         entry: int | None,
     ) -> Point:
-        config = {s: json.loads(json.dumps(t)) for s, t in base.items()}
+        config = copy.deepcopy(base)
         for key, value in values.items():
-            self.apply(config, key, value, entry)
+            self.apply(config, key, copy.deepcopy(value), entry)
         try:
             self.check_point(config, values, graphs)
         except ConfigError as exc:
             raise self.point_error(exc, values, entry) from None
+        except (TypeError, ValueError) as exc:  # a constructor rejecting a value
+            bad = ConfigError(f"invalid value: {type(exc).__name__}: {exc}")
+            raise self.point_error(bad, values, entry) from None
         return Point(values=dict(values), config=config, columns=self.columns(config))
 
     def apply(self, config: dict[str, Any], key: str, value: Any, entry: int | None) -> None:
@@ -927,7 +933,7 @@ class _Validator:
         Swept keys themselves are included (adding a new sweep key changes the hash;
         adding values or points with the same keys does not), their base values are not.
         """
-        hashed = {s: json.loads(json.dumps(t)) for s, t in base.items()}
+        hashed = copy.deepcopy(base)
         hashed["experiment"].pop("name", None)
         hashed["experiment"].pop("seeds", None)
         swept = sorted(set(grid) | {k for e in entries for k in e})

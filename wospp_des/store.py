@@ -155,16 +155,29 @@ def row_table(row: Mapping[str, Any]) -> pa.Table:
     return pa.Table.from_arrays(arrays, names=names)
 
 
+def _column(series: pd.Series) -> pa.Array:
+    """One DataFrame column as an Arrow array of its lattice type.
+
+    Categoricals become strings; columns Arrow cannot type as one scalar type (tuples as
+    node ids, mixed ints and strings) become JSON text.
+    """
+    try:
+        array = pa.array(series, from_pandas=True)
+    except (pa.ArrowInvalid, pa.ArrowTypeError):
+        array = None
+    if array is not None and pa.types.is_dictionary(array.type):
+        return array.cast(pa.string())
+    if array is not None and (pa.types.is_string(array.type) or _kind(array.type) != pa.string()):
+        return array.cast(_kind(array.type))
+    values = [None if v is None or v is pd.NA or v != v else v for v in series.tolist()]
+    return pa.array([_cell(v, pa.string()) for v in values], type=pa.string())
+
+
 def frame_table(frame: pd.DataFrame) -> pa.Table:
     """An Arrow table from a DataFrame, each column cast to its lattice type, no metadata."""
-    table = pa.Table.from_pandas(frame, preserve_index=False)
-    fields = []
-    for f in table.schema:
-        target = _kind(f.type)
-        if pa.types.is_dictionary(f.type):
-            target = pa.string()
-        fields.append(pa.field(f.name, target))
-    return table.cast(pa.schema(fields)).replace_schema_metadata(None)
+    return pa.Table.from_arrays(
+        [_column(frame[name]) for name in frame.columns], names=[str(c) for c in frame.columns]
+    )
 
 
 # -- files -------------------------------------------------------------------------------
