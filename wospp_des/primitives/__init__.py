@@ -10,15 +10,23 @@ from typing import Any
 
 from wospp_des.errors import ConfigError
 from wospp_des.primitives.base import Primitive, did_you_mean
+from wospp_des.primitives.hop_count import HopCount
 from wospp_des.primitives.leader_election import LeaderElection
+from wospp_des.primitives.localize_object import LocalizeObject
+from wospp_des.primitives.periphery import Periphery
 from wospp_des.primitives.size_estimation import SizeEstimation
+from wospp_des.primitives.swarm_center import SwarmCenter
 from wospp_des.primitives.synchronization import Synchronization
 
 __all__ = [
     "REGISTRY",
+    "HopCount",
     "LeaderElection",
+    "LocalizeObject",
+    "Periphery",
     "Primitive",
     "SizeEstimation",
+    "SwarmCenter",
     "Synchronization",
     "get",
     "register",
@@ -37,6 +45,8 @@ def register(cls: type[Primitive]) -> type[Primitive]:
 
 
 for _cls in (Synchronization, SizeEstimation, LeaderElection):
+    register(_cls)
+for _cls in (LocalizeObject, SwarmCenter, Periphery, HopCount):
     register(_cls)
 
 

@@ -1,0 +1,151 @@
+"""Localising an object (paper section 5.3, Algorithm 4).
+
+Only agents that sense the object initiate waves. Every agent keeps a random timer;
+when it fires the agent draws a new one and, if it senses no object, goes back to
+inactive without a ping (``agent.go_silent()``: Algorithm 4's "state <- inactive").
+Agents that relay a ping record its direction; the estimate is the running average of
+the recorded directions (mean of unit vectors). Waves start at the object, so relayed
+pings arrive from the side of the object and the estimates point to it. Before the
+first ping an agent's estimate is a random direction (the paper's figure 6a).
+
+The object sits at ``object`` (``[x, y]``) or, by default, ``object_offset`` beyond
+the agent farthest from the centroid, on the ray from the centroid through it: at the
+swarm's edge (:func:`~wospp_des.primitives.spatial.farthest_point_object`). An agent
+senses it when their distance is at most ``sense_radius`` (default r = 1).
+
+Metrics (sampled) over the alive agents that do not sense the object (the sensing
+agents know where it is): ``angle_err_median_deg`` and ``angle_err_mean_deg``, the
+angular error of the estimate against the true bearing to the object, and
+``informed_frac`` (fraction that has recorded a direction). Summary: the last sample
+of each, ``n_sensing`` and the object's position ``object_x``, ``object_y``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pandas as pd
+
+from wospp_des.errors import ConfigError
+from wospp_des.primitives.spatial import angle_error, bearings_to, farthest_point_object
+from wospp_des.primitives.swarm_center import DirectionPrimitive
+
+if TYPE_CHECKING:
+    from wospp_des.agent import Agent
+    from wospp_des.channel import Ping
+    from wospp_des.simulation import Simulation
+
+__all__ = ["LocalizeObject", "object_errors"]
+
+
+def object_errors(
+    x: np.ndarray, y: np.ndarray, estimates: np.ndarray, obj: tuple[float, float]
+) -> np.ndarray:
+    """Angular errors (degrees) of ``estimates`` against the bearings to ``obj``.
+
+    Parameters
+    ----------
+    x, y
+        Agent positions.
+    estimates
+        Their estimates (radians), same order.
+    obj
+        Object position.
+    """
+    truth = bearings_to(x, y, obj[0], obj[1])
+    return np.degrees(angle_error(np.asarray(estimates, dtype=float), truth))
+
+
+class LocalizeObject(DirectionPrimitive):
+    """Algorithm 4: only agents near the object initiate; others average directions.
+
+    Options
+    -------
+    object
+        Object position ``[x, y]`` (units of r), or ``None`` for the default at the
+        swarm's edge.
+    object_offset
+        Distance beyond the farthest agent of the default object position (0.5).
+    sense_radius
+        Agents within this distance of the object sense it (1.0).
+    """
+
+    name = "localize_object"
+    options = {"object": None, "object_offset": 0.5, "sense_radius": 1.0}
+
+    def validate(self) -> None:
+        obj = self.opts["object"]
+        if obj is not None:
+            ok = (
+                isinstance(obj, list | tuple)
+                and len(obj) == 2
+                and all(isinstance(v, int | float) and not isinstance(v, bool) for v in obj)
+            )
+            if not ok:
+                raise ConfigError(f"primitive.object must be [x, y] numbers, got {obj!r}")
+        for key in ("object_offset", "sense_radius"):
+            v = self.opts[key]
+            if not isinstance(v, int | float) or isinstance(v, bool) or not v >= 0:
+                raise ConfigError(f"primitive.{key} must be a number >= 0, got {v!r}")
+
+    def begin(self, sim: Simulation) -> None:
+        super().begin(sim)
+        obj = self.opts["object"]
+        if obj is None:
+            obj = farthest_point_object(sim.channel.x, sim.channel.y, self.opts["object_offset"])
+        self.object = (float(obj[0]), float(obj[1]))
+
+    def senses(self, agent: Agent) -> bool:
+        """True if the agent is within ``sense_radius`` of the object."""
+        x, y = agent.pos
+        return math.hypot(x - self.object[0], y - self.object[1]) <= self.opts["sense_radius"]
+
+    def setup(self, agent: Agent) -> None:
+        agent.mem = self.fresh_state(agent)
+        agent.random_timer()
+
+    def initiate(self, agent: Agent) -> None:
+        agent.random_timer()
+        if not self.senses(agent):
+            agent.go_silent()
+
+    def relay(self, agent: Agent, pings: list[Ping]) -> None:
+        self.record_pings(agent, pings)
+
+    def _errors(self, sim: Simulation) -> np.ndarray:
+        idx, x, y = self.alive_positions(sim)
+        r = self.opts["sense_radius"]
+        far = np.hypot(x - self.object[0], y - self.object[1]) > r
+        return object_errors(x[far], y[far], self.estimates(sim)[idx[far]], self.object)
+
+    def _informed(self, sim: Simulation) -> float:
+        pool = [a for a in sim.agents if a.alive and not self.senses(a)]
+        return sum(1 for a in pool if a.mem.n_pings) / len(pool) if pool else math.nan
+
+    def sample(self, sim: Simulation) -> dict[str, float]:
+        self.remember(sim)
+        err = self._errors(sim)
+        return {
+            "angle_err_median_deg": float(np.median(err)) if err.size else math.nan,
+            "angle_err_mean_deg": float(err.mean()) if err.size else math.nan,
+            "informed_frac": self._informed(sim),
+        }
+
+    def summarize(self, sim: Simulation, metrics: pd.DataFrame) -> dict[str, Any]:
+        err = self._errors(sim)
+        return {
+            "angle_err_median_deg": float(np.median(err)) if err.size else math.nan,
+            "angle_err_mean_deg": float(err.mean()) if err.size else math.nan,
+            "informed_frac": self._informed(sim),
+            "n_sensing": sum(1 for a in sim.agents if a.alive and self.senses(a)),
+            "object_x": self.object[0],
+            "object_y": self.object[1],
+        }
+
+    def agent_table(self, sim: Simulation) -> dict[str, list]:
+        return {
+            **super().agent_table(sim),
+            "senses": [self.senses(a) for a in sim.agents],
+        }
