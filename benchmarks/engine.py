@@ -1,0 +1,169 @@
+"""Engine throughput: size estimation on random geometric graphs (mean degree ~10).
+
+For N = 1,000, 10,000 and 100,000 agents (t_ref = 5, tp_max = 1000) this prints wall
+time, relays per second, ping deliveries per second (pings put on links) and the peak
+memory of the process that ran the case, for
+
+* ``wospp-des``: the engine (bulk delivery, one wake-up event per agent and relay), and
+* ``naive``: a straightforward SimPy model of the same job that schedules one SimPy
+  event per neighbour per ping and waits on ``AnyOf(timer, ping)`` conditions,
+
+and the ratio of their relay rates on the same graph and horizon. Each case runs in a
+fresh process so peak memory is its own.
+
+Usage::
+
+    python benchmarks/engine.py            # the full table (several minutes)
+    python benchmarks/engine.py --quick    # small horizons, for a smoke run
+
+Run it on an otherwise idle machine; the figures are wall-clock.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import multiprocessing as mp
+import resource
+import time
+
+import numpy as np
+import simpy
+
+from wospp_des import Params, Simulation
+from wospp_des.topology.generators import geometric_graph
+
+T_REF = 5
+TP_MAX = 1000
+
+
+def make_graph(n: int, seed: int = 1):
+    """Random geometric graph in a square sized for mean degree ~10 (range 1)."""
+    side = math.sqrt(n * math.pi / 10.0)
+    pts = np.random.default_rng(seed).random((n, 2)) * side
+    return geometric_graph(pts, 1.0)
+
+
+def run_engine(n: int, horizon: float) -> dict:
+    g = make_graph(n)
+    sim = Simulation(
+        g, "size_estimation", params=Params(t_ref=T_REF, tp_max=TP_MAX), seed=1, sample_every=TP_MAX
+    )
+    t0 = time.perf_counter()
+    res = sim.run(horizon)
+    wall = time.perf_counter() - t0
+    return {"relays": res.summary["relays"], "pings": res.summary["pings_sent"], "wall": wall}
+
+
+def run_naive(n: int, horizon: float) -> dict:
+    """One SimPy event per neighbour per ping; AnyOf(timer, ping) per agent cycle."""
+    g = make_graph(n)
+    nbrs = [list(g.adj[v]) for v in range(n)]
+    env = simpy.Environment()
+    rng = np.random.default_rng(1)
+    ref_until = [0.0] * n
+    active = [False] * n
+    wake: list[simpy.Event | None] = [None] * n
+    stats = {"relays": 0, "pings": 0}
+
+    def deliver(receiver: int, _ev: simpy.Event) -> None:
+        ev = wake[receiver]
+        if (
+            ev is not None
+            and not ev.triggered
+            and not active[receiver]
+            and env.now >= ref_until[receiver]
+        ):
+            ev.succeed()
+
+    def agent(i: int):
+        count = 0
+        timer_at = env.now + int(rng.integers(1, TP_MAX + 1))
+        while True:
+            wake[i] = env.event()
+            timer = env.timeout(max(0.0, timer_at - env.now))
+            fired = yield wake[i] | timer
+            wake[i] = None
+            active[i] = True
+            if timer in fired and not wake_hit(fired, timer):
+                count = 0  # store the cycle's count (kept simple: the work, not the estimate)
+                timer_at = env.now + int(rng.integers(1, TP_MAX + 1))
+            else:
+                stats["relays"] += 1
+                count += 1
+            yield env.timeout(1)  # t_activate
+            active[i] = False
+            ref_until[i] = env.now + T_REF
+            for j in nbrs[i]:
+                ev = env.timeout(0)
+                ev.callbacks.append(lambda e, j=j: deliver(j, e))
+            stats["pings"] += len(nbrs[i])
+            yield env.timeout(T_REF)
+
+    def wake_hit(fired, timer) -> bool:
+        return any(ev is not timer for ev in fired)
+
+    for i in range(n):
+        env.process(agent(i))
+    t0 = time.perf_counter()
+    env.run(until=horizon)
+    return {**stats, "wall": time.perf_counter() - t0}
+
+
+def _case(kind: str, n: int, horizon: float, out: mp.Queue) -> None:
+    stats = (run_engine if kind == "engine" else run_naive)(n, horizon)
+    stats["peak_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    out.put(stats)
+
+
+def measure(kind: str, n: int, horizon: float) -> dict:
+    """Run one case in a fresh process (so its peak memory is its own)."""
+    ctx = mp.get_context("spawn")
+    q = ctx.Queue()
+    p = ctx.Process(target=_case, args=(kind, n, horizon, q))
+    p.start()
+    stats = q.get()
+    p.join()
+    return stats
+
+
+def row(label: str, n: int, horizon: float, s: dict) -> str:
+    return (
+        f"{label:<10} {n:>8} {horizon:>8.0f} {s['wall']:>8.2f} {s['relays']:>10} "
+        f"{s['relays'] / s['wall']:>11.0f} {s['pings'] / s['wall']:>12.0f} {s['peak_mb']:>8.0f}"
+    )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help="short horizons (smoke run)")
+    args = ap.parse_args()
+    scale = 0.1 if args.quick else 1.0
+    # (N, engine horizon, naive horizon): the naive model is slow, so it runs a shorter
+    # horizon; the ratio compares both on the naive horizon.
+    cases = [
+        (1000, 5 * TP_MAX, 2 * TP_MAX),
+        (10000, 5 * TP_MAX, 0.5 * TP_MAX),
+        (100000, 0.5 * TP_MAX, 0.05 * TP_MAX),
+    ]
+    print("size estimation, t_ref=5, tp_max=1000, random geometric graph, mean degree ~10")
+    print("the N=100,000 case runs 0.5 tp_max (engine) and 0.05 tp_max (naive), not 5 tp_max")
+    hdr = f"{'model':<10} {'N':>8} {'horizon':>8} {'wall s':>8} {'relays':>10} {'relays/s':>11} {'pings/s':>12} {'peak MB':>8}"
+    print(hdr)
+    for n, h_engine, h_naive in cases:
+        h_engine, h_naive = h_engine * scale, h_naive * scale
+        e = measure("engine", n, h_engine)
+        print(row("wospp-des", n, h_engine, e), flush=True)
+        e2 = measure("engine", n, h_naive)
+        print(row("wospp-des", n, h_naive, e2), flush=True)
+        b = measure("naive", n, h_naive)
+        print(row("naive", n, h_naive, b), flush=True)
+        ratio = (e2["relays"] / e2["wall"]) / (b["relays"] / b["wall"])
+        print(
+            f"{'ratio':<10} {n:>8}   wospp-des / naive relay rate on {h_naive:.0f} steps: {ratio:.1f}x",
+            flush=True,
+        )
+
+
+if __name__ == "__main__":
+    main()
