@@ -101,6 +101,16 @@ def test_quickstart_runs(tmp_path, capsys):
     assert "12 done now" in capsys.readouterr().out
 
 
+@pytest.mark.slow
+def test_quickstart_results_feed_the_report_verb(tmp_path, capsys):
+    pytest.importorskip("wospp_des.analysis.cli", reason="the analysis package is not there")
+    pytest.importorskip("matplotlib")
+    out = tmp_path / "qs"
+    assert main(["run", str(QUICKSTART), "--out", str(out), "--workers", "1"]) == 0
+    assert main(["report", str(out), "--out", str(tmp_path / "report")]) == 0
+    assert (tmp_path / "report" / "report.md").is_file()
+
+
 def test_default_out_is_results_slash_name(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     config = write(tmp_path, SINGLE, "single.toml")

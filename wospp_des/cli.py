@@ -3,7 +3,8 @@
 Verbs are added by ``register_cli(subparsers)`` functions: this module registers
 ``run``; the topology and analysis subsystems register theirs
 (:data:`EXTENSIONS`, skipped while a module does not exist). Each verb's parser sets
-``handler``, a function of the parsed arguments returning the exit status.
+``func`` (``parser.set_defaults(func=...)``), a function of the parsed arguments
+returning the exit status.
 
 Exit status: 0 success; 1 internal error, or some runs of a sweep failed (they are
 recorded with status ``failed``); 2 invalid input (config, topology, options), with a
@@ -53,7 +54,7 @@ def register_cli(subparsers: argparse._SubParsersAction) -> argparse.ArgumentPar
     Returns
     -------
     argparse.ArgumentParser
-        The ``run`` parser; it sets ``handler`` to :func:`run_command`.
+        The ``run`` parser; it sets ``func`` to :func:`run_command`.
     """
     p = subparsers.add_parser(
         "run",
@@ -101,7 +102,7 @@ def register_cli(subparsers: argparse._SubParsersAction) -> argparse.ArgumentPar
         default=argparse.SUPPRESS,
         help="show the traceback of internal errors",
     )
-    p.set_defaults(handler=run_command)
+    p.set_defaults(func=run_command)
     return p
 
 
@@ -235,7 +236,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help or a usage error (argparse prints it)
         return int(exc.code or 0)
-    handler = getattr(args, "handler", None)
+    handler = getattr(args, "func", None) or getattr(args, "handler", None)
     if handler is None:
         parser.print_help(sys.stderr)
         return 2
