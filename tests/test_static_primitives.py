@@ -276,8 +276,8 @@ def test_periphery_figure10():
     """Figure 10 (N=100, R_s=4, t_ref=5, tp_max=2500), 3 tp_max instead of 10.
 
     The decisions have converged by 3 tp_max (same values at 10 tp_max, measured).
-    Against the default truth (hull depth < 1 r), seeds 0-4 measured: precision
-    0.59-0.70 (mean 0.65), recall 0.71-0.80 (mean 0.75), distance_spearman 0.41-0.55.
+    Against the default truth (hull depth < 1 r), seeds 0-4 measured: precision min
+    0.59, mean 0.65; recall min 0.71, mean 0.75; distance_spearman min 0.41, mean 0.47.
     The sparse swarm (mean degree ~6) leaves a 90-degree bin empty for many interior
     agents too, which bounds the precision.
     """
