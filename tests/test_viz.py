@@ -152,12 +152,12 @@ def test_cli_verbs(tmp_path):
     viz.register_cli(sub)
     png = tmp_path / "x.png"
     args = parser.parse_args(["snapshot", str(cfg), "-o", str(png), "--times", "0,1 tp_max"])
-    assert args.handler(args) == 0
+    assert args.func(args) == 0
     assert png.read_bytes().startswith(PNG)
     gif = tmp_path / "x.gif"
     args = parser.parse_args(["animate", str(cfg), "-o", str(gif), "--frames", "3", "--seed", "4"])
-    assert args.handler(args) == 0
+    assert args.func(args) == 0
     assert gif.read_bytes()[:3] == b"GIF"
     args = parser.parse_args(["snapshot", str(cfg), "-o", str(png), "--times", "soon"])
     with pytest.raises(ConfigError):
-        args.handler(args)
+        args.func(args)

@@ -496,7 +496,7 @@ def _cmd_animate(args: argparse.Namespace) -> int:
 def register_cli(subparsers: Any) -> None:
     """Add ``snapshot`` and ``animate`` to an ``argparse`` subparsers object.
 
-    Each verb's parser sets ``handler`` (``args.handler(args) -> int``); invalid input
+    Each verb's parser sets ``func`` (``args.func(args) -> int``); invalid input
     raises :class:`~wospp_des.errors.ConfigError`, which ``wospp`` turns into exit
     status 2::
 
@@ -512,11 +512,11 @@ def register_cli(subparsers: Any) -> None:
     )
     snap.add_argument("-o", "--output", required=True, help="output PNG file")
     snap.add_argument("--times", required=True, help="comma-separated times: steps or '<k> tp_max'")
-    snap.set_defaults(handler=_cmd_snapshot)
+    snap.set_defaults(func=_cmd_snapshot)
     anim = subparsers.add_parser(
         "animate", parents=[common], help="animate one run of a config into a GIF"
     )
     anim.add_argument("-o", "--output", required=True, help="output GIF file")
     anim.add_argument("--frames", type=int, default=60, help="number of frames (default 60)")
     anim.add_argument("--fps", type=int, default=10, help="frames per second (default 10)")
-    anim.set_defaults(handler=_cmd_animate)
+    anim.set_defaults(func=_cmd_animate)
