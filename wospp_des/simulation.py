@@ -142,6 +142,10 @@ class Simulation:
         Metric sampling interval in steps (default ``max(1, tp_max // 10)``).
     options
         Options of the primitive when it is given by name.
+    env
+        A SimPy environment to share with other simulations (the layers of an
+        interleaved composition share one clock); default: a new one. Whoever owns a
+        shared environment runs it; a simulation built on one is not run by itself.
     """
 
     def __init__(
@@ -155,6 +159,7 @@ class Simulation:
         trace: bool = False,
         sample_every: float | None = None,
         options: dict[str, Any] | None = None,
+        env: simpy.Environment | None = None,
     ) -> None:
         if graph.number_of_nodes() == 0:
             raise ConfigError("topology: the graph has no nodes")
@@ -171,7 +176,7 @@ class Simulation:
             raise ConfigError(f"experiment.sample_every must be > 0 steps, got {sample_every!r}")
         self.sample_every = sample_every
         proto = get(primitive, **(options or {}))
-        self.env = simpy.Environment()
+        self.env = env if env is not None else simpy.Environment()
         self.kernel = Kernel(self.env)
         labels = list(graph.nodes)
         self.recorder = Recorder(labels) if trace else None
@@ -182,6 +187,7 @@ class Simulation:
                 f"primitive {proto.name!r} needs direction of arrival, but the topology has "
                 "no node positions ('pos')"
             )
+        self.agents: list[Agent] = []
         self.primitive = proto.bind(self)
         self.agents = [Agent(self, i, v) for i, v in enumerate(labels)]
         self.kernel.agents = self.agents
@@ -210,6 +216,18 @@ class Simulation:
     def now(self) -> float:
         """Current simulation time (steps)."""
         return self.env.now
+
+    def set_params(self, params: Params) -> None:
+        """Switch the timing parameters from now on (phases of a sequential composition).
+
+        Later activations use the new ``t_activate`` and ``t_ref``, later timers the new
+        ``tp_max`` and expiry rule. An agent already active or refractory keeps the
+        broadcast time and refractory end it has.
+        """
+        self.params = params
+        for agent in self.agents:
+            agent._t_ref = params.t_ref
+            agent._t_act = params.t_activate
 
     def _sample(self, now: float) -> None:
         for name, value in self.primitive.sample(self).items():

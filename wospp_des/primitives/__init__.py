@@ -9,7 +9,12 @@ from __future__ import annotations
 from typing import Any
 
 from wospp_des.errors import ConfigError
+from wospp_des.primitives.aggregation import Aggregation, AggregationObject
 from wospp_des.primitives.base import Primitive, did_you_mean
+from wospp_des.primitives.composition import Interleaved, Sequential
+from wospp_des.primitives.follow_leader import FollowLeader
+from wospp_des.primitives.gas_expansion import GasExpansion
+from wospp_des.primitives.gradient_taxis import GradientTaxis
 from wospp_des.primitives.hop_count import HopCount
 from wospp_des.primitives.leader_election import LeaderElection
 from wospp_des.primitives.localize_object import LocalizeObject
@@ -20,11 +25,18 @@ from wospp_des.primitives.synchronization import Synchronization
 
 __all__ = [
     "REGISTRY",
+    "Aggregation",
+    "AggregationObject",
+    "FollowLeader",
+    "GasExpansion",
+    "GradientTaxis",
     "HopCount",
+    "Interleaved",
     "LeaderElection",
     "LocalizeObject",
     "Periphery",
     "Primitive",
+    "Sequential",
     "SizeEstimation",
     "SwarmCenter",
     "Synchronization",
@@ -47,6 +59,10 @@ def register(cls: type[Primitive]) -> type[Primitive]:
 for _cls in (Synchronization, SizeEstimation, LeaderElection):
     register(_cls)
 for _cls in (LocalizeObject, SwarmCenter, Periphery, HopCount):
+    register(_cls)
+for _cls in (Aggregation, AggregationObject, GradientTaxis, FollowLeader, GasExpansion):
+    register(_cls)
+for _cls in (Sequential, Interleaved):
     register(_cls)
 
 

@@ -1,0 +1,175 @@
+"""Locomotion primitives: option checks, and scientific checks at the paper's parameters.
+
+Measured on this implementation (default ``move_at = "broadcast"``), seeds 0-4, each
+seed building its random-disc swarm with ``topology_rng(seed)``:
+
+* aggregation, figure 11 (N=80, R_s=2, t_ref=10, tp_max=500): R_rms / R_rms(0) after
+  2 tp_max 0.60-0.84; R_rms stays below 30 % of its start from 2450-3750 steps on
+  (4.9-7.5 tp_max), 0.06-0.16 after 10 tp_max; about 2.3 waves per tp_max. The paper
+  shows the swarm nearly aggregated after ~1 tp_max (figure 12), which needs several
+  times more waves per tp_max than Algorithm 8 gives here (see the fig11 config). The
+  threshold of the check is therefore "below 30 % within 9 tp_max", not 2 tp_max.
+* aggregation at an object, figure 13 (N=80, R_s=3.34, t_ref=15, tp_max=50, 32 tp_max,
+  half the paper's last frame to save time): mean distance to the object 3.4-4.0 r at
+  the start, 0.35-0.97 r at the end (within 1 r from 800-1100 steps on); 0.62-1.0 of
+  the agents perceive it.
+* gradient taxis (N=80, R_s=2, t_ref=10, tp_max=500, Gaussian field of width 3 r with
+  its optimum 5 r from the swarm's centre, 4500 steps): the centroid ends 0.56-0.63 r
+  from the optimum (the predicted stall radius is 0.63 r), within 1 r from 2750-3750
+  steps on.
+* follow the leader, figure 14 (N=80, R_s=3.34, t_ref=5, tp_max=50, 40 tp_max): every
+  follower keeps following (follow_fraction 1.0 in every sample); the followers' mean
+  distance to the leader is at most 3.6-4.2 r (at the start) and 0.13-1.16 r at the
+  end; the centroid travels 8.7-9.9 r while the leader travels 6.67 r.
+* gas expansion, figure 15 (N=80, R_s=0.67, t_ref=5, tp_max=50, 1000 steps): hull area
+  x31-33 with perception range 0.67 r, connected at r in every sample; with the full
+  range (seed 0) the area grows x62 and the swarm ends in 33 components (connected in
+  24 % of the samples).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from wospp_des.api import topology_rng
+from wospp_des.errors import ConfigError
+from wospp_des.params import Params
+from wospp_des.primitives import get
+from wospp_des.simulation import Simulation
+from wospp_des.topology import random_disc
+
+SEEDS = range(5)
+
+
+def run(primitive, n, radius, t_ref, tp_max, horizon, seed, every=50, **options):
+    g = random_disc(n, radius, rng=topology_rng(seed))
+    sim = Simulation(
+        g,
+        primitive,
+        params=Params(t_ref=t_ref, tp_max=tp_max),
+        seed=seed,
+        sample_every=every,
+        options=options,
+    )
+    return sim.run(horizon)
+
+
+# -- fast checks ----------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("name", "options", "match"),
+    [
+        ("aggregation", {"step": 0}, "step"),
+        ("aggregation", {"object": [1, "a"]}, "object"),
+        ("aggregation_object", {"object": None}, "object"),
+        ("aggregation", {"move_at": "later"}, "move_at"),
+        ("gradient_taxis", {"field": "cubic"}, "field"),
+        ("gradient_taxis", {"jitter": 1.0}, "jitter"),
+        ("follow_leader", {"heading": "north"}, "heading"),
+        ("follow_leader", {"speed": -1}, "speed"),
+        ("gas_expansion", {"perception_range": -0.5}, "perception_range"),
+        ("gas_expansion", {"perception": 0.5}, "perception_range"),
+    ],
+)
+def test_invalid_options_are_rejected_by_name(name, options, match):
+    with pytest.raises(ConfigError, match=match):
+        get(name, **options)
+
+
+def test_follow_leader_unknown_leader_and_static_graph():
+    g = random_disc(10, 1.0, rng=topology_rng(0))
+    with pytest.raises(ConfigError, match="no agent"):
+        Simulation(g, "follow_leader", options={"leader": 99})
+    g2 = g.copy()
+    for v in g2:
+        del g2.nodes[v]["pos"]
+    with pytest.raises(ConfigError, match="position"):
+        Simulation(g2, "aggregation")
+
+
+def test_reduced_perception_range_is_used_for_hearing():
+    res = run("gas_expansion", 20, 0.5, 5, 50, 200, 1, perception_range=0.2)
+    wide = run("gas_expansion", 20, 0.5, 5, 50, 200, 1)
+    assert res.summary["pings_sent"] < wide.summary["pings_sent"]
+
+
+def test_fixed_and_farthest_leaders():
+    res = run("follow_leader", 30, 1.5, 5, 50, 300, 2, leader=4, speed=0.01)
+    assert res.summary["leader"] == 4 and res.summary["leaders_final"] == 1
+    assert res.summary["leader_travel"] == pytest.approx(0.01 * 300)
+    g = random_disc(30, 1.5, rng=topology_rng(2))
+    x = np.array([g.nodes[v]["pos"][0] for v in g])
+    far = run("follow_leader", 30, 1.5, 5, 50, 100, 2)
+    assert far.summary["leader"] == int(np.argmax(x))
+
+
+def test_elect_runs_algorithm_9_verbatim():
+    res = run("follow_leader", 40, 1.5, 10, 100, 1000, 3, leader="elect", speed=0.0)
+    assert res.summary["leaders_final"] == 1
+    assert res.series["leaders"].iloc[0] == 40
+
+
+# -- scientific checks ------------------------------------------------------------------------
+@pytest.mark.slow
+def test_fig11_aggregation_r_rms_falls():
+    ratios_2tp, times = [], []
+    for seed in SEEDS:
+        res = run("aggregation", 80, 2.0, 10, 500, "10 tp_max", seed, every=50)
+        r = res.series["r_rms"]
+        ratios_2tp.append(r.loc[1000] / r.iloc[0])
+        times.append(res.summary["time_to_aggregate"])
+        assert res.summary["connected_final"], f"seed {seed} split"
+        assert res.summary["r_rms_ratio"] < 0.2, f"seed {seed}"
+    assert max(ratios_2tp) < 0.95 and np.mean(ratios_2tp) < 0.85, ratios_2tp
+    assert not any(math.isnan(t) for t in times) and max(times) <= 4500, times
+
+
+@pytest.mark.slow
+def test_fig13_aggregation_at_object_reaches_it():
+    finals = []
+    for seed in SEEDS:
+        res = run("aggregation_object", 80, 3.34, 15, 50, "32 tp_max", seed)
+        s = res.summary
+        assert s["dist_to_object_initial"] > 3.0
+        assert s["dist_to_object_final"] < 1.2, f"seed {seed}: {s['dist_to_object_final']:.2f}"
+        assert s["perceive_fraction_final"] >= 0.5
+        finals.append(s["dist_to_object_final"])
+    assert np.mean(finals) < 0.9, finals
+
+
+@pytest.mark.slow
+def test_gradient_taxis_reaches_the_optimum():
+    for seed in SEEDS:
+        res = run("gradient_taxis", 80, 2.0, 10, 500, 4500, seed, every=250)
+        s = res.summary
+        assert s["centroid_to_optimum_final"] < 0.8, f"seed {seed}"
+        assert not math.isnan(s["time_to_optimum"]), f"seed {seed}"
+        assert s["connected_final"]
+
+
+@pytest.mark.slow
+def test_fig14_followers_stay_with_the_moving_leader():
+    for seed in SEEDS:
+        res = run("follow_leader", 80, 3.34, 5, 50, "40 tp_max", seed)
+        s = res.summary
+        d = res.series["leader_dist"]
+        assert s["follow_fraction_min"] == 1.0, f"seed {seed}"
+        assert s["leader_dist_max"] < 4.5, f"seed {seed}"
+        assert d.iloc[-1] < d.iloc[0], f"seed {seed}"
+        assert s["leader_travel"] == pytest.approx(2000 / 300)  # one move per step
+        assert s["centroid_travel"] > 0.8 * s["leader_travel"], f"seed {seed}"
+
+
+@pytest.mark.slow
+def test_fig15_gas_expansion_grows_and_stays_connected():
+    for seed in SEEDS:
+        res = run("gas_expansion", 80, 0.67, 5, 50, 1000, seed, perception_range=0.67)
+        s = res.summary
+        assert s["area_ratio"] > 20, f"seed {seed}: x{s['area_ratio']:.1f}"
+        assert s["connected_fraction"] == 1.0 and s["components_max"] == 1, f"seed {seed}"
+    # the contrast: at full perception range the expanded swarm is not connected
+    full = run("gas_expansion", 80, 0.67, 5, 50, 1000, 0)
+    assert not full.summary["connected_final"]
+    assert full.summary["area_ratio"] > 40

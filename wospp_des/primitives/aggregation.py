@@ -1,0 +1,209 @@
+"""Aggregation (paper section 5.7, Algorithm 8), also at an object.
+
+Every agent starts with a random timer. Initiate draws a new random timer. Relay resets
+the timer to ``tp_max`` and moves the agent one step ``d`` towards the mean direction
+of the pings it heard. Waves pull everyone towards their initiator, so the swarm
+gathers; an agent that keeps initiating "hijacks" the swarm because every relay pushes
+the others' timers back to ``tp_max``.
+
+*At an object* (figure 13): only *stimulated* agents -- those within ``sense_range``
+of the object -- may initiate. The others never start a wave: their timer is
+deactivated, and re-armed (to ``tp_max``) only if a move brings them within sensing
+range. The object is a point ``[x, y]`` or ``"edge"``: at the initial swarm's
+easternmost agent, level with the centroid (the paper puts it at the swarm's edge).
+
+Metrics (sampled): ``r_rms`` (the paper's R_rms, figure 12: root-mean-square distance
+of the agents to their current centroid), ``centroid_x``, ``centroid_y`` and
+``components`` (connected components of the unit-disc graph at range ``r``); with an
+object also ``dist_to_object`` (mean agent distance to it), ``centroid_to_object`` and
+``perceive_fraction`` (share of agents within sensing range).
+
+Summary: ``r_rms_initial``, ``r_rms_final``, ``r_rms_ratio`` (final / initial),
+``time_to_aggregate`` (first sample time from which ``r_rms`` stays at or below
+``aggregate_fraction`` times its initial value; NaN if never), ``components_final``,
+``connected_final``; with an object ``object_x``, ``object_y``,
+``dist_to_object_initial``, ``dist_to_object_final``, ``centroid_to_object_final``,
+``perceive_fraction_final`` and ``time_to_object`` (first sample time from which the
+mean distance stays within ``sense_range``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, ClassVar
+
+import numpy as np
+import pandas as pd
+
+from wospp_des.errors import ConfigError
+from wospp_des.metrics import first_time_stays
+from wospp_des.mobility import disc_components
+from wospp_des.primitives.locomotion import Locomotion, positions, positive_or_none
+
+__all__ = ["Aggregation", "AggregationObject", "geometry_summary", "series"]
+
+
+def series(metrics: pd.DataFrame, name: str) -> pd.DataFrame:
+    """The samples of one metric: a frame with columns ``time`` and ``value``."""
+    return metrics.loc[metrics["metric"] == name, ["time", "value"]]
+
+
+def geometry_summary(metrics: pd.DataFrame, fraction: float = 0.3) -> dict[str, Any]:
+    """R_rms and connectivity summary of a locomotion run from its sampled metrics.
+
+    Parameters
+    ----------
+    metrics
+        Long table ``time, metric, value`` with ``r_rms`` and ``components`` samples.
+    fraction
+        ``time_to_aggregate`` is the first sample time from which ``r_rms`` stays at or
+        below ``fraction`` times its first sample.
+
+    Returns
+    -------
+    dict
+        ``r_rms_initial``, ``r_rms_final``, ``r_rms_ratio``, ``time_to_aggregate``,
+        ``components_final``, ``connected_final``.
+    """
+    s = series(metrics, "r_rms")
+    out: dict[str, Any] = {}
+    if len(s):
+        r0 = float(s["value"].iloc[0])
+        r1 = float(s["value"].iloc[-1])
+        out.update(
+            r_rms_initial=r0,
+            r_rms_final=r1,
+            r_rms_ratio=r1 / r0 if r0 > 0 else math.nan,
+            time_to_aggregate=first_time_stays(s["time"], s["value"] <= fraction * r0),
+        )
+    c = series(metrics, "components")
+    if len(c):
+        k = int(c["value"].iloc[-1])
+        out.update(components_final=k, connected_final=k == 1)
+    return out
+
+
+class Aggregation(Locomotion):
+    """Algorithm 8: relay resets the timer to ``tp_max`` and steps towards the pings.
+
+    Options
+    -------
+    step, perception_range
+        See :class:`~wospp_des.primitives.locomotion.Locomotion`.
+    object
+        ``None`` (every agent may initiate), a point ``[x, y]`` or ``"edge"``: only
+        agents within ``sense_range`` of it initiate.
+    sense_range
+        Distance up to which an agent perceives the object; ``None`` means ``r``.
+    aggregate_fraction
+        ``time_to_aggregate`` threshold, as a fraction of the initial ``r_rms``.
+    """
+
+    name = "aggregation"
+    options: ClassVar[dict[str, Any]] = {
+        **Locomotion.options,
+        "object": None,
+        "sense_range": None,
+        "aggregate_fraction": 0.3,
+    }
+
+    def validate(self) -> None:
+        super().validate()
+        obj = self.opts["object"]
+        ok = obj is None or obj == "edge"
+        if not ok and isinstance(obj, list | tuple) and len(obj) == 2:
+            ok = all(
+                isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+                for v in obj
+            )
+        if not ok:
+            raise ConfigError(f"primitive.object must be [x, y] or 'edge', got {obj!r}")
+        positive_or_none("sense_range", self.opts["sense_range"])
+        f = self.opts["aggregate_fraction"]
+        if isinstance(f, bool) or not isinstance(f, int | float) or not 0 < f <= 1:
+            raise ConfigError(f"primitive.aggregate_fraction must be in (0, 1], got {f!r}")
+
+    def begin(self, sim) -> None:
+        super().begin(sim)
+        sr = self.opts["sense_range"]
+        self.sense = float(sr) if sr is not None else self.r
+        obj = self.opts["object"]
+        if obj == "edge":
+            x, y = positions(sim)
+            self.obj: tuple[float, float] | None = (float(x.max()), float(y.mean()))
+        elif obj is not None:
+            self.obj = (float(obj[0]), float(obj[1]))
+        else:
+            self.obj = None
+
+    def stimulated(self, agent) -> bool:
+        """True if ``agent`` may initiate: no object, or the object is within sensing range."""
+        if self.obj is None:
+            return True
+        x, y = agent.pos
+        return math.hypot(x - self.obj[0], y - self.obj[1]) <= self.sense
+
+    def setup(self, agent) -> None:
+        if self.stimulated(agent):
+            agent.random_timer()
+        else:
+            agent.deactivate_timer()
+
+    def initiate(self, agent) -> None:
+        if self.stimulated(agent):
+            agent.random_timer()
+        else:
+            agent.deactivate_timer()
+
+    def relay(self, agent, pings) -> None:
+        self.towards(agent, pings)
+        if self.stimulated(agent):
+            agent.set_timer(agent.params.tp_max)
+        else:
+            agent.deactivate_timer()
+
+    def sample(self, sim) -> dict[str, float]:
+        out = self.geometry(sim)
+        x, y = positions(sim)
+        out["components"] = float(disc_components(x, y, self.r).max() + 1) if len(x) else 0.0
+        if self.obj is not None:
+            d = np.hypot(x - self.obj[0], y - self.obj[1])
+            out["dist_to_object"] = float(d.mean())
+            out["centroid_to_object"] = math.hypot(
+                out["centroid_x"] - self.obj[0], out["centroid_y"] - self.obj[1]
+            )
+            out["perceive_fraction"] = float(np.mean(d <= self.sense))
+        return out
+
+    def summarize(self, sim, metrics) -> dict[str, Any]:
+        out = geometry_summary(metrics, self.opts["aggregate_fraction"])
+        if self.obj is not None:
+            d = series(metrics, "dist_to_object")
+            c = series(metrics, "centroid_to_object")
+            p = series(metrics, "perceive_fraction")
+            out.update(
+                object_x=self.obj[0],
+                object_y=self.obj[1],
+                dist_to_object_initial=float(d["value"].iloc[0]) if len(d) else math.nan,
+                dist_to_object_final=float(d["value"].iloc[-1]) if len(d) else math.nan,
+                centroid_to_object_final=float(c["value"].iloc[-1]) if len(c) else math.nan,
+                perceive_fraction_final=float(p["value"].iloc[-1]) if len(p) else math.nan,
+                time_to_object=first_time_stays(d["time"], d["value"] <= self.sense),
+            )
+        return out
+
+    def agent_table(self, sim) -> dict[str, list]:
+        ch = sim.channel
+        return {"x": [ch.x[a.index] for a in sim.agents], "y": [ch.y[a.index] for a in sim.agents]}
+
+
+class AggregationObject(Aggregation):
+    """Aggregation at an object (figure 13): :class:`Aggregation` with ``object="edge"``."""
+
+    name = "aggregation_object"
+    options: ClassVar[dict[str, Any]] = {**Aggregation.options, "object": "edge"}
+
+    def validate(self) -> None:
+        super().validate()
+        if self.opts["object"] is None:
+            raise ConfigError("primitive.object must be [x, y] or 'edge' for aggregation_object")

@@ -1,0 +1,416 @@
+"""Combining primitives (paper section 6): sequential and interleaved execution.
+
+A composition is a primitive like any other, so a config names it and lists its parts
+as an option in ``[params]`` (or ``[primitive]``)::
+
+    [primitive]
+    name = "sequential"
+
+    [params]
+    t_ref = 5
+    tp_max = 50
+    loop = true
+    phases = [
+      { primitive = "aggregation", duration = 1500, t_ref = 10, tp_max = 100 },
+      { primitive = "leader_election", duration = 500, t_ref = 10, tp_max = 100 },
+      { primitive = "follow_leader", duration = 1500, leader = "elect", heading = "random" },
+      { primitive = "gas_expansion", duration = 300, perception_range = 0.67 },
+    ]
+
+    [primitive]
+    name = "interleaved"
+
+    [params]
+    layers = [
+      { primitive = "synchronization", tp_max = 100 },
+      { primitive = "leader_election", t_ref = 10, label = "election" },
+    ]
+
+A *phase* (``sequential``) or *layer* (``interleaved``) is a table with
+
+``primitive``
+    the registered name of the primitive (required; compositions cannot be phases);
+``duration``
+    steps the phase runs (``sequential`` only; required, > 0);
+``t_ref``, ``tp_max``, ``t_activate``, ``expiry``
+    timing parameters of that part (default: the run's ``[params]``);
+``label``
+    ``interleaved`` only: prefix of that layer's metric and summary names (default: the
+    primitive's name, with ``_2``, ``_3``, ... appended to repeats);
+any other key
+    an option of that primitive (checked by it).
+
+**Sequential.** Phases run one after another for fixed durations -- the agents have no
+way of knowing when a phase is done, so the times are hard-coded, as in the paper --
+and the list starts again after the last one if ``loop`` is true (otherwise the last
+phase runs until the horizon). At a phase boundary, before anything else happens at
+that instant, the run switches to the phase's timing parameters
+(:meth:`~wospp_des.simulation.Simulation.set_params`), every agent's timer is cleared
+and the new primitive's ``setup`` runs on every alive agent. Per-agent memory is left
+for ``setup`` to replace, so a phase can read what the previous one left (a
+``follow_leader`` phase with ``leader = "elect"`` takes the candidates of a preceding
+``leader_election`` phase as its leaders). Agents that are active or refractory at the
+boundary finish that activation as it was. A moving phase's perception range applies
+during that phase only. Give the horizon in steps: ``"k tp_max"`` counts in the first
+phase's ``tp_max``.
+
+Metrics (sampled): ``phase`` (index of the running phase), the running phase's own
+metrics, and, on topologies with positions, ``r_rms``, ``centroid_x``, ``centroid_y``,
+``area`` and ``components`` (at the topology's range). Summary: ``phases_started``,
+``cycles_completed``, ``phase_final`` (name of the running phase at the end),
+``centroid_shift`` (distance between the first and last sampled centroid),
+``r_rms_initial``, ``r_rms_final``, ``r_rms_ratio``, ``area_final``,
+``components_final``, ``connected_final``.
+
+**Interleaved.** Every layer is an independent 1-bit channel: each physical agent runs
+one copy of the fixed agent loop per layer, with that layer's own state
+(inactive/active/refractory), timer and memory, and a ping carries only its own layer.
+Layer ``i`` is a full :class:`~wospp_des.simulation.Simulation` on the run's clock, with
+its own kernel, channel, trace and random streams; its seed is :func:`layer_seed`
+``(seed, i)``. Consequently a static layer's trace is exactly the trace of the same
+primitive run alone with seed ``layer_seed(seed, i)``. Moving layers share the agents'
+positions: every layer's channel then follows positions (static primitives included),
+and a move made in one layer is seen by all.
+
+Metrics and summary: each layer's metrics and summary keys prefixed ``<label>_`` (for
+example ``synchronization_dphi_max`` and ``election_candidates_final``), each layer's
+``<label>_initiations``, ``<label>_relays``, ``<label>_broadcasts``, plus the geometry
+metrics above when agents move. Traces: :meth:`Interleaved.layer_trace` gives one
+layer's trace; the run's trace holds the rows of all layers, without a layer column.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any, ClassVar
+
+import numpy as np
+import pandas as pd
+
+from wospp_des.errors import ConfigError
+from wospp_des.kernel import PRIO_DELIVER, at
+from wospp_des.mobility import MobileChannel, centroid, disc_components, hull_area, r_rms
+from wospp_des.params import Params
+from wospp_des.primitives.base import Primitive
+
+if TYPE_CHECKING:
+    from wospp_des.simulation import Simulation
+
+__all__ = ["Interleaved", "Part", "Sequential", "layer_seed", "parse_parts"]
+
+#: Timing keys a phase or layer may override.
+TIMING_KEYS = ("t_ref", "tp_max", "t_activate", "expiry")
+#: Phase switches run before everything else at their instant.
+PRIO_SWITCH = PRIO_DELIVER - 1
+COMPOSITIONS = ("sequential", "interleaved")
+
+
+def layer_seed(seed: int | np.random.SeedSequence, layer: int) -> np.random.SeedSequence:
+    """The seed of layer ``layer`` of an interleaved run with ``seed``.
+
+    ``SeedSequence(entropy, spawn_key=(*spawn_key, layer))``: independent of the other
+    layers and of the run's own streams, and the same whatever the other layers are.
+    """
+    ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
+    return np.random.SeedSequence(ss.entropy, spawn_key=(*ss.spawn_key, int(layer)))
+
+
+@dataclasses.dataclass(frozen=True)
+class Part:
+    """One phase of a sequential or one layer of an interleaved composition.
+
+    Attributes
+    ----------
+    proto
+        The primitive (unbound, options validated).
+    timing
+        Timing parameters overriding the run's (keys of :data:`TIMING_KEYS`).
+    duration
+        Steps the phase runs (``None`` for layers).
+    label
+        Prefix of a layer's metric names.
+    """
+
+    proto: Primitive
+    timing: dict[str, Any]
+    duration: float | None
+    label: str
+
+    def params(self, base: Params) -> Params:
+        """The run's parameters with this part's overrides."""
+        return dataclasses.replace(base, **self.timing)
+
+
+def parse_parts(option: str, value: Any, *, timed: bool) -> list[Part]:
+    """Validate the ``phases`` (``timed``) or ``layers`` option into :class:`Part` objects.
+
+    Raises
+    ------
+    ConfigError
+        Naming ``primitive.<option>[i]`` and the offending key.
+    """
+    from wospp_des import primitives as registry
+
+    if not isinstance(value, list | tuple) or not value:
+        raise ConfigError(f"primitive.{option} must be a non-empty list of tables, got {value!r}")
+    parts: list[Part] = []
+    seen: dict[str, int] = {}
+    for i, spec in enumerate(value):
+        where = f"primitive.{option}[{i}]"
+        if not isinstance(spec, Mapping):
+            raise ConfigError(f"{where} must be a table, got {spec!r}")
+        spec = dict(spec)
+        name = spec.pop("primitive", None)
+        if not isinstance(name, str):
+            raise ConfigError(f"{where}.primitive must name a primitive, got {name!r}")
+        if name in COMPOSITIONS and (timed or name == "interleaved"):
+            raise ConfigError(f"{where}.primitive: {name!r} cannot be nested here")
+        duration = spec.pop("duration", None)
+        if timed:
+            if (
+                isinstance(duration, bool)
+                or not isinstance(duration, int | float)
+                or not (duration > 0 and math.isfinite(duration))
+            ):
+                raise ConfigError(
+                    f"{where}.duration must be a number of steps > 0, got {duration!r}"
+                )
+        elif duration is not None:
+            raise ConfigError(f"{where}.duration: layers run for the whole run; remove it")
+        label = spec.pop("label", None)
+        if timed and label is not None:
+            raise ConfigError(f"{where}.label is for layers only")
+        timing = {k: spec.pop(k) for k in TIMING_KEYS if k in spec}
+        try:
+            Params(**timing)  # checks each given value
+        except ConfigError as exc:
+            raise ConfigError(f"{where}: {exc}") from None
+        try:
+            proto = registry.get(name, **spec)
+        except ConfigError as exc:
+            raise ConfigError(f"{where}: {exc}") from None
+        if label is None:
+            seen[name] = seen.get(name, 0) + 1
+            label = name if seen[name] == 1 else f"{name}_{seen[name]}"
+        elif not isinstance(label, str) or not label.isidentifier():
+            raise ConfigError(f"{where}.label must be a snake_case name, got {label!r}")
+        parts.append(Part(proto, timing, duration, label))
+    if not timed:
+        labels = [p.label for p in parts]
+        if len(set(labels)) != len(labels):
+            raise ConfigError(f"primitive.{option}: layer labels must differ, got {labels}")
+    return parts
+
+
+def _geometry(sim: Simulation) -> dict[str, float]:
+    ch = sim.channel
+    idx = [a.index for a in sim.agents if a.alive]
+    x = np.array([ch.x[i] for i in idx], dtype=float)
+    y = np.array([ch.y[i] for i in idx], dtype=float)
+    cx, cy = centroid(x, y)
+    r = float(sim.graph.graph.get("range", 1.0))
+    k = int(disc_components(x, y, r).max() + 1) if len(x) else 0
+    return {
+        "r_rms": r_rms(x, y),
+        "centroid_x": cx,
+        "centroid_y": cy,
+        "area": hull_area(x, y),
+        "components": float(k),
+    }
+
+
+def _geometry_summary(metrics: pd.DataFrame) -> dict[str, Any]:
+    def s(name: str) -> pd.Series:
+        return metrics.loc[metrics["metric"] == name, "value"]
+
+    rr, cx, cy = s("r_rms"), s("centroid_x"), s("centroid_y")
+    if not len(rr):
+        return {}
+    r0, r1 = float(rr.iloc[0]), float(rr.iloc[-1])
+    k = int(s("components").iloc[-1])
+    return {
+        "centroid_shift": math.hypot(cx.iloc[-1] - cx.iloc[0], cy.iloc[-1] - cy.iloc[0]),
+        "r_rms_initial": r0,
+        "r_rms_final": r1,
+        "r_rms_ratio": r1 / r0 if r0 > 0 else math.nan,
+        "area_final": float(s("area").iloc[-1]),
+        "components_final": k,
+        "connected_final": k == 1,
+    }
+
+
+class Sequential(Primitive):
+    """Phases of primitives with fixed durations, looped (figure 16a, figure 17).
+
+    Options
+    -------
+    phases
+        List of phase tables (see the module docstring).
+    loop
+        Start again with the first phase after the last (default true).
+    """
+
+    name = "sequential"
+    options: ClassVar[dict[str, Any]] = {"phases": None, "loop": True}
+
+    def validate(self) -> None:
+        self.parts = parse_parts("phases", self.opts["phases"], timed=True)
+        if not isinstance(self.opts["loop"], bool):
+            raise ConfigError(f"primitive.loop must be true or false, got {self.opts['loop']!r}")
+        self.needs_direction = any(p.proto.needs_direction for p in self.parts)
+        self.mobile = any(p.proto.mobile for p in self.parts)
+
+    def begin(self, sim: Simulation) -> None:
+        self.sim = sim
+        self.base = sim.params
+        self.k = -1
+        self.started = 0
+        self.current: Primitive | None = None
+        self._enter(0)
+
+    def _enter(self, k: int) -> None:
+        """Make phase ``k`` the running one and schedule the next switch."""
+        sim = self.sim
+        old = self.current
+        if old is not None and hasattr(old, "end"):
+            old.end(sim)
+        part = self.parts[k]
+        self.k = k
+        self.started += 1
+        sim.set_params(part.params(self.base))
+        ch = sim.channel
+        if isinstance(ch, MobileChannel):
+            ch.set_range(ch.base_range)
+        self.current = part.proto.bind(sim)
+        for agent in sim.agents:  # empty at the start: the Simulation runs setup then
+            if agent.alive:
+                agent.deactivate_timer()
+                self.current.setup(agent)
+        nxt = k + 1
+        if nxt == len(self.parts):
+            if not self.opts["loop"]:
+                return
+            nxt = 0
+        at(sim.env, part.duration, PRIO_SWITCH, lambda _ev: self._enter(nxt))
+
+    # -- code blocks: the running phase's ------------------------------------------------
+    def setup(self, agent) -> None:
+        self.current.setup(agent)
+
+    def initiate(self, agent) -> None:
+        self.current.initiate(agent)
+
+    def relay(self, agent, pings) -> None:
+        self.current.relay(agent, pings)
+
+    # -- measurement ---------------------------------------------------------------------
+    def sample(self, sim) -> dict[str, float]:
+        out: dict[str, float] = {"phase": float(self.k)}
+        if sim.channel.x is not None:
+            out.update(_geometry(sim))
+        out.update(self.current.sample(sim))
+        return out
+
+    def summarize(self, sim, metrics) -> dict[str, Any]:
+        out: dict[str, Any] = {
+            "phases_started": self.started,
+            "cycles_completed": (self.started - 1) // len(self.parts),
+            "phase_final": self.current.name,
+        }
+        out.update(_geometry_summary(metrics))
+        return out
+
+    def agent_table(self, sim) -> dict[str, list]:
+        return self.current.agent_table(sim)
+
+
+class Interleaved(Primitive):
+    """Independent 1-bit layers, one per primitive, running at once (figure 16b).
+
+    Options
+    -------
+    layers
+        List of layer tables (see the module docstring).
+    """
+
+    name = "interleaved"
+    options: ClassVar[dict[str, Any]] = {"layers": None}
+
+    def validate(self) -> None:
+        self.parts = parse_parts("layers", self.opts["layers"], timed=False)
+        self.needs_direction = any(p.proto.needs_direction for p in self.parts)
+        self.mobile = any(p.proto.mobile for p in self.parts)
+
+    def begin(self, sim: Simulation) -> None:
+        from wospp_des.simulation import Simulation
+
+        self.sim = sim
+        self.layers: list[Simulation] = []
+        for i, part in enumerate(self.parts):
+            proto = copy.copy(part.proto)
+            if self.mobile:
+                proto.mobile = True  # every layer follows the moving positions
+            layer = Simulation(
+                sim.graph,
+                proto,
+                params=part.params(sim.params),
+                channel=sim.channel_spec,
+                seed=layer_seed(sim.seed, i),
+                trace=sim.recorder is not None,
+                sample_every=sim.sample_every,
+                env=sim.env,
+            )
+            if self.mobile:
+                layer.channel.share_space(sim.channel)
+            self.layers.append(layer)
+        self._keys: list[set[str]] = [set() for _ in self.parts]
+
+    def setup(self, agent) -> None:
+        # The run's own agents stand for the physical agents; only the layers signal.
+        agent.deactivate_timer()
+
+    def layer_trace(self, i: int) -> pd.DataFrame:
+        """The trace of layer ``i`` (needs the run's trace on)."""
+        rec = self.layers[i].recorder
+        if rec is None:
+            raise ConfigError("layer_trace() needs a trace: run with trace=True")
+        return rec.to_frame(getattr(self.sim, "horizon", math.inf))
+
+    def sample(self, sim) -> dict[str, float]:
+        out: dict[str, float] = {}
+        if self.mobile:
+            out.update(_geometry(sim))
+        for part, layer, keys in zip(self.parts, self.layers, self._keys, strict=True):
+            for key, value in layer.primitive.sample(layer).items():
+                keys.add(key)
+                out[f"{part.label}_{key}"] = value
+        return out
+
+    def summarize(self, sim, metrics) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        if self.mobile:
+            out.update(_geometry_summary(metrics))
+        for part, layer, keys in zip(self.parts, self.layers, self._keys, strict=True):
+            pre = f"{part.label}_"
+            names = {pre + key: key for key in keys}
+            own = metrics[metrics["metric"].isin(names)].copy()
+            own["metric"] = own["metric"].map(names)
+            for key, value in layer.primitive.summarize(layer, own).items():
+                out[pre + key] = value
+            k = layer.kernel
+            out[pre + "initiations"] = k.n_initiations
+            out[pre + "relays"] = k.n_relays
+            out[pre + "broadcasts"] = k.n_broadcasts
+            if sim.recorder is not None and layer.recorder is not None:
+                sim.recorder.rows.extend(layer.recorder.rows)
+        return out
+
+    def agent_table(self, sim) -> dict[str, list]:
+        out: dict[str, list] = {}
+        for part, layer in zip(self.parts, self.layers, strict=True):
+            for key, col in layer.primitive.agent_table(layer).items():
+                out[f"{part.label}_{key}"] = col
+        return out
