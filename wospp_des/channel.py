@@ -24,7 +24,7 @@ import networkx as nx
 import numpy as np
 
 from wospp_des import rng as keyed
-from wospp_des.errors import ConfigError
+from wospp_des.errors import ConfigError, TopologyError
 
 __all__ = [
     "BLANK_PING",
@@ -260,7 +260,8 @@ class Channel:
                 else:
                     ok = val is None or (isinstance(val, int | float) and val >= 0)
                 if not ok:
-                    raise ConfigError(f"edge {v!r}->{_u!r}: {attr} must be valid, got {val!r}")
+                    want = "a probability in [0, 1]" if attr == "p_loss" else "a number >= 0"
+                    raise TopologyError(f"edge {v!r}->{_u!r}: {attr} must be {want}, got {val!r}")
                 row.append(val)
             out.append(np.array(row, dtype=float) if attr == "p_loss" else row)
         return out
