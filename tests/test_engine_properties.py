@@ -138,3 +138,38 @@ def test_loss_rate_matches_p_loss():
     ).run(2000)
     frac = res.summary["pings_lost"] / res.summary["pings_sent"]
     assert abs(frac - 0.3) < 0.02, frac
+
+
+def test_results_do_not_depend_on_the_order_of_simultaneous_events():
+    """Shuffling the processing order within every instant changes nothing.
+
+    Simultaneous broadcasts, receivers and timer expiries are processed in a random
+    order (a kernel test hook); with keyed draws and the canonical sender order the
+    summary, the metrics and the set of trace rows stay identical.
+    """
+    g = random_disc(40, 2.5, rng=np.random.default_rng(3))
+
+    def run(shuffle):
+        sim = Simulation(
+            g,
+            "size_estimation",
+            params=Params(t_ref=5, tp_max=60),
+            channel=ChannelSpec(p_loss=0.2, delay={"dist": "uniform_int", "low": 0, "high": 2}),
+            seed=8,
+            trace=True,
+            sample_every=10,
+        )
+        if shuffle is not None:
+            sim.kernel.tie_shuffle = np.random.default_rng(shuffle)
+        return sim.run(900)
+
+    base = run(None)
+    cols = list(base.trace.columns)
+    key = base.trace.sort_values(cols, kind="stable").reset_index(drop=True)
+    for s in (1, 2):
+        other = run(s)
+        assert other.summary == base.summary
+        pd.testing.assert_frame_equal(other.metrics, base.metrics)
+        pd.testing.assert_frame_equal(
+            other.trace.sort_values(cols, kind="stable").reset_index(drop=True), key
+        )

@@ -83,6 +83,9 @@ class Kernel:
         self._instants: dict[float, Instant] = {}
         self._timers: dict[float, list[tuple[Any, int]]] = {}
         self.current: Instant | None = None
+        #: Test hook: a numpy Generator that shuffles simultaneous broadcasts, receivers
+        #: and timer expiries, to check that results do not depend on that order.
+        self.tie_shuffle: Any = None
         self._bc_time = -1.0
         self._bc_list: list[Any] = []
         self.agents: list[Any] = []
@@ -134,18 +137,29 @@ class Kernel:
         # instant arrive sorted by sender: the canonical order, whatever the order in
         # which the agents were scheduled.
         bl = inst.broadcasts
-        if len(bl) > 1:
+        shuffle = self.tie_shuffle
+        if shuffle is not None:
+            shuffle.shuffle(bl)
+            inst.mixed = True
+        elif len(bl) > 1:
             bl.sort(key=_index)
         for agent in bl:
             agent._broadcast(now)
         agents = self.agents
         ordered = not inst.mixed
-        for receiver, pings in inst.deliveries.items():
+        items = inst.deliveries.items()
+        if shuffle is not None:
+            items = list(items)
+            shuffle.shuffle(items)
+        for receiver, pings in items:
             agents[receiver]._hear(pings, now, ordered)
         self.current = None
 
     def _timer_phase(self, _event: simpy.Event) -> None:
-        for agent, gen in self._timers.pop(self.env.now):
+        due = self._timers.pop(self.env.now)
+        if self.tie_shuffle is not None:
+            self.tie_shuffle.shuffle(due)
+        for agent, gen in due:
             agent._expire(gen)
 
     def every(self, interval: float, until: float, callback: Callable[[float], None]) -> None:
