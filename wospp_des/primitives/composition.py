@@ -306,6 +306,12 @@ class Sequential(Primitive):
     def relay(self, agent, pings) -> None:
         self.current.relay(agent, pings)
 
+    def leave(self, agent) -> None:
+        """``agent`` fails: the running phase adjusts its counters (if it has the hook)."""
+        hook = getattr(self.current, "leave", None)
+        if hook is not None:
+            hook(agent)
+
     # -- measurement ---------------------------------------------------------------------
     def sample(self, sim) -> dict[str, float]:
         out: dict[str, float] = {"phase": float(self.k)}
