@@ -10,6 +10,8 @@ from __future__ import annotations
 import networkx as nx
 import pytest
 
+from wospp_des import Params, Simulation
+from wospp_des.kernel import PRIO_TIMER, at
 from wospp_des.primitives.base import Primitive
 from wospp_des.testing import assert_no_hearing_while_busy, events, run_traced
 
@@ -180,3 +182,30 @@ def test_no_hearing_while_busy_on_a_busy_swarm(wospp_run, wospp_graph):
     res = wospp_run(wospp_graph("grid", 4), "size_estimation", 400, t_ref=3, tp_max=40, seed=2)
     assert res.summary["relays"] > 100
     assert_no_hearing_while_busy(res.trace)
+
+
+def test_agent_failing_while_active_never_broadcasts():
+    # Agent 1 relays at 4 and would broadcast at 5; it fails at 4.5 and rejoins at 4.8,
+    # so the broadcast scheduled before the failure must not go out.
+    g = nx.path_graph(3)
+    sim = Simulation(
+        g, OneShot, params=Params(t_ref=2), options={"start": {0: 3}}, trace=True, sample_every=1
+    )
+    agent1 = sim.agents[1]
+    at(sim.env, 4.5, PRIO_TIMER, lambda _e: agent1.fail())
+    at(sim.env, 4.8, PRIO_TIMER, lambda _e: agent1.join())
+    res = sim.run(12)
+    kinds = [e for _, _, e, _ in events(res.trace, agent=1)]
+    assert kinds[:4] == ["hear", "relay", "fail", "join"]
+    assert "broadcast" not in kinds
+    assert events(res.trace, agent=2) == []  # the wave died with agent 1
+
+
+def test_failed_candidates_leave_the_leader_count():
+    g = nx.complete_graph(4)
+    sim = Simulation(g, "leader_election", params=Params(t_ref=5, tp_max=1000), seed=1)
+    for a in sim.agents[:3]:
+        at(sim.env, 0.5, PRIO_TIMER, lambda _e, a=a: a.fail())
+    res = sim.run(10)
+    assert res.summary["candidates_final"] == 1
+    assert res.summary["time_to_one_leader"] == 0.5

@@ -89,7 +89,7 @@ class Agent:
         self._t_act = sim.params.t_activate
         self._t_ref = sim.params.t_ref
         self._active = False
-        self._bpending = False
+        self._bpending: float | None = None  # time of the scheduled broadcast
         self._gen = 0
         self._draws = 0
         self._wave: tuple | None = None
@@ -121,9 +121,10 @@ class Agent:
                     prim.relay(self, [BLANK_PING] * len(raw))
             else:
                 prim.initiate(self)
-            if self._active and not self._bpending:
-                self._bpending = True
-                self._kernel.schedule_broadcast(env.now + self._t_act, self)
+            if self._active and self._bpending is None:
+                t = env.now + self._t_act
+                self._bpending = t
+                self._kernel.schedule_broadcast(t, self)
 
     def _activate(self, now: float) -> None:
         self._active = True
@@ -198,10 +199,10 @@ class Agent:
 
     def _broadcast(self, now: float) -> None:
         """Send the ping of this activation and become refractory."""
-        if not self._bpending:  # withdrawn by go_silent or a fault
+        if self._bpending != now:  # withdrawn (go_silent, a fault) or superseded
             return
         self._active = False
-        self._bpending = False
+        self._bpending = None
         if not self.alive:
             return
         self._busy[self.index] = now + self._t_ref
@@ -268,7 +269,7 @@ class Agent:
 
         Only effective inside a code block, before the broadcast has been scheduled.
         """
-        if self._active and not self._bpending:
+        if self._active and self._bpending is None:
             self._active = False
             self._busy[self.index] = self.env.now
             if self._rec is not None:
@@ -294,13 +295,18 @@ class Agent:
     def fail(self) -> None:
         """Stop taking part: no sending, no hearing, no timer."""
         self.alive = False
-        self._bpending = False
+        self._bpending = None
         self._active = False
         self._gen += 1
         self.timer_at = None
         self._busy[self.index] = math.inf
-        if self._rec is not None:
-            self._rec.event(self.env.now, self.index, "fail", None)
+        rec = self._rec
+        if rec is not None:
+            row = self._inactive_row
+            if row >= 0 and rec.rows[row] is not None and rec.rows[row][0] > self.env.now:
+                rec.withdraw(row)  # the refractory end recorded in advance never comes
+            rec.event(self.env.now, self.index, "fail", None)
+        self.primitive.leave(self)
 
     def join(self) -> None:
         """Start (or resume) taking part; the primitive's ``setup`` runs again."""

@@ -110,7 +110,11 @@ class Primitive:
     def relay(self, agent: Agent, pings: list[Ping]) -> None:
         """The Relay code block: the agent heard ``pings`` (all arriving at this instant)."""
 
+    def leave(self, agent: Agent) -> None:
+        """Called when ``agent`` fails (stops taking part); run-level counters adjust here."""
+
     # -- measurement ------------------------------------------------------------------
+
     def sample(self, sim: Simulation) -> dict[str, float]:
         """Metrics of the swarm now (called every ``sample_every`` steps)."""
         return {}

@@ -39,6 +39,10 @@ class LeaderElection(Primitive):
 
     def relay(self, agent, pings) -> None:
         agent.deactivate_timer()
+        self.leave(agent)
+
+    def leave(self, agent) -> None:
+        """The agent is no longer a candidate (it relayed, or it failed)."""
         if agent.mem:
             agent.mem = False
             self.candidates -= 1
