@@ -186,6 +186,23 @@ def test_missing_horizon(tmp_path):
     assert f"exp.toml:{line_of(text, '[experiment]')}:" in msg and "horizon is missing" in msg
 
 
+def test_missing_primitive_and_topology_kind(tmp_path):
+    text = BASE.replace('name = "synchronization"', "")
+    msg = error_of(tmp_path, text)
+    assert f"exp.toml:{line_of(text, '[primitive]')}:" in msg and "primitive.name is missing" in msg
+    text = BASE.replace('kind = "random_disc"', "")
+    msg = error_of(tmp_path, text)
+    assert f"exp.toml:{line_of(text, '[topology]')}:" in msg and "topology.kind is missing" in msg
+
+
+def test_required_keys_may_come_from_the_sweep(tmp_path):
+    text = BASE.replace('horizon = "2 tp_max"\n', "") + (
+        '\n[sweep]\n"experiment.horizon" = [10, "1 tp_max"]\n'
+    )
+    exp = load_config(write(tmp_path, text))
+    assert [p.columns["experiment.horizon"] for p in exp.points] == [10, "1 tp_max"]
+
+
 def test_unknown_primitive(tmp_path):
     text = BASE.replace('"synchronization"', '"synchronisation"')
     msg = error_of(tmp_path, text)

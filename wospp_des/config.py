@@ -602,17 +602,9 @@ class _Validator:
         root_seed = exp.get("seed", 0)
         if not _is_int(root_seed) or root_seed < 0:
             raise self.at("experiment", "seed", f"must be an integer >= 0, got {root_seed!r}")
-        if "horizon" not in exp:
-            raise self.at(
-                "experiment", None, "horizon is missing: a number of steps or '<k> tp_max'"
-            )
         traces = base["output"].get("traces", False)
         if not isinstance(traces, bool):
             raise self.at("output", "traces", f"must be true or false, got {traces!r}")
-        if "name" not in base["primitive"]:
-            raise self.at("primitive", None, "name is missing (for instance 'synchronization')")
-        if "kind" not in base["topology"]:
-            raise self.at("topology", None, "kind is missing (for instance 'random_disc')")
         grid, entries = self.check_sweep(raw.get("sweep", {}))
         self.grid, self.entries = grid, entries
         points = self.expand(base, grid, entries)
@@ -871,6 +863,13 @@ class _Validator:
         self, config: dict[str, dict[str, Any]], values: dict[str, Any], graphs: dict[str, nx.Graph]
     ) -> None:
         """Validate one resolved point by building its simulation (graphs are cached)."""
+        # Required keys may come from the sweep, so they are checked per point.
+        if "name" not in config["primitive"]:
+            raise ConfigError("primitive.name is missing (for instance 'synchronization')")
+        if "kind" not in config["topology"]:
+            raise ConfigError("topology.kind is missing (for instance 'random_disc')")
+        if "horizon" not in config["experiment"]:
+            raise ConfigError("experiment.horizon is missing: a number of steps or '<k> tp_max'")
         prim = config["primitive"].get("name")
         cls = primitive_class(prim)
         allowed = (*PARAM_FIELDS, *cls.options)
