@@ -1,0 +1,153 @@
+"""Benchmark of the experiment runner: the figure 9 grid on 1 and 2 workers.
+
+Runs the figure 9 sweep (``experiments/fig09_size_estimation.toml``: N = 10..100 x
+tp_max = 100..1500, 150 points) with 3 seeds = 450 runs, once per worker count, each in
+a fresh process into a fresh results directory, and prints runs per second, total wall
+time, the scaling ratio and the driver's peak memory (``ru_maxrss`` of the driver
+process, and the peak of Python allocations traced by :mod:`tracemalloc` while the
+sweep ran, with two or more workers; with one worker the runs execute in the driver, so
+its RSS includes them and tracing, which would slow them down, is off).
+It also checks that both worker counts wrote identical tables.
+
+Usage::
+
+    python benchmarks/sweep.py                       # full horizon, 25 tp_max
+    python benchmarks/sweep.py --horizon "5 tp_max"  # a fifth of the work
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+import tracemalloc
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG = ROOT / "experiments" / "fig09_size_estimation.toml"
+FULL_HORIZON = "25 tp_max"
+
+
+def scaled_config(seeds: int, horizon: str) -> str:
+    """The figure 9 config text with ``seeds`` and ``horizon`` replaced."""
+    text = CONFIG.read_text(encoding="utf-8")
+    text = re.sub(r"(?m)^seeds = .*$", f"seeds = {seeds}", text)
+    return re.sub(r"(?m)^horizon = .*$", f'horizon = "{horizon}"', text)
+
+
+def measure(config: Path, out: Path, workers: int) -> dict:
+    """Run the sweep in this process and return its figures (a child process's job)."""
+    from wospp_des.config import load_config
+    from wospp_des.runner import run_experiment
+
+    experiment = load_config(config)
+    # With one worker the runs execute here, and tracing would slow them several times.
+    traced = workers > 1
+    if traced:
+        tracemalloc.start()
+    t0 = time.perf_counter()
+    report = run_experiment(experiment, out, workers=workers, progress=False)
+    wall = time.perf_counter() - t0
+    peak = tracemalloc.get_traced_memory()[1] if traced else None
+    tracemalloc.stop()
+    self_kib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    child_kib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    return {
+        "workers": workers,
+        "runs": report.done,
+        "failed": report.failed,
+        "wall_s": wall,
+        "runs_per_s": report.done / wall if wall > 0 else float("nan"),
+        "driver_maxrss_mib": self_kib / 1024,
+        "worker_maxrss_mib": child_kib / 1024,
+        "driver_traced_peak_mib": peak / 2**20 if peak is not None else None,
+    }
+
+
+def same_tables(a: Path, b: Path) -> bool:
+    """True if both results directories hold the same runs and metrics (wall times aside)."""
+    import pandas as pd
+
+    for table, keys in (("runs", ["run_id"]), ("metrics", ["run_id", "time", "metric"])):
+        x, y = (
+            pd.read_parquet(d / f"{table}.parquet")
+            .drop(columns=["wall_s", "sim_wall_s"], errors="ignore")
+            .sort_values(keys, kind="stable")
+            .reset_index(drop=True)
+            for d in (a, b)
+        )
+        if not x.equals(y):
+            return False
+    return True
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the benchmark and print its figures."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--horizon", default=FULL_HORIZON, help='e.g. "5 tp_max"')
+    parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
+    parser.add_argument(
+        "--child", nargs=3, metavar=("CONFIG", "OUT", "WORKERS"), help=argparse.SUPPRESS
+    )
+    args = parser.parse_args(argv)
+    if args.child:
+        config, out, workers = args.child
+        print(json.dumps(measure(Path(config), Path(out), int(workers))))
+        return 0
+
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        config = tmp / "fig09_bench.toml"
+        config.write_text(scaled_config(args.seeds, args.horizon), encoding="utf-8")
+        print(f"figure 9 grid: 150 points x {args.seeds} seeds, horizon {args.horizon}")
+        if args.horizon != FULL_HORIZON:
+            print(f"  (scaled down from the figure's {FULL_HORIZON}; runs are shorter)")
+        print(f"  machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}")
+        env = dict(os.environ)
+        env["PYTHONPATH"] = os.pathsep.join([str(ROOT), *filter(None, [env.get("PYTHONPATH")])])
+        results = []
+        for workers in args.workers:
+            out = tmp / f"out-{workers}"
+            proc = subprocess.run(
+                [sys.executable, __file__, "--child", str(config), str(out), str(workers)],
+                capture_output=True,
+                text=True,
+                env=env,
+                check=True,
+            )
+            r = json.loads(proc.stdout.strip().splitlines()[-1])
+            results.append(r)
+            traced = r["driver_traced_peak_mib"]
+            traced_text = (
+                f"traced Python peak {traced:.1f} MiB"
+                if traced is not None
+                else "runs in the driver, not traced"
+            )
+            print(
+                f"workers={r['workers']}: {r['runs']} runs ({r['failed']} failed) in "
+                f"{r['wall_s']:.1f} s = {r['runs_per_s']:.2f} runs/s; driver peak RSS "
+                f"{r['driver_maxrss_mib']:.0f} MiB ({traced_text}); largest worker RSS "
+                f"{r['worker_maxrss_mib']:.0f} MiB"
+            )
+        base = results[0]
+        for r in results[1:]:
+            ratio = base["wall_s"] / r["wall_s"]
+            print(
+                f"scaling {base['workers']} -> {r['workers']} workers: {ratio:.2f}x "
+                f"(efficiency {ratio / (r['workers'] / base['workers']):.0%})"
+            )
+        if len(results) > 1:
+            a, b = (tmp / f"out-{r['workers']}" for r in results[:2])
+            print(f"identical tables across worker counts: {same_tables(a, b)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
