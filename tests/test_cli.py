@@ -75,6 +75,27 @@ def subprocess_env() -> dict[str, str]:
     return env
 
 
+def children_of(pid: int) -> list[int]:
+    """Process ids whose parent is ``pid`` (Linux /proc; empty elsewhere)."""
+    found = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            found.append(int(stat.parent.name))
+    return found
+
+
+def alive(pid: int) -> bool:
+    """True if ``pid`` runs and is not a zombie."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
 def read(out: Path, table: str) -> pd.DataFrame:
     df = pd.read_parquet(out / f"{table}.parquet")
     df = df.drop(columns=[c for c in ("wall_s", "sim_wall_s") if c in df.columns])
@@ -207,16 +228,18 @@ def test_kill_and_resume_equals_an_uninterrupted_run(tmp_path):
     out = tmp_path / "killed"
     cmd = [sys.executable, "-m", "wospp_des.cli", "run", str(config), "--out", str(out)]
     proc = subprocess.Popen(
-        [*cmd, "--workers", "1", "--no-progress"],
+        [*cmd, "--workers", "2", "--no-progress"],
         env=subprocess_env(),
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )
     parts = out / "runs.parquet"
+    workers: list[int] = []
     deadline = time.monotonic() + 120
     try:
         while time.monotonic() < deadline:
             if parts.is_dir() and len(list(parts.glob("part-*.parquet"))) >= 4:
+                workers = children_of(proc.pid)
                 break
             if proc.poll() is not None:
                 break
@@ -225,6 +248,11 @@ def test_kill_and_resume_equals_an_uninterrupted_run(tmp_path):
     finally:
         proc.wait(timeout=60)
     assert proc.returncode == -signal.SIGKILL, "the sweep finished before it could be killed"
+    # the killed driver's pool workers notice and exit (they are not left running)
+    while workers and time.monotonic() < deadline:
+        workers = [pid for pid in workers if alive(pid)]
+        time.sleep(0.1)
+    assert not workers, f"orphaned workers {workers}"
     finished = len(list(parts.glob("part-*.parquet"))) - 1
     assert 0 < finished < exp.n_runs
     # the interrupted tables are readable: only complete parts are visible

@@ -18,6 +18,7 @@ import concurrent.futures as cf
 import multiprocessing
 import os
 import sys
+import threading
 import time
 import traceback
 from collections.abc import Callable, Iterable, Iterator, Sequence
@@ -186,13 +187,34 @@ def _windowed_local(
                 pending.add(pool.submit(run_one, nxt))
 
 
+def _exit_with_parent(parent: int) -> None:
+    """Pool initializer: end this worker once the driver is gone (killed, not shut down).
+
+    A killed driver never tells its pool to stop; without this its idle workers would
+    linger. A daemon thread checks once a second whether the worker was re-parented.
+    """
+
+    def watch() -> None:
+        while True:
+            time.sleep(1.0)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="wospp-parent-watch", daemon=True).start()
+
+
 def _local(specs: Sequence[RunSpec], workers: int) -> Iterator[RunOutput]:
     if workers == 1:
         for spec in specs:
             yield run_one(spec)
         return
     ctx = multiprocessing.get_context("spawn")
-    pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+    pool = cf.ProcessPoolExecutor(
+        max_workers=workers,
+        mp_context=ctx,
+        initializer=_exit_with_parent,
+        initargs=(os.getpid(),),
+    )
     try:
         yield from _windowed_local(pool, specs, 2 * workers)
     finally:
