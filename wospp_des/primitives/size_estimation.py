@@ -15,19 +15,38 @@ Option ``window``: the estimate is the mean of the last ``window`` stored counts
 instead of all of them, so it follows a swarm that loses or gains members within about
 ``window`` cycles (the paper's full mean, the default ``None``, adapts ever more
 slowly as counts accumulate).
+
+Option ``correct``: each agent also keeps a collision-corrected estimate ``n_est_corr``
+(:mod:`wospp_des.analysis.correction`). From its own activation times it keeps the
+gaps longer than the quiet threshold ``t_activate + t_ref + quiet_margin``: after such
+a quiet spell the wait for the next wave is the wait for the next timer to expire
+anywhere, which collisions do not change, and its law (uniform timers in
+``1..tp_max``) gives N by maximum likelihood (:func:`~wospp_des.analysis.correction.quiet_size`).
+An agent with fewer than ``min_quiet`` quiet gaps (a saturated swarm) has no corrected
+estimate (NaN). Summary, with the option: ``n_est_corr_mean`` and ``n_est_corr_std``
+over agents that have one, ``n_est_corr_valid`` (their fraction) and ``n_corr_err_pct``
+(``100 * (n_true - n_est_corr_mean) / n_true``). The default (``correct = false``)
+leaves the primitive exactly as it was.
 """
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from typing import Any
 
 import numpy as np
 
+from wospp_des.analysis.correction import (
+    DEFAULT_MARGIN,
+    DEFAULT_MIN_QUIET,
+    quiet_size,
+    residual_hazard_one,
+)
 from wospp_des.errors import ConfigError
 from wospp_des.primitives.base import Primitive
 
-__all__ = ["SizeEstimation", "SizeState"]
+__all__ = ["CorrectedSizeState", "SizeEstimation", "SizeState"]
 
 
 class SizeState:
@@ -60,6 +79,52 @@ class SizeState:
         return self.total / self.n_cycles if self.n_cycles else 0.0
 
 
+class CorrectedSizeState(SizeState):
+    """:class:`SizeState` plus what the corrected estimate needs.
+
+    The time of the last activation (relay or initiation) and two running sums over the
+    quiet gaps (activation gaps longer than the quiet threshold): their number and
+    their summed residual hazard (:func:`~wospp_des.analysis.correction.residual_hazard`).
+    """
+
+    __slots__ = ("last_activation", "quiet_h", "quiet_n")
+
+    def __init__(self, window: int | None = None) -> None:
+        super().__init__(window)
+        self.last_activation: float | None = None
+        self.quiet_n = 0
+        self.quiet_h = 0.0
+
+    def activated(self, now: float, threshold: float, tp_max: float, discrete: bool) -> None:
+        """Record an activation at ``now``; a gap above ``threshold`` is a quiet gap."""
+        if self.last_activation is not None:
+            excess = now - self.last_activation - threshold
+            if excess > 0:
+                self.quiet_n += 1
+                self.quiet_h += residual_hazard_one(excess, tp_max - threshold, discrete)
+        self.last_activation = now
+
+    def n_est_corr(self, min_quiet: int) -> float:
+        """The corrected estimate (NaN with fewer than ``min_quiet`` quiet gaps)."""
+        return float(quiet_size(self.quiet_n, self.quiet_h, min_quiet=min_quiet))
+
+
+def _whole_steps(sim, threshold: float) -> bool:
+    """True if every activation falls on a whole step (quiet gaps are then geometric)."""
+    p = sim.params
+    if not all(float(v).is_integer() for v in (p.t_activate, p.t_ref, threshold)):
+        return False
+    delay = sim.channel_spec.delay
+    if isinstance(delay, int | float):
+        whole = float(delay).is_integer()
+    else:
+        dist = delay.get("dist") if isinstance(delay, dict) else getattr(delay, "dist", None)
+        whole = dist == "uniform_int"
+    if not whole:
+        return False
+    return all(float(d).is_integer() for _, _, d in sim.graph.edges(data="delay", default=0))
+
+
 class SizeEstimation(Primitive):
     """Algorithm 6: count relays per own cycle; the estimate is their mean.
 
@@ -71,18 +136,52 @@ class SizeEstimation(Primitive):
     window
         If set (an integer >= 1), the estimate is the mean of the last ``window``
         stored counts; ``None`` (default) is the paper's mean of all of them.
+    correct
+        Also keep the collision-corrected estimate ``n_est_corr`` (default false).
+    quiet_margin
+        Steps beyond ``t_activate + t_ref`` after which an activation gap is quiet
+        (default 4, calibrated on the figure-9 grid).
+    min_quiet
+        Quiet gaps an agent needs for a corrected estimate (default 10).
     """
 
     name = "size_estimation"
-    options = {"skip_first": False, "window": None}
+    options = {
+        "skip_first": False,
+        "window": None,
+        "correct": False,
+        "quiet_margin": DEFAULT_MARGIN,
+        "min_quiet": DEFAULT_MIN_QUIET,
+    }
 
     def validate(self) -> None:
         w = self.opts["window"]
         if w is not None and (not isinstance(w, int) or isinstance(w, bool) or w < 1):
             raise ConfigError(f"primitive.window must be an integer >= 1 or absent, got {w!r}")
+        if not isinstance(self.opts["correct"], bool):
+            raise ConfigError(
+                f"primitive.correct must be true or false, got {self.opts['correct']!r}"
+            )
+        m = self.opts["quiet_margin"]
+        if isinstance(m, bool) or not isinstance(m, int | float) or not m >= 0:
+            raise ConfigError(f"primitive.quiet_margin must be a number >= 0, got {m!r}")
+        k = self.opts["min_quiet"]
+        if isinstance(k, bool) or not isinstance(k, int) or k < 1:
+            raise ConfigError(f"primitive.min_quiet must be an integer >= 1, got {k!r}")
+
+    def begin(self, sim) -> None:
+        p = sim.params
+        self._correct = bool(self.opts["correct"])
+        self._threshold = float(p.t_activate + p.t_ref + self.opts["quiet_margin"])
+        self._discrete = _whole_steps(sim, self._threshold)
+        if self._correct and self._threshold >= p.tp_max - 1:
+            raise ConfigError(
+                f"primitive.correct needs tp_max > t_activate + t_ref + quiet_margin + 1 = "
+                f"{self._threshold + 1:g}, got tp_max = {p.tp_max}"
+            )
 
     def setup(self, agent) -> None:
-        agent.mem = SizeState(self.opts["window"])
+        agent.mem = (CorrectedSizeState if self._correct else SizeState)(self.opts["window"])
         agent.random_timer()
 
     def initiate(self, agent) -> None:
@@ -92,9 +191,13 @@ class SizeEstimation(Primitive):
         m.started = True
         m.count = 0
         agent.random_timer()
+        if self._correct:
+            m.activated(agent.now, self._threshold, agent.params.tp_max, self._discrete)
 
     def relay(self, agent, pings) -> None:
         agent.mem.count += 1
+        if self._correct:
+            agent.mem.activated(agent.now, self._threshold, agent.params.tp_max, self._discrete)
 
     def _estimates(self, sim) -> np.ndarray:
         return np.array([a.mem.n_est for a in sim.agents if a.alive], dtype=float)
@@ -103,20 +206,40 @@ class SizeEstimation(Primitive):
         est = self._estimates(sim)
         return {"n_est_mean": float(est.mean()), "n_est_std": float(est.std())}
 
+    def _corrected(self, agents) -> np.ndarray:
+        return np.array(
+            [a.mem.n_est_corr(self.opts["min_quiet"]) for a in agents],
+            dtype=float,
+        )
+
     def summarize(self, sim, metrics) -> dict[str, Any]:
         est = self._estimates(sim)
         n = int(sum(1 for a in sim.agents if a.alive))
         mean = float(est.mean())
-        return {
+        out = {
             "n_est_mean": mean,
             "n_est_std": float(est.std()),
             "n_true": n,
             "n_est_dev": (mean - n) / n,
             "n_err_pct": 100.0 * (n - mean) / n,
         }
+        if self._correct:
+            corr = self._corrected([a for a in sim.agents if a.alive])
+            valid = corr[np.isfinite(corr)]
+            corr_mean = float(valid.mean()) if valid.size else math.nan
+            out.update(
+                n_est_corr_mean=corr_mean,
+                n_est_corr_std=float(valid.std()) if valid.size else math.nan,
+                n_est_corr_valid=valid.size / corr.size if corr.size else math.nan,
+                n_corr_err_pct=100.0 * (n - corr_mean) / n,
+            )
+        return out
 
     def agent_table(self, sim) -> dict[str, list]:
-        return {
+        table = {
             "n_est": [a.mem.n_est for a in sim.agents],
             "cycles": [a.mem.n_cycles for a in sim.agents],
         }
+        if self._correct:
+            table["n_est_corr"] = self._corrected(sim.agents).tolist()
+        return table
