@@ -70,6 +70,33 @@ def measure(config: Path, out: Path, workers: int) -> dict:
     }
 
 
+def _burn(n: int) -> int:
+    total = 0
+    for i in range(n):
+        total += i
+    return total
+
+
+def parallel_capacity(workers: int, n: int = 5_000_000) -> float:
+    """Speed-up of ``workers`` CPU-bound processes over the same work done serially.
+
+    A control for the scaling figure: on a machine shared with other work it is well
+    below ``workers``, and the sweep cannot scale better than this.
+    """
+    import multiprocessing
+
+    t0 = time.perf_counter()
+    for _ in range(workers):
+        _burn(n)
+    serial = time.perf_counter() - t0
+    with multiprocessing.get_context("spawn").Pool(workers) as pool:
+        pool.map(_burn, [1] * workers)  # start the processes first
+        t0 = time.perf_counter()
+        pool.map(_burn, [n] * workers)
+        parallel = time.perf_counter() - t0
+    return serial / parallel
+
+
 def same_tables(a: Path, b: Path) -> bool:
     """True if both results directories hold the same runs and metrics (wall times aside)."""
     import pandas as pd
@@ -110,6 +137,11 @@ def main(argv: list[str] | None = None) -> int:
         if args.horizon != FULL_HORIZON:
             print(f"  (scaled down from the figure's {FULL_HORIZON}; runs are shorter)")
         print(f"  machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}")
+        for workers in args.workers[1:]:
+            print(
+                f"  control: {workers} CPU-bound processes run "
+                f"{parallel_capacity(workers):.2f}x faster than serially"
+            )
         env = dict(os.environ)
         env["PYTHONPATH"] = os.pathsep.join([str(ROOT), *filter(None, [env.get("PYTHONPATH")])])
         results = []
