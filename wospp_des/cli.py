@@ -29,7 +29,7 @@ from wospp_des.errors import ConfigError
 __all__ = ["EXTENSIONS", "build_parser", "format_plan", "format_summary", "main", "register_cli"]
 
 #: Modules whose ``register_cli(subparsers)`` adds further verbs, if they exist.
-EXTENSIONS = ("wospp_des.topology.cli", "wospp_des.analysis.cli")
+EXTENSIONS = ("wospp_des.topology.cli", "wospp_des.analysis.cli", "wospp_des.viz")
 
 _BOOKKEEPING = (
     "run_id",

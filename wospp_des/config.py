@@ -39,6 +39,7 @@ import numpy as np
 from wospp_des.api import topology_rng
 from wospp_des.channel import ChannelSpec
 from wospp_des.errors import ConfigError
+from wospp_des.faults import apply_faults
 from wospp_des.params import Params
 from wospp_des.primitives import REGISTRY, Primitive
 from wospp_des.simulation import Simulation, parse_horizon
@@ -64,7 +65,16 @@ __all__ = [
 ]
 
 #: Top-level tables of a config, in the order they are documented.
-SECTIONS = ("experiment", "primitive", "params", "topology", "channel", "sweep", "output")
+SECTIONS = (
+    "experiment",
+    "primitive",
+    "params",
+    "topology",
+    "channel",
+    "faults",
+    "sweep",
+    "output",
+)
 #: Keys of ``[experiment]``.
 EXPERIMENT_KEYS = ("name", "seeds", "seed", "horizon", "sample_every")
 #: Keys of ``[experiment]`` a sweep may vary.
@@ -302,6 +312,8 @@ def build_simulation(
         sample_every=experiment.get("sample_every"),
         options=options,
     )
+    if config.get("faults"):
+        apply_faults(sim, config["faults"])
     return sim, horizon
 
 

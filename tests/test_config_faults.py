@@ -1,0 +1,51 @@
+"""The ``[faults]`` config section: validated with the rest, applied to every run."""
+
+from __future__ import annotations
+
+import pytest
+
+from wospp_des.config import load_config
+from wospp_des.errors import ConfigError
+from wospp_des.runner import run_one
+
+CONFIG = """
+[experiment]
+name = "faults"
+seeds = 1
+horizon = "6 tp_max"
+sample_every = 50
+
+[primitive]
+name = "size_estimation"
+
+[params]
+t_ref = 3
+tp_max = 100
+
+[topology]
+kind = "random_disc"
+n = 20
+radius = 1.0
+
+[faults]
+{faults}
+"""
+
+
+def _write(tmp_path, faults):
+    path = tmp_path / "faults.toml"
+    path.write_text(CONFIG.format(faults=faults))
+    return path
+
+
+def test_fail_at_halves_the_swarm(tmp_path):
+    exp = load_config(_write(tmp_path, 'fail_at = [{time = "3 tp_max", fraction = 0.5}]'))
+    (spec,) = list(exp.runs())
+    out = run_one(spec)
+    assert out.row["status"] == "ok", out.row.get("error")
+    assert out.row["n_true"] == 10
+
+
+def test_bad_faults_key_is_named(tmp_path):
+    with pytest.raises(ConfigError, match=r"faults\.toml.*fail_att"):
+        load_config(_write(tmp_path, "fail_att = [{time = 10, fraction = 0.5}]"))
