@@ -21,6 +21,7 @@ from wospp_des.analysis.correction import (
     model_initiation_rate,
     quiet_rate,
     quiet_size,
+    quiet_size_se,
     quiet_threshold,
     residual_hazard,
     residual_hazard_one,
@@ -100,10 +101,16 @@ def test_quiet_size_recovers_n_uniform_timers() -> None:
     excess = wait[wait > g0] - g0
     h = residual_hazard(excess, tp_max, g0)
     assert float(quiet_size(excess.size, h.sum())) - 0.5 == pytest.approx(n, rel=0.03)
+    # the standard error it reports is the spread of estimates from 200 gaps each
+    chunks = excess[: excess.size // 200 * 200].reshape(-1, 200)
+    assert chunks.shape[0] >= 50
+    sizes = quiet_size(200, residual_hazard(chunks, tp_max, g0).sum(axis=1))
+    se = quiet_size_se(200, residual_hazard(chunks, tp_max, g0).sum(axis=1))
+    assert sizes.std() == pytest.approx(se.mean(), rel=0.25)
 
 
 def test_quiet_size_abstains_and_is_vectorised() -> None:
-    sizes = quiet_size([40, 5, 40], [4.0, 0.5, 0.0])
+    sizes = quiet_size([40, 5, 40], [4.0, 0.5, 0.0], min_quiet=10)
     assert sizes[0] == pytest.approx(10.5)
     assert np.isnan(sizes[1:]).all()
 
@@ -141,7 +148,7 @@ def test_quiet_gaps_ignore_merged_waves() -> None:
 
 # --- the primitive option ------------------------------------------------------------
 
-SWARM = {"n": 20, "radius": 1.0, "t_ref": 5, "tp_max": 300, "horizon": "10 tp_max"}
+SWARM = {"n": 20, "radius": 1.0, "t_ref": 5, "tp_max": 300, "horizon": "25 tp_max"}
 
 
 def test_default_behaviour_is_unchanged() -> None:
@@ -153,6 +160,10 @@ def test_default_behaviour_is_unchanged() -> None:
         assert corrected.summary[key] == plain.summary[key]
     assert corrected.summary["n_est_corr_valid"] == 1.0
     assert corrected.agents["n_est_corr"].notna().all()
+    assert (corrected.agents["quiet_gaps"] >= 100).all()
+    assert corrected.summary["quiet_gaps_mean"] == corrected.agents["quiet_gaps"].mean()
+    se = corrected.agents["n_est_corr_se"] / corrected.agents["n_est_corr"]
+    assert ((se > 0.03) & (se < 0.1)).all()
     assert corrected.summary["n_est_corr_mean"] == pytest.approx(
         corrected.agents["n_est_corr"].mean()
     )

@@ -24,8 +24,9 @@ The quiet-gap estimator (:func:`residual_hazard`, :func:`quiet_size`)
     ``N̂ = (number of quiet gaps) / Σ H(e - 1/2)`` with ``H = -log q``
     (:func:`residual_hazard`; the half step is the continuity correction of whole-step
     gaps), plus 1/2 for the initiator of the last wave, whose timer is fresh and
-    expires at half the rate of the others. The agent needs two running sums. When waves
-    come faster than the busy period (``2 N (t_activate + t_ref) / tp_max ≳ 3``) quiet
+    expires at half the rate of the others. The agent needs two running sums, and knows its
+    own standard error, about ``N̂ / sqrt(number of quiet gaps)`` (:func:`quiet_size_se`).
+    When waves come faster than the busy period (``2 N (t_activate + t_ref) / tp_max ≳ 3``) quiet
     gaps become rare and the estimator abstains (NaN): the counts then saturate near one
     wave per ``t_activate + t_ref + 1`` steps and carry almost no information about N.
 
@@ -59,6 +60,7 @@ __all__ = [
     "model_initiation_rate",
     "quiet_rate",
     "quiet_size",
+    "quiet_size_se",
     "quiet_threshold",
     "residual_hazard",
     "residual_hazard_one",
@@ -68,8 +70,9 @@ __all__ = [
 #: (calibrated on the figure-9 grid, R_s = 1 r; a wider swarm needs a wider margin,
 #: about twice its hop diameter).
 DEFAULT_MARGIN: float = 4.0
-#: Fewest quiet gaps an agent needs before it gives a corrected estimate.
-DEFAULT_MIN_QUIET: int = 10
+#: Fewest quiet gaps an agent needs before it gives a corrected estimate: the estimate's
+#: relative standard error is about ``1 / sqrt(count)``, so 100 means about 10 %.
+DEFAULT_MIN_QUIET: int = 100
 
 ArrayLike = npt.ArrayLike
 FloatArray = npt.NDArray[np.float64]
@@ -272,6 +275,36 @@ def quiet_size(
     out = np.full(k.shape, np.nan)
     ok = (k >= max(min_quiet, 1)) & (h > 0)
     out[ok] = k[ok] / h[ok] + 0.5
+    return out
+
+
+def quiet_size_se(count: ArrayLike, hazard_sum: ArrayLike) -> FloatArray:
+    """Asymptotic standard error of :func:`quiet_size` (without its abstention rule).
+
+    The quiet gaps are independent draws whose likelihood is that of an exponential
+    sample of rate ``N`` on the hazard scale, so the estimate's standard error is
+    ``(count / hazard_sum) / sqrt(count)``: an agent knows how far to trust itself.
+    Quiet spells are shared by the whole swarm, so agents' errors are correlated and
+    averaging over agents does not shrink it.
+
+    Parameters
+    ----------
+    count
+        Number of quiet gaps.
+    hazard_sum
+        Sum of :func:`residual_hazard` over them.
+
+    Returns
+    -------
+    numpy.ndarray
+        The standard error (agents); NaN without quiet gaps.
+    """
+    k = np.asarray(count, dtype=float)
+    h = np.asarray(hazard_sum, dtype=float)
+    k, h = np.broadcast_arrays(k, h)
+    out = np.full(k.shape, np.nan)
+    ok = (k > 0) & (h > 0)
+    out[ok] = k[ok] / h[ok] / np.sqrt(k[ok])
     return out
 
 

@@ -23,8 +23,11 @@ a quiet spell the wait for the next wave is the wait for the next timer to expir
 anywhere, which collisions do not change, and its law (uniform timers in
 ``1..tp_max``) gives N by maximum likelihood (:func:`~wospp_des.analysis.correction.quiet_size`).
 An agent with fewer than ``min_quiet`` quiet gaps (a saturated swarm) has no corrected
-estimate (NaN). Summary, with the option: ``n_est_corr_mean`` and ``n_est_corr_std``
-over agents that have one, ``n_est_corr_valid`` (their fraction) and ``n_corr_err_pct``
+estimate (NaN); the default of 100 makes the estimate's relative standard error
+(about ``1 / sqrt(quiet gaps)``, per agent in the agent table as ``n_est_corr_se``)
+at most about 10 %. Summary, with the option: ``n_est_corr_mean`` and
+``n_est_corr_std`` over agents that have one, ``n_est_corr_valid`` (their fraction),
+``quiet_gaps_mean`` (quiet gaps per agent) and ``n_corr_err_pct``
 (``100 * (n_true - n_est_corr_mean) / n_true``). The default (``correct = false``)
 leaves the primitive exactly as it was.
 """
@@ -41,6 +44,7 @@ from wospp_des.analysis.correction import (
     DEFAULT_MARGIN,
     DEFAULT_MIN_QUIET,
     quiet_size,
+    quiet_size_se,
     residual_hazard_one,
 )
 from wospp_des.errors import ConfigError
@@ -142,7 +146,7 @@ class SizeEstimation(Primitive):
         Steps beyond ``t_activate + t_ref`` after which an activation gap is quiet
         (default 4, calibrated on the figure-9 grid).
     min_quiet
-        Quiet gaps an agent needs for a corrected estimate (default 10).
+        Quiet gaps an agent needs for a corrected estimate (default 100).
     """
 
     name = "size_estimation"
@@ -224,13 +228,15 @@ class SizeEstimation(Primitive):
             "n_err_pct": 100.0 * (n - mean) / n,
         }
         if self._correct:
-            corr = self._corrected([a for a in sim.agents if a.alive])
+            alive = [a for a in sim.agents if a.alive]
+            corr = self._corrected(alive)
             valid = corr[np.isfinite(corr)]
             corr_mean = float(valid.mean()) if valid.size else math.nan
             out.update(
                 n_est_corr_mean=corr_mean,
                 n_est_corr_std=float(valid.std()) if valid.size else math.nan,
                 n_est_corr_valid=valid.size / corr.size if corr.size else math.nan,
+                quiet_gaps_mean=float(np.mean([a.mem.quiet_n for a in alive])) if alive else 0.0,
                 n_corr_err_pct=100.0 * (n - corr_mean) / n,
             )
         return out
@@ -242,4 +248,8 @@ class SizeEstimation(Primitive):
         }
         if self._correct:
             table["n_est_corr"] = self._corrected(sim.agents).tolist()
+            table["n_est_corr_se"] = [
+                float(quiet_size_se(a.mem.quiet_n, a.mem.quiet_h)) for a in sim.agents
+            ]
+            table["quiet_gaps"] = [a.mem.quiet_n for a in sim.agents]
         return table
