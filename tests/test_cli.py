@@ -119,7 +119,11 @@ def test_quickstart_runs(tmp_path, capsys):
     runs = pd.read_parquet(out / "runs.parquet")
     assert len(runs) == load_config(QUICKSTART).n_runs
     assert set(runs["status"]) == {"ok"}
-    assert "12 done now" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "12 done now" in printed
+    # one overview line per swept loss value, with the primitive's own metrics
+    assert "mean ± sd over seeds" in printed
+    assert printed.count("(n=4)") == 3 and "dphi_max_final" in printed
 
 
 @pytest.mark.slow

@@ -24,9 +24,19 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import pandas as pd
+
 from wospp_des.errors import ConfigError
 
-__all__ = ["EXTENSIONS", "build_parser", "format_plan", "format_summary", "main", "register_cli"]
+__all__ = [
+    "EXTENSIONS",
+    "build_parser",
+    "format_overview",
+    "format_plan",
+    "format_summary",
+    "main",
+    "register_cli",
+]
 
 #: Modules whose ``register_cli(subparsers)`` adds further verbs, if they exist.
 EXTENSIONS = ("wospp_des.topology.cli", "wospp_des.analysis.cli", "wospp_des.viz")
@@ -149,6 +159,57 @@ def format_summary(row: Mapping[str, Any]) -> str:
     return "\n".join(f"{k.ljust(width)}  {_cell(row[k])}" for k in keys)
 
 
+#: Run facts every primitive reports; the overview shows the primitive's own metrics.
+_RUN_FACTS = (
+    "n_agents",
+    "n_edges",
+    "horizon",
+    "initiations",
+    "relays",
+    "broadcasts",
+    "pings_sent",
+    "pings_lost",
+)
+
+
+def format_overview(out: Path, max_metrics: int = 3) -> str:
+    """Mean ± standard deviation over seeds of the first summary metrics, per sweep point.
+
+    Reads the finished ``runs`` table of ``out``; failed runs are left out. Returns an
+    empty string when there is nothing to show.
+    """
+    from wospp_des.analysis import load_results
+
+    res = load_results(out)
+    runs = res.runs[res.runs["status"] == "ok"]
+    if runs.empty:
+        return ""
+    keys = [k for k in res.sweep_keys if k in runs.columns]
+    skip = {*_BOOKKEEPING, *_RUN_FACTS, *keys}
+    metrics = [
+        c
+        for c in runs.columns
+        if c not in skip
+        and "." not in c
+        and c != "primitive"
+        and pd.api.types.is_numeric_dtype(runs[c])
+        and runs[c].notna().any()
+    ][:max_metrics]
+    if not metrics:
+        return ""
+    grouped = runs.groupby(keys, sort=True, dropna=False) if keys else [((), runs)]
+    lines = []
+    for point, df in grouped:
+        point = point if isinstance(point, tuple) else (point,)
+        label = ", ".join(f"{k}={_cell(v)}" for k, v in zip(keys, point, strict=True)) or "all"
+        cells = [
+            f"{m} {df[m].mean():.3g} ± {df[m].std(ddof=1) if len(df) > 1 else 0:.2g}"
+            for m in metrics
+        ]
+        lines.append(f"  {label} (n={len(df)}): " + "; ".join(cells))
+    return "mean ± sd over seeds:\n" + "\n".join(lines)
+
+
 def run_command(args: argparse.Namespace) -> int:
     """``wospp run``: validate, then run (or list, with ``--dry-run``) an experiment.
 
@@ -183,6 +244,10 @@ def run_command(args: argparse.Namespace) -> int:
     )
     if report.single is not None:
         print(format_summary(report.single))
+    elif report.total > 1:
+        overview = format_overview(out)
+        if overview:
+            print(overview)
     print(
         f"{out}: {report.total} run(s): {report.done} done now, "
         f"{report.skipped} already there, {report.failed} failed"
