@@ -1,4 +1,4 @@
-"""Experiment configs: load and validate a TOML file, expand its sweep into runs.
+"""Experiment configs: load and validate a TOML file into an :class:`Experiment`.
 
 A config (documented field by field in ``experiments/README.md``) has the sections
 ``[experiment]``, ``[primitive]``, ``[params]``, ``[topology]``, ``[channel]``,
@@ -6,25 +6,17 @@ A config (documented field by field in ``experiments/README.md``) has the sectio
 value -- for every point of the sweep, by building the point's simulation -- and returns
 an :class:`Experiment`, whose :meth:`Experiment.runs` lists the runs to do. Problems
 raise :class:`~wospp_des.errors.ConfigError` naming the file, the line (found by
-scanning the TOML text, as :mod:`tomllib` gives no positions) and the key.
+scanning the TOML text, see :mod:`wospp_des.toml_lines`) and the key.
 
-A sweep point is a mapping from dotted keys (``"channel.p_loss"``, ``"topology"``) to
-values; it overrides the base config. The grid keys of ``[sweep]`` expand as a full
-product, combined with each entry of the optional ``points`` list.
-
-Each run's seed is a pure function of the root seed, the point and the replicate index
-(:func:`run_seed`), so growing a sweep or its seeds never changes existing runs.
+Sweep expansion, run ids and seeds live in :mod:`wospp_des.sweep`, the building of one
+point's simulation in :mod:`wospp_des.build`; their public names are importable from
+here too.
 """
 
 from __future__ import annotations
 
 import copy
 import dataclasses
-import difflib
-import hashlib
-import importlib
-import itertools
-import json
 import math
 import re
 import tomllib
@@ -34,15 +26,28 @@ from pathlib import Path
 from typing import Any
 
 import networkx as nx
-import numpy as np
 
 from wospp_des.api import topology_rng
+from wospp_des.build import (
+    PARAM_FIELDS,
+    build_graph,
+    build_simulation,
+    primitive_class,
+    split_params,
+)
 from wospp_des.channel import ChannelSpec
 from wospp_des.errors import ConfigError
-from wospp_des.faults import apply_faults
-from wospp_des.params import Params
-from wospp_des.primitives import REGISTRY, Primitive
-from wospp_des.simulation import Simulation, parse_horizon
+from wospp_des.primitives.base import did_you_mean
+from wospp_des.sweep import (
+    canonical_json,
+    column_name,
+    config_hash,
+    flatten,
+    run_id,
+    run_seed,
+    sweep_values,
+)
+from wospp_des.toml_lines import TomlLines
 
 __all__ = [
     "CHANNEL_KEYS",
@@ -83,8 +88,6 @@ SWEEPABLE_EXPERIMENT_KEYS = ("horizon", "sample_every")
 PRIMITIVE_KEYS = ("name",)
 #: Keys of ``[output]``.
 OUTPUT_KEYS = ("traces",)
-#: Timing fields of ``[params]`` (the rest of ``[params]`` are the primitive's options).
-PARAM_FIELDS = tuple(f.name for f in dataclasses.fields(Params) if f.init)
 #: Keys of ``[channel]`` and their defaults.
 CHANNEL_KEYS: Mapping[str, Any] = {
     f.name: f.default for f in dataclasses.fields(ChannelSpec) if f.init
@@ -95,226 +98,6 @@ DELAY_KEYS = ("dist", "low", "high", "mean")
 _KEY_IN_MESSAGE = re.compile(
     r"\b(experiment|primitive|params|topology|channel|output)\.([A-Za-z_][A-Za-z0-9_]*)"
 )
-
-
-# -- hashing and seeds -------------------------------------------------------------------
-def _canonical(value: Any) -> Any:
-    """``value`` with integral floats as ints and tables with sorted keys (for hashing)."""
-    if isinstance(value, Mapping):
-        return {str(k): _canonical(value[k]) for k in sorted(value)}
-    if isinstance(value, list | tuple):
-        return [_canonical(v) for v in value]
-    if isinstance(value, float) and math.isfinite(value) and value == int(value):
-        return int(value)
-    return value
-
-
-def canonical_json(value: Any) -> str:
-    """Canonical JSON text of a config value: sorted keys, no spaces, ``1.0`` as ``1``.
-
-    Parameters
-    ----------
-    value
-        Tables, lists and scalars as read from TOML.
-
-    Returns
-    -------
-    str
-        The same text for values that are equal as configs (``0`` and ``0.0`` included).
-    """
-    return json.dumps(
-        _canonical(value), sort_keys=True, separators=(",", ":"), ensure_ascii=False, default=str
-    )
-
-
-def _sha256(text: str) -> bytes:
-    return hashlib.sha256(text.encode("utf-8")).digest()
-
-
-def run_seed(root_seed: int, point: Mapping[str, Any], replicate: int) -> int:
-    """The seed of one run: root seed, swept values and replicate through a SeedSequence.
-
-    Parameters
-    ----------
-    root_seed
-        ``experiment.seed`` (an integer >= 0).
-    point
-        The run's swept values (dotted key -> value); ``{}`` without a sweep.
-    replicate
-        The replicate index (0, 1, ...).
-
-    Returns
-    -------
-    int
-        A non-negative integer below 2**63: ``SeedSequence(root_seed, spawn_key=(w0, w1,
-        w2, w3, replicate)).generate_state(1, uint64) >> 1``, where ``w0..w3`` are the
-        first 16 bytes of the SHA-256 of the point's canonical JSON as uint32 words. It
-        depends on nothing else, so adding sweep values or seeds leaves it unchanged.
-    """
-    words = np.frombuffer(_sha256(canonical_json(dict(point)))[:16], dtype="<u4")
-    seq = np.random.SeedSequence(
-        int(root_seed), spawn_key=(*(int(w) for w in words), int(replicate))
-    )
-    return int(seq.generate_state(1, np.uint64)[0] >> np.uint64(1))
-
-
-def run_id(config_hash: str, point: Mapping[str, Any], replicate: int) -> str:
-    """Stable id of one run: 16 hex digits of SHA-256 of config hash, point and replicate."""
-    text = f"{config_hash}|{canonical_json(dict(point))}|{int(replicate)}"
-    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
-
-
-# -- columns -----------------------------------------------------------------------------
-def column_name(dotted: str) -> str:
-    """Column of a dotted config key in the ``runs`` table (``primitive.name`` -> ``primitive``)."""
-    return "primitive" if dotted == "primitive.name" else dotted
-
-
-def flatten(table: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    """Leaves of a nested table as dotted keys: ``{"a": {"b": 1}}`` -> ``{"a.b": 1}``.
-
-    Lists stay values. Keys that are already dotted (sweep keys) keep their dots.
-    """
-    out: dict[str, Any] = {}
-    for key, value in table.items():
-        name = f"{prefix}{key}"
-        if isinstance(value, Mapping):
-            out.update(flatten(value, f"{name}."))
-        else:
-            out[name] = value
-    return out
-
-
-# -- primitives and topologies -----------------------------------------------------------
-def primitive_class(name: str) -> type[Primitive]:
-    """The primitive class a config names: a registered name or ``"module:Class"``.
-
-    Parameters
-    ----------
-    name
-        A key of :data:`wospp_des.primitives.REGISTRY` (``"synchronization"``) or an
-        import path ``"package.module:ClassName"`` of a :class:`Primitive` subclass
-        (the module must be importable where the runs execute).
-
-    Raises
-    ------
-    ConfigError
-        Unknown name (with a suggestion), module not importable, or not a Primitive.
-    """
-    if not isinstance(name, str) or not name:
-        raise ConfigError(f"primitive.name must be a non-empty string, got {name!r}")
-    if ":" not in name:
-        if name in REGISTRY:
-            return REGISTRY[name]
-        raise ConfigError(
-            f"primitive.name: unknown primitive {name!r}{_suggest(name, list(REGISTRY))}; "
-            f"known: {', '.join(sorted(REGISTRY))} (or 'module:Class')"
-        )
-    module_name, _, attr = name.partition(":")
-    try:
-        module = importlib.import_module(module_name)
-    except ImportError as exc:
-        raise ConfigError(f"primitive.name: cannot import module {module_name!r}: {exc}") from None
-    cls = getattr(module, attr, None)
-    if not (isinstance(cls, type) and issubclass(cls, Primitive)):
-        raise ConfigError(
-            f"primitive.name: {name!r} is not a Primitive subclass "
-            f"(module {module_name!r} has no such class)"
-        )
-    return cls
-
-
-def _random_disc_only(
-    spec: Mapping[str, Any], *, rng: np.random.Generator, base_dir: Path | None = None
-) -> nx.Graph:
-    """Stand-in for the topology package's builder: kind ``random_disc`` only."""
-    from wospp_des.topology.generators import random_disc
-
-    params = {k: v for k, v in spec.items() if k != "kind"}
-    if spec.get("kind") != "random_disc":
-        raise ConfigError(f"topology.kind: unknown kind {spec.get('kind')!r}; known: random_disc")
-    allowed = ("n", "radius", "r", "max_tries")
-    for key in params:
-        if key not in allowed:
-            raise ConfigError(f"topology.{key}: unknown parameter{_suggest(key, list(allowed))}")
-    for key in ("n", "radius"):
-        if key not in params:
-            raise ConfigError(f"topology.{key} is required for kind 'random_disc'")
-    return random_disc(rng=rng, **params)
-
-
-def build_graph(
-    spec: Mapping[str, Any], *, rng: np.random.Generator, base_dir: Path | None
-) -> nx.Graph:
-    """Build a run's topology from its ``[topology]`` table.
-
-    Uses :func:`wospp_des.topology.build_topology` (every kind of
-    :data:`wospp_des.topology.KINDS`); without it, only ``random_disc`` is known.
-
-    Parameters
-    ----------
-    spec
-        The ``[topology]`` table (``kind`` plus the kind's parameters).
-    rng
-        The run's topology generator (:func:`wospp_des.api.topology_rng` of its seed).
-    base_dir
-        Folder relative ``path`` values are resolved against (the config's folder).
-    """
-    try:
-        from wospp_des.topology import build_topology
-    except ImportError:
-        build_topology = _random_disc_only
-    return build_topology(spec, rng=rng, base_dir=base_dir)
-
-
-def build_simulation(
-    config: Mapping[str, Mapping[str, Any]],
-    seed: int,
-    *,
-    base_dir: Path | None,
-    graph: nx.Graph | None = None,
-) -> tuple[Simulation, float]:
-    """The simulation of one resolved config (one sweep point) and its horizon in steps.
-
-    Parameters
-    ----------
-    config
-        Resolved sections (``experiment``, ``primitive``, ``params``, ``topology``,
-        ``channel``, ``output``) of one point, as :attr:`RunSpec.config`.
-    seed
-        The run's seed; the topology is built with ``topology_rng(seed)``.
-    base_dir
-        Folder relative topology paths are resolved against.
-    graph
-        A graph to use instead of building the topology (validation reuses one).
-
-    Raises
-    ------
-    ConfigError
-        Any invalid value (the message names the key).
-    """
-    cls = primitive_class(config["primitive"]["name"])
-    given = dict(config["params"])
-    params = Params(**{k: v for k, v in given.items() if k in PARAM_FIELDS})
-    options = {k: v for k, v in given.items() if k not in PARAM_FIELDS}
-    channel = ChannelSpec(**config["channel"])
-    experiment = config["experiment"]
-    horizon = parse_horizon(experiment["horizon"], params.tp_max)
-    if graph is None:
-        graph = build_graph(config["topology"], rng=topology_rng(seed), base_dir=base_dir)
-    sim = Simulation(
-        graph,
-        cls,
-        params=params,
-        channel=channel,
-        seed=seed,
-        trace=bool(config["output"].get("traces", False)),
-        sample_every=experiment.get("sample_every"),
-        options=options,
-    )
-    if config.get("faults"):
-        apply_faults(sim, config["faults"])
-    return sim, horizon
 
 
 # -- the experiment ----------------------------------------------------------------------
@@ -480,11 +263,6 @@ def parse_config(text: str, *, path: Path | None = None) -> Experiment:
 
 
 # -- validation --------------------------------------------------------------------------
-def _suggest(word: str, choices: Sequence[str]) -> str:
-    close = difflib.get_close_matches(str(word), list(choices), n=1, cutoff=0.6)
-    return f" (did you mean {close[0]!r}?)" if close else ""
-
-
 def _is_int(value: Any) -> bool:
     return isinstance(value, int) and not isinstance(value, bool)
 
@@ -504,67 +282,6 @@ def _kind(value: Any) -> str:
     }.get(type(value), type(value).__name__)
 
 
-class _Lines:
-    """Where keys are in a TOML text: a line scanner (tomllib gives no positions)."""
-
-    _HEADER = re.compile(r"^\s*(\[\[?)\s*([^\]]+?)\s*\]\]?\s*(#.*)?$")
-    _KEY = re.compile(r"""^\s*(?:"((?:[^"\\]|\\.)*)"|'([^']*)'|([A-Za-z0-9_.\-]+))\s*=""")
-
-    def __init__(self, text: str) -> None:
-        self.lines = text.splitlines()
-        self.headers: dict[str, int] = {}
-        self.keys: dict[tuple[str, str], int] = {}
-        table = ""
-        for no, line in enumerate(self.lines, start=1):
-            m = self._HEADER.match(line)
-            if m:
-                table = m.group(2).replace('"', "").replace("'", "").replace(" ", "")
-                self.headers.setdefault(table, no)
-                continue
-            k = self._KEY.match(line)
-            if k:
-                key = next(g for g in k.groups() if g is not None)
-                full = f"{table}.{key}" if table else key
-                section, _, rest = full.partition(".")
-                if table == "sweep":
-                    section, rest = "sweep", key
-                self.keys.setdefault((section, rest), no)
-
-    def find(self, section: str, key: str | None = None) -> int | None:
-        """Line of ``key`` in ``section`` (or of the section's header), if found."""
-        if key is not None and (section, key) in self.keys:
-            return self.keys[(section, key)]
-        if key is not None and section != "sweep":
-            parts = key.split(".")
-            for n in range(len(parts) - 1, 0, -1):
-                line = self.keys.get((section, ".".join(parts[:n])))
-                if line is not None:
-                    return line
-        if key is not None and f"{section}.{key}" in self.headers:
-            return self.headers[f"{section}.{key}"]
-        if section in self.headers:
-            return self.headers[section]
-        return self.keys.get(("", section))
-
-    def find_after(self, start: int | None, key: str, skip: int = 0) -> int | None:
-        """Line of the ``skip``-th assignment of ``key`` at or after line ``start``.
-
-        Inline tables count (``{ "params.t_ref" = 3 }``), so with one point per line
-        ``skip`` = the number of earlier points setting ``key`` finds a point's line.
-        """
-        if start is None:
-            return None
-        pattern = re.compile(
-            rf"""(^|[{{,\s])("{re.escape(key)}"|'{re.escape(key)}'|{re.escape(key)})\s*="""
-        )
-        for no in range(start, len(self.lines) + 1):
-            if pattern.search(self.lines[no - 1]):
-                if skip == 0:
-                    return no
-                skip -= 1
-        return None
-
-
 class _Validator:
     """Validates one config text and builds its :class:`Experiment`."""
 
@@ -572,7 +289,7 @@ class _Validator:
         self.text = text
         self.path = path
         self.source = str(path) if path is not None else "<config>"
-        self.lines = _Lines(text)
+        self.lines = TomlLines(text)
         self.base_dir = path.parent.resolve() if path is not None else None
         self.grid: dict[str, list[Any]] = {}
         self.entries: list[dict[str, Any]] = []
@@ -598,7 +315,7 @@ class _Validator:
                 raise self.at(
                     section,
                     None,
-                    f"unknown section{_suggest(section, SECTIONS)}; "
+                    f"unknown section{did_you_mean(section, SECTIONS)}; "
                     f"sections: {', '.join(SECTIONS)}",
                 )
             if not isinstance(raw[section], dict):
@@ -620,7 +337,7 @@ class _Validator:
         grid, entries = self.check_sweep(raw.get("sweep", {}))
         self.grid, self.entries = grid, entries
         points = self.expand(base, grid, entries)
-        config_hash = self.config_hash(base, grid, entries)
+        digest = config_hash(base, grid, entries)
         sweep_keys: dict[str, None] = {}
         for point in points:
             for key in flatten(point.values):
@@ -631,7 +348,7 @@ class _Validator:
             text=self.text,
             replicates=replicates,
             root_seed=root_seed,
-            config_hash=config_hash,
+            config_hash=digest,
             sweep_keys=tuple(sweep_keys),
             points=tuple(points),
         )
@@ -643,7 +360,7 @@ class _Validator:
                 raise self.at(
                     section,
                     key,
-                    f"unknown key{_suggest(key, allowed)}; "
+                    f"unknown key{did_you_mean(key, allowed)}; "
                     f"keys of [{section}]: {', '.join(allowed)}",
                 )
 
@@ -752,7 +469,7 @@ class _Validator:
             choices = [s for s in SECTIONS if s != "sweep"]
             raise self.fail(
                 f"{prefix} names nothing: a swept key is a dotted path into "
-                f"{', '.join(choices)}{_suggest(section, choices)}",
+                f"{', '.join(choices)}{did_you_mean(section, choices)}",
                 line,
             )
         rest = parts[1:]
@@ -760,7 +477,7 @@ class _Validator:
             if len(rest) != 1 or rest[0] not in SWEEPABLE_EXPERIMENT_KEYS:
                 raise self.fail(
                     f"{prefix} names nothing a sweep can vary"
-                    f"{_suggest('.'.join(rest), SWEEPABLE_EXPERIMENT_KEYS)}; experiment keys "
+                    f"{did_you_mean('.'.join(rest), SWEEPABLE_EXPERIMENT_KEYS)}; experiment keys "
                     f"that can be swept: {', '.join(SWEEPABLE_EXPERIMENT_KEYS)}",
                     line,
                 )
@@ -778,7 +495,7 @@ class _Validator:
                     f"channel.delay.{k}" for k in DELAY_KEYS
                 ]
                 raise self.fail(
-                    f"{prefix} names nothing{_suggest(key, choices)}; channel keys: "
+                    f"{prefix} names nothing{did_you_mean(key, choices)}; channel keys: "
                     f"{', '.join(CHANNEL_KEYS)}",
                     line,
                 )
@@ -793,15 +510,10 @@ class _Validator:
         grid: dict[str, list[Any]],
         entries: list[dict[str, Any]],
     ) -> list[Point]:
-        keys = list(grid)
-        combos = [dict(zip(keys, c, strict=True)) for c in itertools.product(*grid.values())]
-        points = []
         graphs: dict[str, nx.Graph] = {}
-        for index, entry in enumerate(entries or [{}]):
-            for combo in combos:
-                values = {**entry, **combo}
-                points.append(self.point(base, values, graphs, index if entries else None))
-        return points
+        return [
+            self.point(base, values, graphs, index) for index, values in sweep_values(grid, entries)
+        ]
 
     def point(
         self,
@@ -888,13 +600,15 @@ class _Validator:
         for key in config["params"]:
             if key not in allowed:
                 raise ConfigError(
-                    f"params.{key}: unknown key{_suggest(key, allowed)}; [params] holds "
+                    f"params.{key}: unknown key{did_you_mean(key, allowed)}; [params] holds "
                     f"{', '.join(PARAM_FIELDS)} and the options of primitive {prim!r}"
                     + (f" ({', '.join(cls.options)})" if cls.options else " (none)")
                 )
         for key in config["channel"]:
             if key not in CHANNEL_KEYS:
-                raise ConfigError(f"channel.{key}: unknown key{_suggest(key, tuple(CHANNEL_KEYS))}")
+                raise ConfigError(
+                    f"channel.{key}: unknown key{did_you_mean(key, tuple(CHANNEL_KEYS))}"
+                )
         exp = config["experiment"]
         horizon = exp["horizon"]
         if not isinstance(horizon, str) and not _is_number(horizon):
@@ -918,9 +632,9 @@ class _Validator:
     def columns(config: dict[str, dict[str, Any]]) -> dict[str, Any]:
         """Every parameter leaf of a resolved point, effective defaults included."""
         cls = primitive_class(config["primitive"]["name"])
-        given = config["params"]
-        params = Params(**{k: v for k, v in given.items() if k in PARAM_FIELDS}).to_dict()
-        options = {**cls.options, **{k: v for k, v in given.items() if k not in PARAM_FIELDS}}
+        timing, given_options = split_params(config["params"])
+        params = timing.to_dict()
+        options = {**cls.options, **given_options}
         exp = config["experiment"]
         every = exp.get("sample_every")
         if every is None:
@@ -934,26 +648,3 @@ class _Validator:
         cols["experiment.seed"] = exp.get("seed", 0)
         cols["output.traces"] = bool(config["output"].get("traces", False))
         return cols
-
-    @staticmethod
-    def config_hash(
-        base: dict[str, dict[str, Any]], grid: dict[str, list[Any]], entries: list[dict[str, Any]]
-    ) -> str:
-        """Hash of everything that shapes the runs but the name, the seeds and swept values.
-
-        Swept keys themselves are included (adding a new sweep key changes the hash;
-        adding values or points with the same keys does not), their base values are not.
-        """
-        hashed = copy.deepcopy(base)
-        hashed["experiment"].pop("name", None)
-        hashed["experiment"].pop("seeds", None)
-        swept = sorted(set(grid) | {k for e in entries for k in e})
-        for key in swept:
-            node: Any = hashed
-            parts = key.split(".")
-            for part in parts[:-1]:
-                node = node.get(part) if isinstance(node, dict) else None
-            if isinstance(node, dict):
-                node.pop(parts[-1], None)
-        hashed["sweep"] = {"keys": swept, "points": bool(entries)}
-        return hashlib.sha256(canonical_json(hashed).encode("utf-8")).hexdigest()[:16]

@@ -28,7 +28,8 @@ from typing import Any
 
 import pandas as pd
 
-from wospp_des.config import Experiment, RunSpec, build_simulation
+from wospp_des.build import build_simulation
+from wospp_des.config import Experiment, RunSpec
 from wospp_des.errors import ConfigError
 from wospp_des.store import BOOKKEEPING_TYPES, ResultStore, column_types
 

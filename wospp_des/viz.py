@@ -458,7 +458,8 @@ def run_for_pictures(
     point
         Index of the sweep point (default 0, the first).
     """
-    from wospp_des.config import build_simulation, load_config
+    from wospp_des.build import build_simulation
+    from wospp_des.config import load_config
 
     exp = load_config(config_path)
     if not 0 <= point < len(exp.points):

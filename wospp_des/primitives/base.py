@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import copy
 import difflib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any, ClassVar
 
 from wospp_des.errors import ConfigError
@@ -51,9 +51,9 @@ if TYPE_CHECKING:
 __all__ = ["Primitive", "did_you_mean"]
 
 
-def did_you_mean(word: str, choices: list[str] | tuple[str, ...]) -> str:
+def did_you_mean(word: str, choices: Sequence[str]) -> str:
     """A " (did you mean 'x'?)" hint, or an empty string when nothing is close."""
-    close = difflib.get_close_matches(word, list(choices), n=1)
+    close = difflib.get_close_matches(str(word), list(choices), n=1)
     return f" (did you mean {close[0]!r}?)" if close else ""
 
 

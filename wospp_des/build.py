@@ -1,0 +1,177 @@
+"""Building one run: the primitive class, the topology and the simulation of a point.
+
+:func:`build_simulation` turns the resolved sections of one sweep point (as
+:attr:`wospp_des.config.RunSpec.config`) and a seed into a
+:class:`~wospp_des.simulation.Simulation` and its horizon; :func:`primitive_class`
+and :func:`build_graph` are its two lookups, also used while validating a config.
+Invalid values raise :class:`~wospp_des.errors.ConfigError` naming the key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import networkx as nx
+import numpy as np
+
+from wospp_des.api import topology_rng
+from wospp_des.channel import ChannelSpec
+from wospp_des.errors import ConfigError
+from wospp_des.faults import apply_faults
+from wospp_des.params import Params
+from wospp_des.primitives import REGISTRY, Primitive
+from wospp_des.primitives.base import did_you_mean
+from wospp_des.simulation import Simulation, parse_horizon
+
+__all__ = [
+    "PARAM_FIELDS",
+    "build_graph",
+    "build_simulation",
+    "primitive_class",
+    "split_params",
+]
+
+#: Timing fields of ``[params]`` (the rest of ``[params]`` are the primitive's options).
+PARAM_FIELDS = tuple(f.name for f in dataclasses.fields(Params) if f.init)
+
+
+def split_params(given: Mapping[str, Any]) -> tuple[Params, dict[str, Any]]:
+    """Split a ``[params]`` table into its timing :class:`Params` and the primitive's options."""
+    params = Params(**{k: v for k, v in given.items() if k in PARAM_FIELDS})
+    options = {k: v for k, v in given.items() if k not in PARAM_FIELDS}
+    return params, options
+
+
+def primitive_class(name: str) -> type[Primitive]:
+    """The primitive class a config names: a registered name or ``"module:Class"``.
+
+    Parameters
+    ----------
+    name
+        A key of :data:`wospp_des.primitives.REGISTRY` (``"synchronization"``) or an
+        import path ``"package.module:ClassName"`` of a :class:`Primitive` subclass
+        (the module must be importable where the runs execute).
+
+    Raises
+    ------
+    ConfigError
+        Unknown name (with a suggestion), module not importable, or not a Primitive.
+    """
+    if not isinstance(name, str) or not name:
+        raise ConfigError(f"primitive.name must be a non-empty string, got {name!r}")
+    if ":" not in name:
+        if name in REGISTRY:
+            return REGISTRY[name]
+        raise ConfigError(
+            f"primitive.name: unknown primitive {name!r}{did_you_mean(name, list(REGISTRY))}; "
+            f"known: {', '.join(sorted(REGISTRY))} (or 'module:Class')"
+        )
+    module_name, _, attr = name.partition(":")
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise ConfigError(f"primitive.name: cannot import module {module_name!r}: {exc}") from None
+    cls = getattr(module, attr, None)
+    if not (isinstance(cls, type) and issubclass(cls, Primitive)):
+        raise ConfigError(
+            f"primitive.name: {name!r} is not a Primitive subclass "
+            f"(module {module_name!r} has no such class)"
+        )
+    return cls
+
+
+def _random_disc_only(
+    spec: Mapping[str, Any], *, rng: np.random.Generator, base_dir: Path | None = None
+) -> nx.Graph:
+    """Stand-in for the topology package's builder: kind ``random_disc`` only."""
+    from wospp_des.topology.generators import random_disc
+
+    params = {k: v for k, v in spec.items() if k != "kind"}
+    if spec.get("kind") != "random_disc":
+        raise ConfigError(f"topology.kind: unknown kind {spec.get('kind')!r}; known: random_disc")
+    allowed = ("n", "radius", "r", "max_tries")
+    for key in params:
+        if key not in allowed:
+            raise ConfigError(
+                f"topology.{key}: unknown parameter{did_you_mean(key, list(allowed))}"
+            )
+    for key in ("n", "radius"):
+        if key not in params:
+            raise ConfigError(f"topology.{key} is required for kind 'random_disc'")
+    return random_disc(rng=rng, **params)
+
+
+def build_graph(
+    spec: Mapping[str, Any], *, rng: np.random.Generator, base_dir: Path | None
+) -> nx.Graph:
+    """Build a run's topology from its ``[topology]`` table.
+
+    Uses :func:`wospp_des.topology.build_topology` (every kind of
+    :data:`wospp_des.topology.KINDS`); without it, only ``random_disc`` is known.
+
+    Parameters
+    ----------
+    spec
+        The ``[topology]`` table (``kind`` plus the kind's parameters).
+    rng
+        The run's topology generator (:func:`wospp_des.api.topology_rng` of its seed).
+    base_dir
+        Folder relative ``path`` values are resolved against (the config's folder).
+    """
+    try:
+        from wospp_des.topology import build_topology
+    except ImportError:
+        build_topology = _random_disc_only
+    return build_topology(spec, rng=rng, base_dir=base_dir)
+
+
+def build_simulation(
+    config: Mapping[str, Mapping[str, Any]],
+    seed: int,
+    *,
+    base_dir: Path | None,
+    graph: nx.Graph | None = None,
+) -> tuple[Simulation, float]:
+    """The simulation of one resolved config (one sweep point) and its horizon in steps.
+
+    Parameters
+    ----------
+    config
+        Resolved sections (``experiment``, ``primitive``, ``params``, ``topology``,
+        ``channel``, ``output``) of one point, as :attr:`RunSpec.config`.
+    seed
+        The run's seed; the topology is built with ``topology_rng(seed)``.
+    base_dir
+        Folder relative topology paths are resolved against.
+    graph
+        A graph to use instead of building the topology (validation reuses one).
+
+    Raises
+    ------
+    ConfigError
+        Any invalid value (the message names the key).
+    """
+    cls = primitive_class(config["primitive"]["name"])
+    params, options = split_params(dict(config["params"]))
+    channel = ChannelSpec(**config["channel"])
+    experiment = config["experiment"]
+    horizon = parse_horizon(experiment["horizon"], params.tp_max)
+    if graph is None:
+        graph = build_graph(config["topology"], rng=topology_rng(seed), base_dir=base_dir)
+    sim = Simulation(
+        graph,
+        cls,
+        params=params,
+        channel=channel,
+        seed=seed,
+        trace=bool(config["output"].get("traces", False)),
+        sample_every=experiment.get("sample_every"),
+        options=options,
+    )
+    if config.get("faults"):
+        apply_faults(sim, config["faults"])
+    return sim, horizon
