@@ -68,6 +68,9 @@ class Measure:
         Replace missing values (never converged) with the run's horizon.
     better
         ``"lower"`` or ``"higher"``: which direction is better performance.
+    target
+        If set, the measure is the distance ``|metric - target|`` (lower is better),
+        for instance the number of leaders, which should be exactly 1.
     """
 
     primitive: str
@@ -75,6 +78,7 @@ class Measure:
     label: str
     censor: bool = False
     better: str = "lower"
+    target: float | None = None
 
 
 MEASURES: tuple[Measure, ...] = (
@@ -87,7 +91,12 @@ MEASURES: tuple[Measure, ...] = (
         "time to one leader (steps; never = horizon)",
         True,
     ),
-    Measure("leader_election", "candidates_final", "candidates left at the horizon"),
+    Measure(
+        "leader_election",
+        "candidates_final",
+        "|candidates left at the horizon − 1| (leaders)",
+        target=1.0,
+    ),
     Measure("aggregation", "r_rms_ratio", "R_rms at the horizon / at the start"),
     Measure(
         "aggregation", "time_to_aggregate", "time to R_rms ≤ 30 % (steps; never = horizon)", True
@@ -172,13 +181,16 @@ def measure_values(runs: pd.DataFrame, measure: Measure) -> pd.DataFrame:
     -------
     pandas.DataFrame
         The primitive's runs; with ``censor``, missing values of the metric replaced by
-        the run's ``horizon`` (steps). Empty if the primitive or metric is absent.
+        the run's ``horizon`` (steps); with ``target``, the distance to it. Empty if
+        the primitive or metric is absent.
     """
     if "primitive" not in runs or measure.metric not in runs:
         return runs.iloc[0:0]
     sub = runs[runs["primitive"] == measure.primitive].copy()
     if measure.censor and "horizon" in sub:
         sub[measure.metric] = sub[measure.metric].fillna(sub["horizon"])
+    if measure.target is not None:
+        sub[measure.metric] = (sub[measure.metric] - measure.target).abs()
     return sub
 
 
@@ -327,6 +339,10 @@ def plot_primitive(
             err = np.nan_to_num(
                 np.vstack([mean - frame["ci_low"].to_numpy(float), frame["ci_high"] - mean])
             )
+            label = str(topo)
+            applied = sub.loc[sub[TOPOLOGY] == topo, "effective_loss"]
+            if applied.min() > 0.05:  # measured link losses override the nominal value
+                label += f" (loss applied {applied.min():.2f}-{applied.max():.2f} throughout)"
             axes.errorbar(
                 frame[LOSS],
                 mean,
@@ -335,7 +351,7 @@ def plot_primitive(
                 ms=4,
                 capsize=3,
                 color=colour,
-                label=str(topo),
+                label=label,
             )
             hit = table[
                 (table["metric"] == measure.metric)
@@ -461,16 +477,8 @@ def _parameter_text(runs: pd.DataFrame) -> str:
             parts.append(f"{name} = {runs[key].iloc[0]:g}")
     if "experiment.horizon" in runs and runs["experiment.horizon"].nunique() == 1:
         parts.append(f"horizon {runs['experiment.horizon'].iloc[0]}")
-    for topo, frame in runs.groupby(TOPOLOGY):
-        if topo == "random_disc":
-            parts.append(
-                f"random disc N = {frame['topology.n'].iloc[0]:g}, "
-                f"R_s = {frame['topology.radius'].iloc[0]:g} r"
-            )
-        else:
-            parts.append(f"{topo} (N = {frame['n_agents'].iloc[0]:g}, measured link loss)")
-    seeds = runs.groupby(LOSS).size().min() // max(runs[TOPOLOGY].nunique(), 1)
-    parts.append(f"{seeds} seeds")
+    seeds = runs.groupby([TOPOLOGY, LOSS]).size().min()
+    parts.append(f"{seeds} seeds per point")
     return ", ".join(parts)
 
 
