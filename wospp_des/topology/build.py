@@ -221,10 +221,10 @@ def _guess_file_kind(path: Path) -> str:
         return "gml"
     if ext in (".csv", ".tsv"):
         # Sniff the header: x/y columns -> positions, a probability column -> link table.
-        from wospp_des.topology.io import PRR_NAMES, _rows
+        from wospp_des.topology.parsing import PRR_NAMES, read_rows
 
         try:
-            _, first = next(iter(_rows(path, None)))
+            _, first = next(iter(read_rows(path, None)))
         except StopIteration:
             raise TopologyError("empty file", source=str(path)) from None
         names = {f.strip().lower() for f in first}

@@ -35,9 +35,9 @@ from pathlib import Path
 import networkx as nx
 
 from wospp_des.errors import TopologyError
-from wospp_des.topology.io import (
+from wospp_des.topology.tables import (
     DEFAULT_THRESHOLD,
-    _geometric_with_ids,
+    geometric_with_ids,
     read_link_table,
     read_positions,
 )
@@ -359,7 +359,7 @@ def _positions_site(name: str, r: float | None, use_z: bool, title: str) -> nx.G
         raise TopologyError(f"topology.r must be a positive number (metres), got {r!r}")
     with _data_file(name, _POSITION_FILES[name]) as path:
         ids, coords, _ = read_positions(path)
-    g = _geometric_with_ids(ids, coords, float(r), use_z=use_z)
+    g = geometric_with_ids(ids, coords, float(r), use_z=use_z)
     g.graph["name"] = f"{title} (range {r:g} m)"
     return _finish(g, name, {}, keep_unreachable=True)
 
