@@ -274,29 +274,17 @@ def _write_resilience(report: _Report) -> None:
     ]
     differences = []
     for metric in metrics:
-        summary = summarize(report.runs, metric, [*hue, LOSS_KEY], level=report.level)
-        if summary["mean"].notna().sum() == 0:
+        plotted = _write_curve(
+            report,
+            metric,
+            LOSS_KEY,
+            hue,
+            stem=f"resilience_{_slug(metric)}",
+            x_text="signal loss probability p_loss",
+            x_alt="p_loss",
+        )
+        if not plotted:
             continue
-        shown, note = _thin(summary, hue, report.max_lines)
-        png = figures.plot_against(
-            shown,
-            report.out_dir / f"resilience_{_slug(metric)}.png",
-            x=LOSS_KEY,
-            metric=metric,
-            by=hue,
-        )
-        report.written.append(png)
-        caption = (
-            f"{axis_label(metric)} against signal loss probability p_loss; points: mean "
-            f"over runs ({_n_text(summary)}), bars: {report.ci_text}. "
-            f"{_missing_text(summary, metric)}{note}Fixed: {_fixed_text(report)}."
-        )
-        report.lines += [
-            f"![{metric} against p_loss]({png.name})",
-            "",
-            f"*{_sentence(caption)}*",
-            "",
-        ]
         first = first_significant_difference(
             report.runs, metric, x=LOSS_KEY, baseline=baseline, by=hue
         )
@@ -425,30 +413,50 @@ def _write_convergence(report: _Report) -> None:
     ]
     for metric in metrics:
         for x in xs:
-            hue = [key for key in report.varying if key != x]
-            summary = summarize(report.runs, metric, [*hue, x], level=report.level)
-            if summary["mean"].notna().sum() == 0:
-                continue
-            shown, note = _thin(summary, hue, report.max_lines)
-            png = figures.plot_against(
-                shown,
-                report.out_dir / f"convergence_{_slug(metric)}_vs_{_slug(x)}.png",
-                x=x,
-                metric=metric,
-                by=hue,
+            _write_curve(
+                report,
+                metric,
+                x,
+                [key for key in report.varying if key != x],
+                stem=f"convergence_{_slug(metric)}_vs_{_slug(x)}",
+                x_text=axis_label(x),
+                x_alt=x,
             )
-            report.written.append(png)
-            caption = (
-                f"{axis_label(metric)} against {axis_label(x)}; points: mean over runs "
-                f"({_n_text(summary)}), bars: {report.ci_text}. {_missing_text(summary, metric)}"
-                f"{note}Fixed: {_fixed_text(report)}."
-            )
-            report.lines += [
-                f"![{metric} against {x}]({png.name})",
-                "",
-                f"*{_sentence(caption)}*",
-                "",
-            ]
+
+
+def _write_curve(
+    report: _Report,
+    metric: str,
+    x: str,
+    hue: list[str],
+    *,
+    stem: str,
+    x_text: str,
+    x_alt: str,
+) -> bool:
+    """Add the figure of a metric's mean against ``x`` (a line per ``hue``) and its caption.
+
+    The figure is ``<stem>.png``; ``x_text`` names ``x`` in the caption, ``x_alt`` in the
+    image's alt text. Returns False, adding nothing, when the metric has no value.
+    """
+    summary = summarize(report.runs, metric, [*hue, x], level=report.level)
+    if summary["mean"].notna().sum() == 0:
+        return False
+    shown, note = _thin(summary, hue, report.max_lines)
+    png = figures.plot_against(shown, report.out_dir / f"{stem}.png", x=x, metric=metric, by=hue)
+    report.written.append(png)
+    caption = (
+        f"{axis_label(metric)} against {x_text}; points: mean over runs "
+        f"({_n_text(summary)}), bars: {report.ci_text}. {_missing_text(summary, metric)}"
+        f"{note}Fixed: {_fixed_text(report)}."
+    )
+    report.lines += [
+        f"![{metric} against {x_alt}]({png.name})",
+        "",
+        f"*{_sentence(caption)}*",
+        "",
+    ]
+    return True
 
 
 # --- helpers -------------------------------------------------------------------------
