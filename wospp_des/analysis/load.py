@@ -19,7 +19,6 @@ Each table may be a single Parquet file or a Parquet dataset folder of that name
 
 from __future__ import annotations
 
-import json
 import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -30,6 +29,7 @@ import pandas as pd
 
 from wospp_des.analysis.labels import is_parameter_column
 from wospp_des.errors import ConfigError
+from wospp_des.store import read_manifest
 
 __all__ = ["Results", "fixed_parameters", "infer_sweep_keys", "load_results"]
 
@@ -125,7 +125,7 @@ def load_results(path: str | Path) -> Results:
     metrics = _read_table(folder, "metrics", required=True, columns=METRICS_COLUMNS)
     traces = _read_table(folder, "traces", required=False, columns=("run_id",))
     assert runs is not None and metrics is not None
-    manifest = _read_manifest(folder)
+    manifest = read_manifest(folder) or {}
     config = _read_config(folder)
     sweep_keys = _sweep_keys_from_manifest(manifest, runs)
     if sweep_keys is None:
@@ -221,19 +221,6 @@ def _decategorize(table: pd.DataFrame) -> pd.DataFrame:
     if not converted:
         return table
     return table.assign(**converted)
-
-
-def _read_manifest(folder: Path) -> dict[str, Any]:
-    path = folder / "manifest.json"
-    if not path.is_file():
-        return {}
-    try:
-        manifest = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        raise ConfigError(f"cannot read manifest: {exc}", source=str(path)) from exc
-    if not isinstance(manifest, dict):
-        raise ConfigError("manifest must be a JSON object", source=str(path))
-    return manifest
 
 
 def _read_config(folder: Path) -> dict[str, Any]:

@@ -24,6 +24,7 @@ from typing import Literal
 import numpy as np
 import pandas as pd
 
+from wospp_des.analysis.load import METRICS_COLUMNS
 from wospp_des.errors import ConfigError
 
 __all__ = [
@@ -160,7 +161,7 @@ def summarize_series(
     """
     keys = _keys(by)
     _check_level(level)
-    _check_columns(metrics, ["run_id", "time", "metric", "value"], "metrics")
+    _check_columns(metrics, METRICS_COLUMNS, "metrics")
     _check_columns(runs, ["run_id", *keys], "runs")
     if "time" in keys:
         raise ConfigError("'time' cannot be a grouping column of summarize_series")
@@ -200,7 +201,7 @@ def final_values(
         Columns ``run_id``, ``time`` (of the last value) and ``value``, one row per run
         with at least one value, sorted by ``run_id``.
     """
-    _check_columns(metrics, ["run_id", "time", "metric", "value"], "metrics")
+    _check_columns(metrics, METRICS_COLUMNS, "metrics")
     series = _select_series(metrics, metric, runs, include_failed)
     series = series.dropna(subset=["value"]).sort_values(["run_id", "time"], kind="stable")
     last = series.groupby("run_id", sort=True).tail(1)
@@ -300,7 +301,7 @@ def convergence_times(
         Columns ``run_id`` and ``convergence_time`` (NaN where the run never converged),
         one row per run that has the metric, sorted by ``run_id``.
     """
-    _check_columns(metrics, ["run_id", "time", "metric", "value"], "metrics")
+    _check_columns(metrics, METRICS_COLUMNS, "metrics")
     _band_bounds(band, tol, rtol, pd.Series([0.0]))  # validate the arguments up front
     series = _select_series(metrics, metric, runs, include_failed)
     rows = []
