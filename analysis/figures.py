@@ -10,7 +10,8 @@ results directory               figure
 ==============================  =================================================
 ``fig04_leader_election``       4: candidates left over time
 ``fig05_synchronization``       5: order parameter Δφ_max over time
-``fig08_size_estimation``       8: N_est (mean over agents) over time
+``fig08_size_estimation``       8: N_est (mean over agents) over time (with
+                                ``fig08_size_correction`` also the corrected one)
 ``fig09_size_estimation``       9: deviation of N_est from N over (N, tp_max)
                                 (``fig09_size_correction`` is used when the full
                                 grid is absent)
@@ -247,7 +248,9 @@ def figure_05(results: Results, out: Path) -> tuple[Path, list[dict]]:
     return path, rows
 
 
-def figure_08(results: Results, out: Path) -> tuple[Path, list[dict]]:
+def figure_08(
+    results: Results, out: Path, corrected: Results | None = None
+) -> tuple[Path, list[dict]]:
     """Figure 8: N_est (mean over agents) over time, size estimation.
 
     Parameters
@@ -256,6 +259,9 @@ def figure_08(results: Results, out: Path) -> tuple[Path, list[dict]]:
         The ``fig08_size_estimation`` results.
     out
         Output folder.
+    corrected
+        The ``fig08_size_correction`` results, if any: their collision-corrected
+        estimate ``n_est_corr_mean`` is drawn too.
 
     Returns
     -------
@@ -288,6 +294,15 @@ def figure_08(results: Results, out: Path) -> tuple[Path, list[dict]]:
         lw=0.8,
         label="replicate 0, ± std over agents",
     )
+    rows_corr = []
+    if corrected is not None and "n_est_corr_mean" in corrected.runs:
+        ok = corrected.runs[corrected.runs["status"] == "ok"]
+        corr_series = _series(corrected, "n_est_corr_mean").dropna(subset=["mean"])
+        _band(axes, corr_series, tp_max, "tab:green", "corrected estimate (option correct)")
+        corr_text, corr_stats = ci_text(ok["n_est_corr_mean"])
+        rows_corr.append(
+            _row("8", "corrected N_est at 20 tp_max, N = 50", "(none)", corr_text, corr_stats)
+        )
     axes.axhline(n_true, color="k", ls=":", lw=1, label=f"true N = {n_true:g}")
     axes.axhline(34, color="tab:red", ls="--", lw=1, label="paper: ≈ 34")
     axes.set_xlabel("time t (tp_max)")
@@ -296,13 +311,15 @@ def figure_08(results: Results, out: Path) -> tuple[Path, list[dict]]:
     axes.set_title(
         "Figure 8, size estimation: N_est over time\n"
         + parameter_caption(results, ["expiry rule " + str(runs["params.expiry"].iloc[0])])
-        + f"\nN_est at the horizon {nest_text}",
+        + f"\nN_est at the horizon {nest_text}"
+        + (f"; corrected {rows_corr[0]['ours']}" if rows_corr else ""),
         fontsize=9,
     )
     path = _save(figure, out / "fig08_size_estimation.png")
     rows = [
         _row("8", "N_est at 20 tp_max, N = 50", PAPER["fig08_nest"], nest_text, nest),
         _row("8", "N_est at 3 tp_max", PAPER["fig08_nest3"], at3_text, at3_stats),
+        *rows_corr,
     ]
     return path, rows
 
@@ -398,13 +415,14 @@ def _row(figure: str, quantity: str, paper: str, ours: str, stats: dict) -> dict
     return {"figure": figure, "quantity": quantity, "paper": paper, "ours": ours, **stats}
 
 
-#: Results directory name(s) and the function that draws from it.
-FIGURES: tuple[tuple[tuple[str, ...], Callable[[Results, Path], tuple[Path, list[dict]]]], ...] = (
-    (("fig04_leader_election",), figure_04),
-    (("fig05_synchronization",), figure_05),
-    (("fig08_size_estimation",), figure_08),
-    (("fig09_size_estimation", "fig09_size_correction"), figure_09),
-    (("fig11_aggregation",), figure_12),
+#: Results directory names (the first present is used), the function that draws from
+#: it, and an optional companion directory passed as its third argument when present.
+FIGURES: tuple[tuple[tuple[str, ...], Callable[..., tuple[Path, list[dict]]], str | None], ...] = (
+    (("fig04_leader_election",), figure_04, None),
+    (("fig05_synchronization",), figure_05, None),
+    (("fig08_size_estimation",), figure_08, "fig08_size_correction"),
+    (("fig09_size_estimation", "fig09_size_correction"), figure_09, None),
+    (("fig11_aggregation",), figure_12, None),
 )
 
 
@@ -425,11 +443,14 @@ def make_figures(root: str | Path, out: str | Path) -> tuple[list[Path], pd.Data
     """
     out_dir = Path(out)
     written, rows = [], []
-    for names, draw in FIGURES:
+    for names, draw, companion in FIGURES:
         for name in names:
             folder = Path(root) / name
             if (folder / "runs.parquet").exists():
-                path, new_rows = draw(load_results(folder), out_dir)
+                extra = []
+                if companion and (Path(root) / companion / "runs.parquet").exists():
+                    extra.append(load_results(Path(root) / companion))
+                path, new_rows = draw(load_results(folder), out_dir, *extra)
                 written.append(path)
                 rows.extend({**row, "results": name} for row in new_rows)
                 break

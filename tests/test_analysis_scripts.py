@@ -108,6 +108,11 @@ def test_figures_draws_every_figure_it_has_results_for(tmp_path: Path) -> None:
     root = tmp_path / "results"
     write_dir(root / "fig05_synchronization", sync_runs, sync_metrics)
     write_dir(root / "fig08_size_estimation", size_runs, size_metrics)
+    corrected = [{**run, "n_est_corr_mean": 49.0 + run["replicate"]} for run in size_runs]
+    corr_metrics = [
+        (r, t, "n_est_corr_mean", 49.0) for r, t, m, _ in size_metrics if m == "n_est_mean"
+    ]
+    write_dir(root / "fig08_size_correction", corrected, corr_metrics)
     grid = write_dir(root / "fig09_size_estimation", grid_runs, [])
     (grid / "manifest.json").write_text('{"sweep_keys": ["topology.n", "params.tp_max"]}')
     figures = script("figures")
@@ -123,6 +128,8 @@ def test_figures_draws_every_figure_it_has_results_for(tmp_path: Path) -> None:
     numbers = pd.read_csv(out / "numbers.csv")
     dphi = numbers[numbers["quantity"].str.startswith("Δφ_max")].iloc[0]
     assert dphi["mean"] == pytest.approx(0.26)
+    corr = numbers[numbers["quantity"].str.startswith("corrected N_est")].iloc[0]
+    assert corr["mean"] == pytest.approx(50.0)
     assert figures.main([str(tmp_path / "empty"), "-o", str(out)]) == 1
 
 

@@ -6,7 +6,9 @@ is the mean of its stored counts. Waves that collide are missed, so the estimate
 below the true N (the paper reports N_est ≈ 34 for N = 50).
 
 Metrics: ``n_est_mean`` and ``n_est_std`` over agents, sampled; an agent with no
-stored count yet contributes 0, as in the paper's figure 8. Summary: ``n_est_mean``,
+stored count yet contributes 0, as in the paper's figure 8 (with ``correct``, also
+``n_est_corr_mean`` over the agents that have a corrected estimate, NaN while none has,
+and ``n_est_corr_valid``, their share). Summary: ``n_est_mean``,
 ``n_est_std``, ``n_true``, ``n_est_dev`` (``(n_est_mean - n_true) / n_true``) and
 ``n_err_pct`` (the paper's percentage deviation, ``100 * (n_true - n_est_mean) /
 n_true``).
@@ -208,7 +210,13 @@ class SizeEstimation(Primitive):
 
     def sample(self, sim) -> dict[str, float]:
         est = self._estimates(sim)
-        return {"n_est_mean": float(est.mean()), "n_est_std": float(est.std())}
+        out = {"n_est_mean": float(est.mean()), "n_est_std": float(est.std())}
+        if self._correct:
+            corr = self._corrected([a for a in sim.agents if a.alive])
+            valid = corr[np.isfinite(corr)]
+            out["n_est_corr_mean"] = float(valid.mean()) if valid.size else math.nan
+            out["n_est_corr_valid"] = valid.size / corr.size if corr.size else math.nan
+        return out
 
     def _corrected(self, agents) -> np.ndarray:
         return np.array(
