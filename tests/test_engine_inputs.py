@@ -158,7 +158,7 @@ def test_bad_horizon_and_graph():
         Simulation(nx.Graph(), "synchronization")
 
 
-def test_edge_p_loss_attribute_overrides_global():
+def test_edge_p_loss_attribute_applies_per_link():
     g = nx.path_graph(3)
     g.edges[0, 1]["p_loss"] = 1.0  # 0 and 1 never hear each other
     res = w.Simulation(g, "size_estimation", params=Params(t_ref=2, tp_max=20), seed=1).run(400)
@@ -166,3 +166,27 @@ def test_edge_p_loss_attribute_overrides_global():
     g.edges[0, 1]["p_loss"] = 2.0
     with pytest.raises(ConfigError, match="p_loss"):
         w.Simulation(g, "size_estimation")
+
+
+@pytest.mark.parametrize(
+    ("rule", "expected"),
+    [("combine", 1 - 0.5 * 0.6), ("override", 0.5), ("ignore", 0.4)],
+)
+def test_edge_loss_rules_set_the_loss_of_a_measured_link(rule, expected):
+    """An edge's p_loss = 0.5 meets a global p_loss = 0.4 by the chosen rule."""
+    g = nx.complete_graph(6)
+    nx.set_edge_attributes(g, 0.5, "p_loss")
+    res = Simulation(
+        g,
+        "size_estimation",
+        params=Params(t_ref=2, tp_max=10),
+        channel=ChannelSpec(p_loss=0.4, edge_loss=rule),
+        seed=4,
+    ).run(4000)
+    frac = res.summary["pings_lost"] / res.summary["pings_sent"]
+    assert abs(frac - expected) < 0.02, (rule, frac)
+
+
+def test_edge_loss_rule_is_validated():
+    with pytest.raises(ConfigError, match=r"channel.edge_loss must be one of"):
+        ChannelSpec(edge_loss="add")

@@ -9,8 +9,8 @@ the arrival instant. No SimPy event is created per neighbour.
 
 Loss and random delays are keyed draws (:mod:`wospp_des.rng`) of
 ``(sender, receiver, broadcast time)``, so they do not depend on the order in which
-simultaneous broadcasts are processed. Per-edge attributes ``p_loss`` and ``delay``
-override the global values link by link.
+simultaneous broadcasts are processed. A per-edge ``delay`` overrides the global
+delay; a per-edge ``p_loss`` combines with the global loss (``ChannelSpec.edge_loss``).
 """
 
 from __future__ import annotations
@@ -29,6 +29,7 @@ from wospp_des.errors import ConfigError, TopologyError
 __all__ = [
     "BLANK_PING",
     "DELAY_DISTRIBUTIONS",
+    "EDGE_LOSS_RULES",
     "Channel",
     "ChannelSpec",
     "DelayDistribution",
@@ -36,6 +37,8 @@ __all__ = [
 ]
 
 DELAY_DISTRIBUTIONS = ("uniform", "uniform_int", "exponential")
+#: How a link's own ``p_loss`` attribute and the global ``p_loss`` combine.
+EDGE_LOSS_RULES = ("combine", "override", "ignore")
 
 
 @dataclass(frozen=True)
@@ -115,13 +118,20 @@ class ChannelSpec:
     ----------
     p_loss
         Probability in [0, 1] that a ping is lost on a link, independently per link and
-        per ping. An edge attribute ``p_loss`` overrides it for that link.
+        per ping. How it meets an edge attribute ``p_loss`` is set by ``edge_loss``.
     delay
         Steps from broadcast to arrival: a number (>= 0), or a
         :class:`DelayDistribution` (or a mapping with ``dist`` and its parameters)
         sampled per link and per ping. An edge attribute ``delay`` overrides it.
     noise
         Standard deviation (radians) of Gaussian noise added to the perceived bearing.
+    edge_loss
+        How an edge attribute ``p_loss`` (a measured link loss) and the global
+        ``p_loss`` combine: ``"combine"`` (default) -- independent losses, the link
+        keeps a ping with probability ``(1 - p_edge) * (1 - p_loss)``, so the global
+        value adds loss on top of measured links (equal to the edge value when the
+        global one is 0); ``"override"`` -- the edge value replaces the global one;
+        ``"ignore"`` -- edge attributes are ignored.
     sectors
         If > 0, the perceived bearing is quantised to the centre of one of ``sectors``
         equal sectors (sector 0 is centred on bearing 0, i.e. the +x axis).
@@ -131,6 +141,7 @@ class ChannelSpec:
     delay: Any = 0
     noise: float = 0.0
     sectors: int = 0
+    edge_loss: str = "combine"
     _delay: Any = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -148,6 +159,11 @@ class ChannelSpec:
         k = self.sectors
         if not isinstance(k, int) or isinstance(k, bool) or k < 0:
             raise ConfigError(f"channel.sectors must be an integer >= 0, got {k!r}")
+        if self.edge_loss not in EDGE_LOSS_RULES:
+            raise ConfigError(
+                f"channel.edge_loss must be one of {', '.join(EDGE_LOSS_RULES)}, "
+                f"got {self.edge_loss!r}"
+            )
 
     @property
     def delay_model(self) -> float | DelayDistribution:
@@ -221,7 +237,7 @@ class Channel:
         self.out: list[list[int]] = [[index[u] for u in adj[v]] for v in nodes]
         self._out_arr = [np.array(o, dtype=np.uint64) for o in self.out]
         # Per-link loss and delay: None means "all links use the global value".
-        self._ploss = self._edge_values(graph, nodes, adj, "p_loss", spec.p_loss)
+        self._ploss = self._link_loss(graph, nodes, adj, spec)
         self._delay = self._edge_values(graph, nodes, adj, "delay", None)
         model = spec.delay_model
         self._dist = model if isinstance(model, DelayDistribution) else None
@@ -245,6 +261,19 @@ class Channel:
         self._dl: dict[int, list[tuple]] = {}
         self._payloads = False
         self._sector = 2.0 * math.pi / spec.sectors if spec.sectors else 0.0
+
+    @classmethod
+    def _link_loss(cls, graph: nx.Graph, nodes: list, adj: Any, spec: ChannelSpec) -> Any:
+        """Per-link loss arrays under ``spec.edge_loss``, or ``None`` for "global only"."""
+        if spec.edge_loss == "ignore":
+            return None
+        if spec.edge_loss == "override":
+            return cls._edge_values(graph, nodes, adj, "p_loss", spec.p_loss)
+        edge = cls._edge_values(graph, nodes, adj, "p_loss", 0.0)
+        if edge is None or spec.p_loss == 0.0:
+            return edge
+        keep = 1.0 - spec.p_loss
+        return [1.0 - (1.0 - row) * keep for row in edge]
 
     @staticmethod
     def _edge_values(graph: nx.Graph, nodes: list, adj: Any, attr: str, default: Any) -> Any:
