@@ -19,7 +19,8 @@ Convergence times of runs that never converge are missing; they are replaced by 
 run's horizon (a conservative, censored value) so that failing runs count as slow
 rather than vanish from the test. The effective per-link loss actually applied
 (``pings_lost / pings_sent``) is reported beside the nominal ``channel.p_loss``: on a
-deployment whose edges carry measured loss the measured value overrides the nominal one.
+deployment whose edges carry measured loss the nominal loss comes on top of the measured
+one (``channel.edge_loss = "combine"``), so the loss applied is higher than the nominal.
 
 Usage::
 
@@ -341,8 +342,8 @@ def plot_primitive(
             )
             label = str(topo)
             applied = sub.loc[sub[TOPOLOGY] == topo, "effective_loss"]
-            if applied.min() > 0.05:  # measured link losses override the nominal value
-                label += f" (loss applied {applied.min():.2f}-{applied.max():.2f} throughout)"
+            if applied.min() > 0.05:  # measured link losses come on top of the nominal one
+                label += f" (measured links; loss applied {applied.min():.2f}-{applied.max():.2f})"
             axes.errorbar(
                 frame[LOSS],
                 mean,

@@ -6,7 +6,8 @@ Graph conventions used throughout the package:
 * node attribute ``pos``: ``(x, y)`` floats, in units of the perception range ``r``
   for generated swarms and in the file's own units for imported deployments;
 * edge attributes ``p_loss`` (probability that a ping on that link is lost, in [0, 1])
-  and ``delay`` (steps, >= 0) override the channel's defaults per link;
+  and ``delay`` (steps, >= 0), per link: ``delay`` overrides the channel's delay and
+  ``p_loss`` combines with the channel's loss (``ChannelSpec.edge_loss``);
 * a :class:`networkx.DiGraph` carries pings along out-edges only;
 * ``G.graph["range"]``: the perception range the graph was built with, if geometric;
   ``G.graph["name"]``: a human-readable name; ``G.graph["dropped"]``: nodes a loader or
