@@ -25,7 +25,6 @@ Missing directories are skipped. Usage::
 
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 from collections.abc import Callable, Sequence
@@ -36,6 +35,7 @@ import numpy as np
 import pandas as pd
 
 from wospp_des.analysis import Results, load_results, summarize, summarize_series
+from wospp_des.analysis.cli import script_paths
 from wospp_des.analysis.figures import plot_heatmap
 from wospp_des.analysis.markdown import markdown_table
 
@@ -475,11 +475,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     int
         Exit status: 0, or 1 if no figure could be drawn.
     """
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("root", help="folder with the results directories (results/<name>)")
-    parser.add_argument("-o", "--out", required=True, help="output folder for the PNGs")
-    args = parser.parse_args(argv)
-    written, numbers = make_figures(args.root, args.out)
+    root, out = script_paths(argv, __doc__, "folder with the results directories (results/<name>)")
+    written, numbers = make_figures(root, out)
     for path in written:
         print(path)
     if not numbers.empty:

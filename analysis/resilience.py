@@ -32,7 +32,6 @@ with ``results/resilience`` and (optionally) ``results/resilience_locomotion`` m
 
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 from collections.abc import Sequence
@@ -43,6 +42,7 @@ import numpy as np
 import pandas as pd
 
 from wospp_des.analysis import compare, first_significant_difference, load_results, summarize
+from wospp_des.analysis.cli import script_paths
 from wospp_des.analysis.markdown import markdown_table
 
 LOSS = "channel.p_loss"
@@ -455,13 +455,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     int
         Exit status.
     """
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("root", help="folder with the resilience results directories")
-    parser.add_argument("-o", "--out", required=True, help="output folder")
-    args = parser.parse_args(argv)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    runs = load_sweeps(args.root)
+    root, out = script_paths(argv, __doc__, "folder with the resilience results directories")
+    runs = load_sweeps(root)
     table = thresholds(runs)
     table.to_csv(out / "resilience.csv", index=False)
     write_markdown(table, runs, out / "resilience.md")

@@ -9,7 +9,7 @@ N = 10..100 x tp_max = 100..1500, R_s = 1 r, t_ref = 5, 25 tp_max, with the
 2. calibrates on the calibration cells only: the quiet margin of the quiet-gap
    estimator (``n_est_corr_mean``) and, for comparison, the dead time τ of the
    textbook dead-time inversion applied to the raw estimate
-   (:func:`wospp_des.analysis.correction.dead_time_size`, with the model's mean cycle
+   (:func:`wospp_des.size_correction.dead_time_size`, with the model's mean cycle
    ``(tp_max + 1) / 2``);
 3. evaluates both on the held-out cells and writes heat maps of the signed deviation
    ``100 (N̂ - N) / N`` before (Algorithm 6) and after correction, ``size_correction.md``
@@ -24,7 +24,6 @@ faster than the busy period ``t_activate + t_ref``). Usage::
 
 from __future__ import annotations
 
-import argparse
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -33,9 +32,10 @@ import numpy as np
 import pandas as pd
 
 from wospp_des.analysis import load_results
-from wospp_des.analysis.correction import dead_time_size
+from wospp_des.analysis.cli import script_paths
 from wospp_des.analysis.figures import plot_heatmap
 from wospp_des.analysis.markdown import markdown_table
+from wospp_des.size_correction import dead_time_size
 
 N, TP, MARGIN = "topology.n", "params.tp_max", "params.quiet_margin"
 #: Dead times tried when calibrating the dead-time baseline (steps).
@@ -206,13 +206,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     int
         Exit status.
     """
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("root", help="folder holding fig09_size_correction/")
-    parser.add_argument("-o", "--out", required=True, help="output folder")
-    args = parser.parse_args(argv)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    results = load_results(Path(args.root) / "fig09_size_correction")
+    root, out = script_paths(argv, __doc__, "folder holding fig09_size_correction/")
+    results = load_results(Path(root) / "fig09_size_correction")
     all_cells = cell_table(results.runs)
     margin = calibrate_margin(all_cells)
     cells = all_cells[all_cells[MARGIN] == margin].copy()

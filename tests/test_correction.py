@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 import wospp_des as w
-from wospp_des.analysis.correction import (
+from wospp_des.errors import ConfigError
+from wospp_des.size_correction import (
     DEFAULT_MARGIN,
     dead_time_rate,
     dead_time_size,
@@ -26,7 +27,6 @@ from wospp_des.analysis.correction import (
     residual_hazard,
     residual_hazard_one,
 )
-from wospp_des.errors import ConfigError
 
 GRID_N = [10, 20, 30, 40, 50, 60, 70, 80, 90, 100]
 GRID_TP = [100, 200, 300, 400, 500, 600, 700, 800, 900, 1000, 1100, 1200, 1300, 1400, 1500]

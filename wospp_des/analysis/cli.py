@@ -13,11 +13,12 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 from wospp_des.errors import ConfigError
 
-__all__ = ["register_cli", "report_command"]
+__all__ = ["register_cli", "report_command", "script_paths"]
 
 
 def register_cli(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -97,3 +98,31 @@ def report_command(args: argparse.Namespace) -> int:
         raise ConfigError(f"wospp report: {exc}") from exc
     sys.stdout.write(f"{written[-1]}\n")
     return 0
+
+
+def script_paths(argv: Sequence[str] | None, doc: str | None, root_help: str) -> tuple[Path, Path]:
+    """Parse ``ROOT -o OUT`` for an analysis script and create ``OUT``.
+
+    The scripts in ``analysis/`` all read a folder of results directories and write
+    into an output folder; this is their shared command line.
+
+    Parameters
+    ----------
+    argv
+        Arguments (default: ``sys.argv[1:]``).
+    doc
+        The script's module docstring; its first paragraph is the ``--help`` text.
+    root_help
+        What ``ROOT`` must hold.
+
+    Returns
+    -------
+    tuple of Path
+        ``(root, out)``, with ``out`` created if it was missing.
+    """
+    parser = argparse.ArgumentParser(description=(doc or "").split("\n\n")[0])
+    parser.add_argument("root", type=Path, help=root_help)
+    parser.add_argument("-o", "--out", type=Path, required=True, help="output folder")
+    args = parser.parse_args(argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    return args.root, args.out
