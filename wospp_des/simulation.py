@@ -276,16 +276,11 @@ class Simulation:
         wall = _time.perf_counter() - self._t0
         metrics = pd.DataFrame(self._rows, columns=["time", "metric", "value"])
         summary: dict[str, Any] = dict(self.primitive.summarize(self, metrics))
-        k = self.kernel
         summary.update(
             n_agents=len(self.agents),
             n_edges=self.graph.number_of_edges(),
             horizon=self.horizon,
-            initiations=k.n_initiations,
-            relays=k.n_relays,
-            broadcasts=k.n_broadcasts,
-            pings_sent=self.channel.n_sent,
-            pings_lost=self.channel.n_lost,
+            **self.primitive.counters(self),
         )
         agents = pd.DataFrame(
             {"agent": [a.label for a in self.agents], **self.primitive.agent_table(self)}

@@ -126,3 +126,19 @@ class Primitive:
     def agent_table(self, sim: Simulation) -> dict[str, list]:
         """Per-agent final state as columns (for ``Result.agents``)."""
         return {}
+
+    def counters(self, sim: Simulation) -> dict[str, int]:
+        """The run's event counts for the summary.
+
+        ``initiations``, ``relays``, ``broadcasts``, ``pings_sent`` and ``pings_lost``
+        of the run's kernel and channel; a composition whose layers run their own
+        kernels (``interleaved``) adds up its layers instead.
+        """
+        k, ch = sim.kernel, sim.channel
+        return {
+            "initiations": k.n_initiations,
+            "relays": k.n_relays,
+            "broadcasts": k.n_broadcasts,
+            "pings_sent": ch.n_sent,
+            "pings_lost": ch.n_lost,
+        }

@@ -74,8 +74,9 @@ and a move made in one layer is seen by all.
 
 Metrics and summary: each layer's metrics and summary keys prefixed ``<label>_`` (for
 example ``synchronization_dphi_max`` and ``election_candidates_final``), each layer's
-``<label>_initiations``, ``<label>_relays``, ``<label>_broadcasts``, plus the geometry
-metrics above when agents move. Traces: :meth:`Interleaved.layer_trace` gives one
+``<label>_initiations``, ``<label>_relays``, ``<label>_broadcasts``, ``<label>_pings_sent``
+and ``<label>_pings_lost``, plus the geometry metrics above when agents move; the
+run-level counts (``relays``, ...) are the sums over the layers. Traces: :meth:`Interleaved.layer_trace` gives one
 layer's trace; the run's trace holds the rows of all layers, without a layer column.
 """
 
@@ -406,13 +407,19 @@ class Interleaved(Primitive):
             own["metric"] = own["metric"].map(names)
             for key, value in layer.primitive.summarize(layer, own).items():
                 out[pre + key] = value
-            k = layer.kernel
-            out[pre + "initiations"] = k.n_initiations
-            out[pre + "relays"] = k.n_relays
-            out[pre + "broadcasts"] = k.n_broadcasts
+            for key, value in layer.primitive.counters(layer).items():
+                out[pre + key] = value
             if sim.recorder is not None and layer.recorder is not None:
                 sim.recorder.rows.extend(layer.recorder.rows)
         return out
+
+    def counters(self, sim) -> dict[str, int]:
+        """The layers' event counts added up (the run's own agents never signal)."""
+        total: dict[str, int] = {}
+        for layer in self.layers:
+            for key, value in layer.primitive.counters(layer).items():
+                total[key] = total.get(key, 0) + value
+        return total
 
     def agent_table(self, sim) -> dict[str, list]:
         out: dict[str, list] = {}
