@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Sequence
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -207,7 +206,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         Exit status.
     """
     root, out = script_paths(argv, __doc__, "folder holding fig09_size_correction/")
-    results = load_results(Path(root) / "fig09_size_correction")
+    results = load_results(root / "fig09_size_correction")
     all_cells = cell_table(results.runs)
     margin = calibrate_margin(all_cells)
     cells = all_cells[all_cells[MARGIN] == margin].copy()

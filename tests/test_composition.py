@@ -117,7 +117,6 @@ def test_interleaved_static_layers_do_not_interfere(p_loss):
     res = sim.run(1200)
     total = 0
     counts = {"initiations": 0, "relays": 0, "broadcasts": 0, "pings_sent": 0, "pings_lost": 0}
-    labels = ("synchronization", "election", "size_estimation")
     for i, layer in enumerate(layers):
         spec = dict(layer)
         name = spec.pop("primitive")
@@ -135,7 +134,8 @@ def test_interleaved_static_layers_do_not_interfere(p_loss):
         assert alone.trace.reset_index(drop=True).equals(mine.reset_index(drop=True)), name
         total += len(mine)
         for key in counts:  # each layer counts what the primitive alone counts
-            assert res.summary[f"{labels[i]}_{key}"] == alone.summary[key], (name, key)
+            label = layer.get("label", name)
+            assert res.summary[f"{label}_{key}"] == alone.summary[key], (name, key)
             counts[key] += alone.summary[key]
     assert len(res.trace) == total
     assert {key: res.summary[key] for key in counts} == counts

@@ -74,10 +74,11 @@ and a move made in one layer is seen by all.
 
 Metrics and summary: each layer's metrics and summary keys prefixed ``<label>_`` (for
 example ``synchronization_dphi_max`` and ``election_candidates_final``), each layer's
-``<label>_initiations``, ``<label>_relays``, ``<label>_broadcasts``, ``<label>_pings_sent``
-and ``<label>_pings_lost``, plus the geometry metrics above when agents move; the
-run-level counts (``relays``, ...) are the sums over the layers. Traces: :meth:`Interleaved.layer_trace` gives one
-layer's trace; the run's trace holds the rows of all layers, without a layer column.
+``<label>_initiations``, ``<label>_relays``, ``<label>_broadcasts``,
+``<label>_pings_sent`` and ``<label>_pings_lost``, plus the geometry metrics above when
+agents move; the run-level counts (``relays``, ...) are the sums over the layers.
+Traces: :meth:`Interleaved.layer_trace` gives one layer's trace; the run's trace holds
+the rows of all layers, without a layer column.
 """
 
 from __future__ import annotations
