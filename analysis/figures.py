@@ -35,9 +35,9 @@ import numpy as np
 import pandas as pd
 
 from wospp_des.analysis import Results, load_results, summarize, summarize_series
-from wospp_des.analysis.cli import script_paths
 from wospp_des.analysis.figures import plot_heatmap
 from wospp_des.analysis.markdown import markdown_table
+from wospp_des.cli.report import script_paths
 
 #: The paper's values (section 5) that the figures let us compare with.
 PAPER = {

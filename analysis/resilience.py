@@ -42,8 +42,8 @@ import numpy as np
 import pandas as pd
 
 from wospp_des.analysis import compare, first_significant_difference, load_results, summarize
-from wospp_des.analysis.cli import script_paths
 from wospp_des.analysis.markdown import markdown_table
+from wospp_des.cli.report import script_paths
 
 LOSS = "channel.p_loss"
 #: Derived column naming a topology: its kind, and N and R_s for a random disc.

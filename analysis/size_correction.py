@@ -9,7 +9,7 @@ N = 10..100 x tp_max = 100..1500, R_s = 1 r, t_ref = 5, 25 tp_max, with the
 2. calibrates on the calibration cells only: the quiet margin of the quiet-gap
    estimator (``n_est_corr_mean``) and, for comparison, the dead time τ of the
    textbook dead-time inversion applied to the raw estimate
-   (:func:`wospp_des.size_correction.dead_time_size`, with the model's mean cycle
+   (:func:`wospp_des.primitives.size_correction.dead_time_size`, with the model's mean cycle
    ``(tp_max + 1) / 2``);
 3. evaluates both on the held-out cells and writes heat maps of the signed deviation
    ``100 (N̂ - N) / N`` before (Algorithm 6) and after correction, ``size_correction.md``
@@ -31,10 +31,10 @@ import numpy as np
 import pandas as pd
 
 from wospp_des.analysis import load_results
-from wospp_des.analysis.cli import script_paths
 from wospp_des.analysis.figures import plot_heatmap
 from wospp_des.analysis.markdown import markdown_table
-from wospp_des.size_correction import dead_time_size
+from wospp_des.cli.report import script_paths
+from wospp_des.primitives.size_correction import dead_time_size
 
 N, TP, MARGIN = "topology.n", "params.tp_max", "params.quiet_margin"
 #: Dead times tried when calibrating the dead-time baseline (steps).

@@ -31,6 +31,7 @@ import numpy as np
 import simpy
 
 from wospp_des import Params, Simulation
+from wospp_des.primitives import SizeEstimation
 from wospp_des.topology.generators import geometric_graph
 
 T_REF = 5
@@ -47,7 +48,7 @@ def make_graph(n: int, seed: int = 1):
 def run_engine(n: int, horizon: float) -> dict:
     g = make_graph(n)
     sim = Simulation(
-        g, "size_estimation", params=Params(t_ref=T_REF, tp_max=TP_MAX), seed=1, sample_every=TP_MAX
+        g, SizeEstimation, params=Params(t_ref=T_REF, tp_max=TP_MAX), seed=1, sample_every=TP_MAX
     )
     t0 = time.perf_counter()
     res = sim.run(horizon)

@@ -43,8 +43,8 @@ def scaled_config(seeds: int, horizon: str) -> str:
 
 def measure(config: Path, out: Path, workers: int) -> dict:
     """Run the sweep in this process and return its figures (a child process's job)."""
-    from wospp_des.config import load_config
-    from wospp_des.runner import run_experiment
+    from wospp_des.experiment.runner import run_experiment
+    from wospp_des.experiment.validate import load_config
 
     experiment = load_config(config)
     # With one worker the runs execute here, and tracing would slow them several times.

@@ -19,7 +19,7 @@ import pandas as pd
 import pytest
 
 from wospp_des.analysis import Results, load_results, write_report
-from wospp_des.analysis.cli import register_cli
+from wospp_des.cli.report import register_cli
 from wospp_des.errors import ConfigError
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"

@@ -12,9 +12,9 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from wospp_des.cli import main
-from wospp_des.config import load_config
-from wospp_des.runner import run_experiment
+from wospp_des.cli.main import main
+from wospp_des.experiment.runner import run_experiment
+from wospp_des.experiment.validate import load_config
 
 ROOT = Path(__file__).resolve().parents[1]
 HELPERS = Path(__file__).resolve().parent / "helpers"
@@ -128,7 +128,7 @@ def test_quickstart_runs(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_quickstart_results_feed_the_report_verb(tmp_path, capsys):
-    pytest.importorskip("wospp_des.analysis.cli", reason="the analysis package is not there")
+    pytest.importorskip("wospp_des.cli.report", reason="the analysis package is not there")
     pytest.importorskip("matplotlib")
     out = tmp_path / "qs"
     assert main(["run", str(QUICKSTART), "--out", str(out), "--workers", "1"]) == 0
@@ -154,7 +154,7 @@ def test_single_run_prints_its_summary(tmp_path, capsys):
 def test_invalid_config_exits_2_without_traceback(tmp_path):
     config = write(tmp_path, SINGLE.replace("tp_max = 20", "tp_max = -3"), "bad.toml")
     proc = subprocess.run(
-        [sys.executable, "-m", "wospp_des.cli", "run", str(config), "--dry-run"],
+        [sys.executable, "-m", "wospp_des.cli.main", "run", str(config), "--dry-run"],
         capture_output=True,
         text=True,
         env=subprocess_env(),
@@ -198,12 +198,12 @@ def test_other_config_into_same_out_exits_2_unless_forced(tmp_path, capsys):
 
 
 def test_internal_errors_exit_1_without_traceback(tmp_path, monkeypatch, capsys):
-    import wospp_des.runner
+    import wospp_des.experiment.runner
 
     def broken(*args, **kwargs):
         raise RuntimeError("disk on fire")
 
-    monkeypatch.setattr(wospp_des.runner, "run_experiment", broken)
+    monkeypatch.setattr(wospp_des.experiment.runner, "run_experiment", broken)
     config = write(tmp_path, SINGLE, "a.toml")
     assert main(["run", str(config), "--out", str(tmp_path / "o")]) == 1
     err = capsys.readouterr().err
@@ -215,8 +215,8 @@ def test_internal_errors_exit_1_without_traceback(tmp_path, monkeypatch, capsys)
 def test_extension_verbs_are_wired_in(capsys):
     assert main(["run", "--help"]) == 0
     for module, verb in (
-        ("wospp_des.topology.cli", "topology"),
-        ("wospp_des.analysis.cli", "report"),
+        ("wospp_des.cli.topology", "topology"),
+        ("wospp_des.cli.report", "report"),
     ):
         try:
             __import__(module)
@@ -230,7 +230,7 @@ def test_kill_and_resume_equals_an_uninterrupted_run(tmp_path):
     config = write(tmp_path, SWEEP, "resume.toml")
     exp = load_config(config)
     out = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "wospp_des.cli", "run", str(config), "--out", str(out)]
+    cmd = [sys.executable, "-m", "wospp_des.cli.main", "run", str(config), "--out", str(out)]
     proc = subprocess.Popen(
         [*cmd, "--workers", "2", "--no-progress"],
         env=subprocess_env(),

@@ -15,12 +15,12 @@ import numpy as np
 import pytest
 
 from wospp_des.api import topology_rng
-from wospp_des.channel import ChannelSpec
+from wospp_des.engine.channel import ChannelSpec
+from wospp_des.engine.params import Params
+from wospp_des.engine.simulation import Simulation
 from wospp_des.errors import ConfigError
-from wospp_des.params import Params
-from wospp_des.primitives import get
+from wospp_des.primitives import REGISTRY, Interleaved, Sequential, get
 from wospp_des.primitives.composition import layer_seed
-from wospp_des.simulation import Simulation
 from wospp_des.topology import random_disc
 
 EXPLORATION = [
@@ -74,7 +74,7 @@ def test_sequential_switches_timing_and_primitive_at_boundaries():
     ]
     sim = Simulation(
         g,
-        "sequential",
+        Sequential,
         params=Params(tp_max=1000),
         seed=2,
         sample_every=10,
@@ -89,7 +89,7 @@ def test_sequential_switches_timing_and_primitive_at_boundaries():
     assert res.series["candidates"].dropna().iloc[-1] == 1
     # looped: the first phase comes back after the second
     sim = Simulation(
-        g, "sequential", params=Params(), seed=2, sample_every=10, options={"phases": phases}
+        g, Sequential, params=Params(), seed=2, sample_every=10, options={"phases": phases}
     )
     res = sim.run(700)
     assert res.series["phase"].loc[500] == 0 and res.summary["cycles_completed"] == 1
@@ -107,7 +107,7 @@ def test_interleaved_static_layers_do_not_interfere(p_loss):
     chan = ChannelSpec(p_loss=p_loss)
     sim = Simulation(
         g,
-        "interleaved",
+        Interleaved,
         params=base,
         channel=chan,
         seed=7,
@@ -123,7 +123,7 @@ def test_interleaved_static_layers_do_not_interfere(p_loss):
         spec.pop("label", None)
         alone = Simulation(
             g,
-            name,
+            REGISTRY[name],
             params=Params(**{**base.to_dict(), **spec}),
             channel=chan,
             seed=layer_seed(7, i),
@@ -151,7 +151,7 @@ def test_interleaved_moving_layers_share_positions():
         {"primitive": "synchronization", "tp_max": 100, "t_ref": 10},
     ]
     sim = Simulation(
-        g, "interleaved", params=Params(), seed=1, options={"layers": layers}, sample_every=50
+        g, Interleaved, params=Params(), seed=1, options={"layers": layers}, sample_every=50
     )
     res = sim.run(1000)
     agg, sync = sim.primitive.layers
@@ -168,7 +168,7 @@ def test_fig17_exploration_moves_and_reaggregates():
         g = random_disc(50, 2.0, rng=topology_rng(seed))
         res = Simulation(
             g,
-            "sequential",
+            Sequential,
             params=Params(t_ref=5, tp_max=50),
             seed=seed,
             sample_every=50,

@@ -7,7 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from wospp_des.config import (
+from wospp_des.errors import ConfigError
+from wospp_des.experiment.validate import (
     canonical_json,
     load_config,
     parse_config,
@@ -15,7 +16,6 @@ from wospp_des.config import (
     run_id,
     run_seed,
 )
-from wospp_des.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]
 EXPERIMENTS = ROOT / "experiments"

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from wospp_des.config import load_config
 from wospp_des.errors import ConfigError
-from wospp_des.runner import run_one
+from wospp_des.experiment.runner import run_one
+from wospp_des.experiment.validate import load_config
 
 CONFIG = """
 [experiment]

@@ -15,7 +15,7 @@ import pytest
 
 import wospp_des as w
 from wospp_des.errors import ConfigError
-from wospp_des.size_correction import (
+from wospp_des.primitives.size_correction import (
     DEFAULT_MARGIN,
     dead_time_rate,
     dead_time_size,

@@ -10,7 +10,8 @@ import pytest
 
 import wospp_des as w
 from wospp_des import ChannelSpec, ConfigError, Params, Simulation
-from wospp_des.primitives.base import Primitive
+from wospp_des.engine.primitive import Primitive
+from wospp_des.primitives import SizeEstimation, Synchronization
 from wospp_des.testing import run_traced
 
 
@@ -155,17 +156,17 @@ def test_bad_horizon_and_graph():
     with pytest.raises(ConfigError, match="horizon"):
         w.simulate("synchronization", n=5, radius=1.0, horizon="ten tp_max")
     with pytest.raises(ConfigError, match="no nodes"):
-        Simulation(nx.Graph(), "synchronization")
+        Simulation(nx.Graph(), Synchronization)
 
 
 def test_edge_p_loss_attribute_applies_per_link():
     g = nx.path_graph(3)
     g.edges[0, 1]["p_loss"] = 1.0  # 0 and 1 never hear each other
-    res = w.Simulation(g, "size_estimation", params=Params(t_ref=2, tp_max=20), seed=1).run(400)
+    res = w.Simulation(g, SizeEstimation, params=Params(t_ref=2, tp_max=20), seed=1).run(400)
     assert res.summary["pings_lost"] > 0
     g.edges[0, 1]["p_loss"] = 2.0
     with pytest.raises(ConfigError, match="p_loss"):
-        w.Simulation(g, "size_estimation")
+        w.Simulation(g, SizeEstimation)
 
 
 @pytest.mark.parametrize(
@@ -178,7 +179,7 @@ def test_edge_loss_rules_set_the_loss_of_a_measured_link(rule, expected):
     nx.set_edge_attributes(g, 0.5, "p_loss")
     res = Simulation(
         g,
-        "size_estimation",
+        SizeEstimation,
         params=Params(t_ref=2, tp_max=10),
         channel=ChannelSpec(p_loss=0.4, edge_loss=rule),
         seed=4,

@@ -9,10 +9,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from test_engine_traces import OneShot
 
-from wospp_des import rng as keyed
-from wospp_des.channel import ChannelSpec
-from wospp_des.params import Params
-from wospp_des.simulation import Simulation
+from wospp_des.engine import rng as keyed
+from wospp_des.engine.channel import ChannelSpec
+from wospp_des.engine.params import Params
+from wospp_des.engine.simulation import Simulation
+from wospp_des.primitives import SizeEstimation, Synchronization
 from wospp_des.testing import (
     assert_every_wave_complete,
     assert_no_hearing_while_busy,
@@ -88,7 +89,7 @@ def test_interleaved_simulations_match_sequential_ones():
     def make(seed):
         return Simulation(
             g,
-            "synchronization",
+            Synchronization,
             params=Params(t_ref=8, tp_max=60),
             channel=ChannelSpec(p_loss=0.1),
             seed=seed,
@@ -131,7 +132,7 @@ def test_loss_rate_matches_p_loss():
     g = random_disc(40, 2.5, rng=np.random.default_rng(2))
     res = Simulation(
         g,
-        "size_estimation",
+        SizeEstimation,
         params=Params(t_ref=5, tp_max=50),
         channel=ChannelSpec(p_loss=0.3),
         seed=9,
@@ -152,7 +153,7 @@ def test_results_do_not_depend_on_the_order_of_simultaneous_events():
     def run(shuffle):
         sim = Simulation(
             g,
-            "size_estimation",
+            SizeEstimation,
             params=Params(t_ref=5, tp_max=60),
             channel=ChannelSpec(p_loss=0.2, delay={"dist": "uniform_int", "low": 0, "high": 2}),
             seed=8,

@@ -11,8 +11,9 @@ import networkx as nx
 import pytest
 
 from wospp_des import Params, Simulation
-from wospp_des.kernel import PRIO_TIMER, at
-from wospp_des.primitives.base import Primitive
+from wospp_des.engine.kernel import PRIO_TIMER, at
+from wospp_des.engine.primitive import Primitive
+from wospp_des.primitives import LeaderElection
 from wospp_des.testing import assert_no_hearing_while_busy, events, run_traced
 
 
@@ -203,7 +204,7 @@ def test_agent_failing_while_active_never_broadcasts():
 
 def test_failed_candidates_leave_the_leader_count():
     g = nx.complete_graph(4)
-    sim = Simulation(g, "leader_election", params=Params(t_ref=5, tp_max=1000), seed=1)
+    sim = Simulation(g, LeaderElection, params=Params(t_ref=5, tp_max=1000), seed=1)
     for a in sim.agents[:3]:
         at(sim.env, 0.5, PRIO_TIMER, lambda _e, a=a: a.fail())
     res = sim.run(10)

@@ -18,14 +18,17 @@ import pytest
 
 import wospp_des as w
 from wospp_des.api import topology_rng
+from wospp_des.engine.faults import Faults, apply_faults
 from wospp_des.errors import ConfigError
-from wospp_des.faults import Faults, apply_faults
+from wospp_des.primitives import REGISTRY, SizeEstimation
 from wospp_des.topology.generators import geometric_graph
 
 
 def _sim(n=40, radius=2.5, seed=1, primitive="size_estimation", tp_max=200, **kw):
     g = w.random_disc(n, radius, rng=topology_rng(seed))
-    return w.Simulation(g, primitive, params=w.Params(t_ref=5, tp_max=tp_max), seed=seed, **kw)
+    return w.Simulation(
+        g, REGISTRY[primitive], params=w.Params(t_ref=5, tp_max=tp_max), seed=seed, **kw
+    )
 
 
 def test_fail_at_fraction_picks_the_right_number_deterministically():
@@ -155,7 +158,7 @@ def test_second_swarm_merging_raises_the_size_estimate():
     assert nx.is_connected(g)
     sim = w.Simulation(
         g,
-        "size_estimation",
+        SizeEstimation,
         params=w.Params(t_ref=5, tp_max=600),
         seed=5,
         options={"window": 4},
@@ -185,7 +188,7 @@ def _size_series(seed: int, window: int | None) -> pd.Series:
     g = w.random_disc(60, 2.5, rng=topology_rng(seed))
     sim = w.Simulation(
         g,
-        "size_estimation",
+        SizeEstimation,
         params=w.Params(t_ref=5, tp_max=TP),
         seed=seed,
         options={"window": window},

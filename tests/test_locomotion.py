@@ -35,10 +35,10 @@ import numpy as np
 import pytest
 
 from wospp_des.api import topology_rng
+from wospp_des.engine.params import Params
+from wospp_des.engine.simulation import Simulation
 from wospp_des.errors import ConfigError
-from wospp_des.params import Params
-from wospp_des.primitives import get
-from wospp_des.simulation import Simulation
+from wospp_des.primitives import REGISTRY, Aggregation, FollowLeader, get
 from wospp_des.topology import random_disc
 
 SEEDS = range(5)
@@ -48,7 +48,7 @@ def run(primitive, n, radius, t_ref, tp_max, horizon, seed, every=50, **options)
     g = random_disc(n, radius, rng=topology_rng(seed))
     sim = Simulation(
         g,
-        primitive,
+        REGISTRY[primitive],
         params=Params(t_ref=t_ref, tp_max=tp_max),
         seed=seed,
         sample_every=every,
@@ -81,12 +81,12 @@ def test_invalid_options_are_rejected_by_name(name, options, match):
 def test_follow_leader_unknown_leader_and_static_graph():
     g = random_disc(10, 1.0, rng=topology_rng(0))
     with pytest.raises(ConfigError, match="no agent"):
-        Simulation(g, "follow_leader", options={"leader": 99})
+        Simulation(g, FollowLeader, options={"leader": 99})
     g2 = g.copy()
     for v in g2:
         del g2.nodes[v]["pos"]
     with pytest.raises(ConfigError, match="position"):
-        Simulation(g2, "aggregation")
+        Simulation(g2, Aggregation)
 
 
 def test_reduced_perception_range_is_used_for_hearing():

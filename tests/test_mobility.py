@@ -11,11 +11,10 @@ import simpy
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from wospp_des import rng as keyed
-from wospp_des.channel import ChannelSpec
-from wospp_des.errors import ConfigError
-from wospp_des.kernel import Kernel
-from wospp_des.mobility import (
+from wospp_des.engine import rng as keyed
+from wospp_des.engine.channel import ChannelSpec
+from wospp_des.engine.kernel import Kernel
+from wospp_des.engine.mobility import (
     MobileChannel,
     centroid,
     disc_components,
@@ -24,8 +23,10 @@ from wospp_des.mobility import (
     nearest_neighbour_mean,
     r_rms,
 )
-from wospp_des.params import Params
-from wospp_des.simulation import Simulation
+from wospp_des.engine.params import Params
+from wospp_des.engine.simulation import Simulation
+from wospp_des.errors import ConfigError
+from wospp_des.primitives import Aggregation, FollowLeader
 from wospp_des.topology import random_disc
 
 coords = st.floats(-4.0, 4.0, allow_nan=False, allow_infinity=False)
@@ -127,7 +128,7 @@ def _two_agents(move_at: str):
     g.add_edge(0, 1)
     sim = Simulation(
         g,
-        "follow_leader",
+        FollowLeader,
         params=Params(t_ref=5, tp_max=10),
         seed=3,
         trace=True,
@@ -155,7 +156,7 @@ def test_mobile_runs_are_deterministic_and_loss_applies():
     def run(p_loss):
         return Simulation(
             g,
-            "aggregation",
+            Aggregation,
             params=Params(t_ref=10, tp_max=50),
             channel=ChannelSpec(p_loss=p_loss),
             seed=9,

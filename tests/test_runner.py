@@ -9,10 +9,10 @@ import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 
-from wospp_des.config import load_config
 from wospp_des.errors import ConfigError
-from wospp_des.runner import run_experiment, run_one
-from wospp_des.store import SCHEMA_PART
+from wospp_des.experiment.runner import run_experiment, run_one
+from wospp_des.experiment.store import SCHEMA_PART
+from wospp_des.experiment.validate import load_config
 
 HELPERS = Path(__file__).resolve().parent / "helpers"
 
@@ -314,7 +314,7 @@ def test_single_run_report_carries_the_row(tmp_path):
 def test_store_widens_column_types_across_parts(tmp_path):
     import pyarrow as pa
 
-    from wospp_des.store import PartTable, frame_table, row_table
+    from wospp_des.experiment.store import PartTable, frame_table, row_table
 
     table = PartTable(tmp_path / "t.parquet", {"run_id": pa.string()})
     table.write("b", row_table({"run_id": "b", "leader": None, "x": 1}))

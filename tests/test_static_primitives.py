@@ -15,6 +15,7 @@ import pytest
 
 import wospp_des as w
 from wospp_des.errors import ConfigError
+from wospp_des.primitives import REGISTRY, HopCount, LocalizeObject, SwarmCenter
 from wospp_des.primitives.hop_count import ball_sizes
 from wospp_des.primitives.localize_object import object_errors
 from wospp_des.primitives.periphery import bin_index
@@ -135,13 +136,13 @@ def test_directional_primitives_need_positions():
     g = nx.path_graph(4)
     for name in ("localize_object", "swarm_center", "periphery"):
         with pytest.raises(ConfigError, match="direction"):
-            w.Simulation(g, name)
+            w.Simulation(g, REGISTRY[name])
 
 
 def test_one_bit_primitives_send_no_payload():
     g = w.random_disc(20, 1.5, rng=np.random.default_rng(2))
     for name in ("swarm_center", "periphery", "localize_object"):
-        sim = w.Simulation(g, name, params=w.Params(tp_max=100), seed=2)
+        sim = w.Simulation(g, REGISTRY[name], params=w.Params(tp_max=100), seed=2)
         res = sim.run(300)
         assert res.summary["relays"] > 0
         assert all(a.payload is None for a in sim.agents)
@@ -149,9 +150,7 @@ def test_one_bit_primitives_send_no_payload():
 
 def test_localize_object_only_sensing_agents_initiate():
     g = w.random_disc(40, 2.5, rng=np.random.default_rng(4))
-    res = w.Simulation(g, "localize_object", params=w.Params(tp_max=200), seed=4, trace=True).run(
-        600
-    )
+    res = w.Simulation(g, LocalizeObject, params=w.Params(tp_max=200), seed=4, trace=True).run(600)
     tr = res.trace
     senses = dict(zip(res.agents["agent"], res.agents["senses"], strict=True))
     broadcast_waves = set(tr.loc[tr["event"] == "broadcast", "wave_initiator"].dropna())
@@ -166,7 +165,7 @@ def test_sector_quantisation_changes_estimates_but_keeps_them_sane():
     for k in (0, 4):
         sim = w.Simulation(
             g,
-            "swarm_center",
+            SwarmCenter,
             params=w.Params(tp_max=500),
             seed=1,
             channel=w.ChannelSpec(sectors=k),
@@ -183,7 +182,7 @@ def test_hop_limited_wave_reaches_exactly_the_agents_within_the_limit():
         g = line(12)
         sim = w.Simulation(
             g,
-            "hop_count",
+            HopCount,
             params=w.Params(t_ref=3, tp_max=400),
             seed=0,
             trace=True,
@@ -211,7 +210,7 @@ def test_hop_count_local_size_estimate_tracks_the_hop_ball():
     dev = {}
     for limit in (2, None):
         res = w.Simulation(
-            g, "hop_count", params=w.Params(tp_max=2000), seed=3, options={"limit": limit}
+            g, HopCount, params=w.Params(tp_max=2000), seed=3, options={"limit": limit}
         ).run("10 tp_max")
         dev[limit] = res.summary["local_est_dev"]
         assert res.summary["local_true_mean"] > 5

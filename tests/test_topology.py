@@ -11,6 +11,7 @@ import networkx as nx
 import numpy as np
 import pytest
 
+from wospp_des.cli.topology import register_cli
 from wospp_des.errors import ConfigError, TopologyError
 from wospp_des.topology import (
     COMMON_KEYS,
@@ -27,8 +28,7 @@ from wospp_des.topology import (
     two_clusters,
     validate_graph,
 )
-from wospp_des.topology.build import parse_source
-from wospp_des.topology.cli import register_cli
+from wospp_des.topology.kinds import parse_source
 
 
 def rng(seed: int = 0) -> np.random.Generator:

@@ -11,8 +11,10 @@ import pandas as pd
 import pytest
 
 import wospp_des as w
-from wospp_des import viz
+from wospp_des.analysis import drawing as viz
+from wospp_des.cli import pictures
 from wospp_des.errors import ConfigError
+from wospp_des.primitives import REGISTRY, SizeEstimation
 
 PNG = b"\x89PNG\r\n\x1a\n"
 
@@ -21,7 +23,7 @@ def _run(primitive="swarm_center", n=25, horizon=200, **options):
     g = w.random_disc(n, 1.8, rng=np.random.default_rng(0))
     sim = w.Simulation(
         g,
-        primitive,
+        REGISTRY[primitive],
         params=w.Params(t_ref=3, tp_max=80),
         seed=0,
         trace=True,
@@ -32,7 +34,7 @@ def _run(primitive="swarm_center", n=25, horizon=200, **options):
 
 
 def test_import_does_not_load_matplotlib():
-    code = "import sys, wospp_des, wospp_des.faults; print('matplotlib' in sys.modules)"
+    code = "import sys, wospp_des, wospp_des.engine.faults; print('matplotlib' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
 
@@ -116,7 +118,7 @@ def test_animate_writes_a_gif(tmp_path):
 def test_pictures_need_positions():
     import networkx as nx
 
-    res = w.Simulation(nx.path_graph(3), "size_estimation", params=w.Params(tp_max=10)).run(20)
+    res = w.Simulation(nx.path_graph(3), SizeEstimation, params=w.Params(tp_max=10)).run(20)
     with pytest.raises(ConfigError, match="positions"):
         viz.view(res)
 
@@ -149,7 +151,7 @@ def test_cli_verbs(tmp_path):
     )
     parser = argparse.ArgumentParser()
     sub = parser.add_subparsers()
-    viz.register_cli(sub)
+    pictures.register_cli(sub)
     png = tmp_path / "x.png"
     args = parser.parse_args(["snapshot", str(cfg), "-o", str(png), "--times", "0,1 tp_max"])
     assert args.func(args) == 0

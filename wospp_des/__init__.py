@@ -10,24 +10,46 @@ Quick use::
     res = w.simulate("synchronization", n=15, radius=1.67, t_ref=20, tp_max=100,
                      seed=1, horizon="10 tp_max")
     res.summary["dphi_max_final"]
+
+The names below are loaded on first use (PEP 562), so ``import wospp_des`` itself is
+quick and loads neither pandas nor the engine.
 """
 
 from __future__ import annotations
 
+from importlib import import_module
 from importlib.metadata import PackageNotFoundError, version
+from typing import TYPE_CHECKING, Any
 
-from wospp_des.api import simulate
-from wospp_des.channel import ChannelSpec, DelayDistribution, Ping
 from wospp_des.errors import ConfigError, TopologyError
-from wospp_des.params import Params
-from wospp_des.primitives import Primitive, register
-from wospp_des.simulation import Result, Simulation
-from wospp_des.topology import random_disc
+
+if TYPE_CHECKING:
+    from wospp_des.api import simulate
+    from wospp_des.engine.channel import ChannelSpec, DelayDistribution, Ping
+    from wospp_des.engine.params import Params
+    from wospp_des.engine.primitive import Primitive
+    from wospp_des.engine.simulation import Result, Simulation
+    from wospp_des.primitives import register
+    from wospp_des.topology import random_disc
 
 try:
     __version__ = version("wospp-des")
 except PackageNotFoundError:  # running from a source tree that is not installed
     __version__ = "0.0.0+unknown"
+
+#: Where each public name lives.
+_LAZY = {
+    "simulate": "wospp_des.api",
+    "ChannelSpec": "wospp_des.engine.channel",
+    "DelayDistribution": "wospp_des.engine.channel",
+    "Ping": "wospp_des.engine.channel",
+    "Params": "wospp_des.engine.params",
+    "Primitive": "wospp_des.engine.primitive",
+    "Result": "wospp_des.engine.simulation",
+    "Simulation": "wospp_des.engine.simulation",
+    "register": "wospp_des.primitives",
+    "random_disc": "wospp_des.topology",
+}
 
 __all__ = [
     "ChannelSpec",
@@ -44,3 +66,17 @@ __all__ = [
     "register",
     "simulate",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    """Load a public name from its module the first time it is asked for."""
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'wospp_des' has no attribute {name!r}")
+    value = getattr(import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

@@ -5,16 +5,15 @@ from __future__ import annotations
 from typing import Any
 
 import networkx as nx
-import numpy as np
 
-from wospp_des.channel import ChannelSpec
-from wospp_des.params import Params
-from wospp_des.primitives import Primitive
-from wospp_des.rng import Keys
-from wospp_des.simulation import Result, Simulation
+from wospp_des.engine.channel import ChannelSpec
+from wospp_des.engine.params import Params
+from wospp_des.engine.rng import topology_rng
+from wospp_des.engine.simulation import Result, Simulation
+from wospp_des.primitives import Primitive, get
 from wospp_des.topology.generators import random_disc
 
-__all__ = ["simulate"]
+__all__ = ["simulate", "topology_rng"]
 
 
 def simulate(
@@ -35,7 +34,7 @@ def simulate(
     sample_every: float | None = None,
     **options: Any,
 ) -> Result:
-    """Run one primitive once and return its :class:`~wospp_des.simulation.Result`.
+    """Run one primitive once and return its :class:`~wospp_des.engine.simulation.Result`.
 
     Without ``graph``, the swarm is the paper's: ``n`` agents uniform in a disc of
     radius ``radius`` (perception range 1), resampled until connected, placed with a
@@ -53,16 +52,10 @@ def simulate(
         graph = random_disc(n, radius, rng=topology_rng(seed))
     return Simulation(
         graph,
-        primitive,
+        get(primitive, **options),
         params=Params(t_ref=t_ref, tp_max=tp_max, t_activate=t_activate, expiry=expiry),
         channel=ChannelSpec(p_loss=p_loss, delay=delay),
         seed=seed,
         trace=trace,
         sample_every=sample_every,
-        options=options,
     ).run(horizon)
-
-
-def topology_rng(seed: int | np.random.SeedSequence) -> np.random.Generator:
-    """The Generator a run with ``seed`` uses to build its random topology."""
-    return Keys(seed).generator("topology")

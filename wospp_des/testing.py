@@ -5,7 +5,7 @@ wospp-des installed these fixtures are available without imports:
 
 ``wospp_run``
     a factory ``wospp_run(graph, primitive, horizon, **kwargs) -> Result`` that runs with
-    the trace on (keyword arguments go to :class:`~wospp_des.simulation.Simulation`;
+    the trace on (keyword arguments go to :class:`~wospp_des.engine.simulation.Simulation`;
     ``t_ref``, ``tp_max``, ``t_activate``, ``expiry``, ``p_loss`` and ``delay`` are
     accepted directly).
 ``wospp_graph``
@@ -33,9 +33,10 @@ import networkx as nx
 import pandas as pd
 import pytest
 
-from wospp_des.channel import ChannelSpec
-from wospp_des.params import Params
-from wospp_des.simulation import Result, Simulation
+from wospp_des.engine.channel import ChannelSpec
+from wospp_des.engine.params import Params
+from wospp_des.engine.simulation import Result, Simulation
+from wospp_des.primitives import get
 
 __all__ = [
     "assert_every_wave_complete",
@@ -58,9 +59,8 @@ def run_traced(graph: nx.Graph, primitive: Any, horizon: float | str, **kwargs: 
     chan = {k: kwargs.pop(k) for k in _CHANNEL_KEYS if k in kwargs}
     kwargs.setdefault("trace", True)
     kwargs.setdefault("sample_every", 1)
-    sim = Simulation(
-        graph, primitive, params=Params(**params), channel=ChannelSpec(**chan), **kwargs
-    )
+    proto = get(primitive, **kwargs.pop("options", None) or {})
+    sim = Simulation(graph, proto, params=Params(**params), channel=ChannelSpec(**chan), **kwargs)
     return sim.run(horizon)
 
 

@@ -12,6 +12,8 @@ from collections.abc import Iterable
 
 import pandas as pd
 
+from wospp_des.experiment.columns import BOOKKEEPING_COLUMNS
+
 __all__ = [
     "BOOKKEEPING_COLUMNS",
     "GROUND_TRUTH_COLUMNS",
@@ -20,10 +22,6 @@ __all__ = [
     "summary_metric_columns",
 ]
 
-#: Columns of ``runs`` that describe a run rather than a parameter or a result.
-BOOKKEEPING_COLUMNS: frozenset[str] = frozenset(
-    {"run_id", "replicate", "seed", "status", "error", "wall_s", "version", "config_hash"}
-)
 
 #: Summary columns that are ground truth, not something a primitive estimates.
 GROUND_TRUTH_COLUMNS: frozenset[str] = frozenset({"n_true"})
@@ -110,7 +108,7 @@ def summary_metric_columns(runs: pd.DataFrame, exclude: Iterable[str] = ()) -> l
     list of str
         Column names such as ``["n_est_mean", "n_est_std", "n_true"]``.
     """
-    excluded = set(exclude) | BOOKKEEPING_COLUMNS
+    excluded = set(exclude) | set(BOOKKEEPING_COLUMNS)
     columns = []
     for name in runs.columns:
         if name in excluded or is_parameter_column(str(name)):

@@ -29,14 +29,13 @@ import pandas as pd
 
 from wospp_des.analysis.labels import is_parameter_column
 from wospp_des.errors import ConfigError
-from wospp_des.store import read_manifest
+from wospp_des.experiment.columns import METRICS_COLUMNS
+from wospp_des.experiment.store import read_manifest
 
 __all__ = ["Results", "fixed_parameters", "infer_sweep_keys", "load_results"]
 
 #: Columns a ``runs`` table must have to be read (the rest of the contract is optional here).
 RUNS_COLUMNS: tuple[str, ...] = ("run_id", "status")
-#: Columns a ``metrics`` table must have.
-METRICS_COLUMNS: tuple[str, ...] = ("run_id", "time", "metric", "value")
 
 
 @dataclass(frozen=True)

@@ -24,8 +24,8 @@ from typing import Literal
 import numpy as np
 import pandas as pd
 
-from wospp_des.analysis.load import METRICS_COLUMNS
 from wospp_des.errors import ConfigError
+from wospp_des.experiment.columns import METRICS_COLUMNS
 
 __all__ = [
     "compare",

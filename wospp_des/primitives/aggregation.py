@@ -35,9 +35,9 @@ from typing import Any, ClassVar
 import numpy as np
 import pandas as pd
 
+from wospp_des.engine.mobility import disc_components
 from wospp_des.errors import ConfigError
 from wospp_des.metrics import first_time_stays
-from wospp_des.mobility import disc_components
 from wospp_des.primitives.locomotion import Locomotion, positions, positive_or_none
 
 __all__ = ["Aggregation", "AggregationObject", "geometry_summary", "series"]

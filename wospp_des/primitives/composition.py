@@ -45,7 +45,7 @@ way of knowing when a phase is done, so the times are hard-coded, as in the pape
 and the list starts again after the last one if ``loop`` is true (otherwise the last
 phase runs until the horizon). At a phase boundary, before anything else happens at
 that instant, the run switches to the phase's timing parameters
-(:meth:`~wospp_des.simulation.Simulation.set_params`), every agent's timer is cleared
+(:meth:`~wospp_des.engine.simulation.Simulation.set_params`), every agent's timer is cleared
 and the new primitive's ``setup`` runs on every alive agent. Per-agent memory is left
 for ``setup`` to replace, so a phase can read what the previous one left (a
 ``follow_leader`` phase with ``leader = "elect"`` takes the candidates of a preceding
@@ -65,7 +65,7 @@ metrics, and, on topologies with positions, ``r_rms``, ``centroid_x``, ``centroi
 **Interleaved.** Every layer is an independent 1-bit channel: each physical agent runs
 one copy of the fixed agent loop per layer, with that layer's own state
 (inactive/active/refractory), timer and memory, and a ping carries only its own layer.
-Layer ``i`` is a full :class:`~wospp_des.simulation.Simulation` on the run's clock, with
+Layer ``i`` is a full :class:`~wospp_des.engine.simulation.Simulation` on the run's clock, with
 its own kernel, channel, trace and random streams; its seed is :func:`layer_seed`
 ``(seed, i)``. Consequently a static layer's trace is exactly the trace of the same
 primitive run alone with seed ``layer_seed(seed, i)``. Moving layers share the agents'
@@ -87,19 +87,18 @@ import copy
 import dataclasses
 import math
 from collections.abc import Mapping
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 import pandas as pd
 
+from wospp_des.engine.kernel import PRIO_DELIVER, at
+from wospp_des.engine.mobility import MobileChannel, centroid, disc_components, hull_area, r_rms
+from wospp_des.engine.params import Params
+from wospp_des.engine.primitive import Primitive
+from wospp_des.engine.simulation import Simulation
 from wospp_des.errors import ConfigError
-from wospp_des.kernel import PRIO_DELIVER, at
-from wospp_des.mobility import MobileChannel, centroid, disc_components, hull_area, r_rms
-from wospp_des.params import Params
-from wospp_des.primitives.base import Primitive
-
-if TYPE_CHECKING:
-    from wospp_des.simulation import Simulation
+from wospp_des.primitives import registry
 
 __all__ = ["Interleaved", "Part", "Sequential", "layer_seed", "parse_parts"]
 
@@ -154,8 +153,6 @@ def parse_parts(option: str, value: Any, *, timed: bool) -> list[Part]:
     ConfigError
         Naming ``primitive.<option>[i]`` and the offending key.
     """
-    from wospp_des import primitives as registry
-
     if not isinstance(value, list | tuple) or not value:
         raise ConfigError(f"primitive.{option} must be a non-empty list of tables, got {value!r}")
     parts: list[Part] = []
@@ -353,8 +350,6 @@ class Interleaved(Primitive):
         self.mobile = any(p.proto.mobile for p in self.parts)
 
     def begin(self, sim: Simulation) -> None:
-        from wospp_des.simulation import Simulation
-
         self.sim = sim
         self.layers: list[Simulation] = []
         for i, part in enumerate(self.parts):

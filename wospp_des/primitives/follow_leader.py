@@ -45,10 +45,10 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from wospp_des import rng as keyed
+from wospp_des.engine import rng as keyed
+from wospp_des.engine.kernel import PRIO_TIMER, at
+from wospp_des.engine.mobility import disc_components
 from wospp_des.errors import ConfigError
-from wospp_des.kernel import PRIO_TIMER, at
-from wospp_des.mobility import disc_components
 from wospp_des.primitives.aggregation import series
 from wospp_des.primitives.locomotion import Locomotion, positions, positive_or_none
 

@@ -27,7 +27,7 @@ from __future__ import annotations
 import math
 from typing import Any, ClassVar
 
-from wospp_des.mobility import disc_components, hull_area, nearest_neighbour_mean
+from wospp_des.engine.mobility import disc_components, hull_area, nearest_neighbour_mean
 from wospp_des.primitives.aggregation import series
 from wospp_des.primitives.locomotion import Locomotion, positions
 

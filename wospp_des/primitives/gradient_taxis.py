@@ -44,9 +44,9 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from wospp_des.engine.mobility import disc_components
 from wospp_des.errors import ConfigError
 from wospp_des.metrics import first_time_stays
-from wospp_des.mobility import disc_components
 from wospp_des.primitives.aggregation import geometry_summary, series
 from wospp_des.primitives.locomotion import Locomotion, positions, positive_or_none
 

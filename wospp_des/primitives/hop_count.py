@@ -35,13 +35,13 @@ import networkx as nx
 import numpy as np
 import pandas as pd
 
+from wospp_des.engine.primitive import Primitive
 from wospp_des.errors import ConfigError
-from wospp_des.primitives.base import Primitive
 
 if TYPE_CHECKING:
-    from wospp_des.agent import Agent
-    from wospp_des.channel import Ping
-    from wospp_des.simulation import Simulation
+    from wospp_des.engine.agent import Agent
+    from wospp_des.engine.channel import Ping
+    from wospp_des.engine.simulation import Simulation
 
 __all__ = ["HopCount", "HopState", "ball_sizes"]
 

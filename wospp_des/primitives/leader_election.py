@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from wospp_des.primitives.base import Primitive
+from wospp_des.engine.primitive import Primitive
 
 __all__ = ["LeaderElection"]
 

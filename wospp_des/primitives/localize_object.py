@@ -33,9 +33,9 @@ from wospp_des.primitives.spatial import angle_error, bearings_to, farthest_poin
 from wospp_des.primitives.swarm_center import DirectionPrimitive
 
 if TYPE_CHECKING:
-    from wospp_des.agent import Agent
-    from wospp_des.channel import Ping
-    from wospp_des.simulation import Simulation
+    from wospp_des.engine.agent import Agent
+    from wospp_des.engine.channel import Ping
+    from wospp_des.engine.simulation import Simulation
 
 __all__ = ["LocalizeObject", "object_errors"]
 

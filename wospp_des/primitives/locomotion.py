@@ -1,7 +1,7 @@
 """Shared base of the locomotion primitives (paper sections 5.7-5.9).
 
 Locomotion primitives move agents in their code blocks, so they run on a
-:class:`~wospp_des.mobility.MobileChannel` (``mobile = True``) and use the direction of
+:class:`~wospp_des.engine.mobility.MobileChannel` (``mobile = True``) and use the direction of
 arrival of pings (``needs_direction = True``). This base class supplies the options
 every one of them has -- the step length ``d`` and the perception range -- the mean
 direction of the pings heard at one instant, and the swarm-geometry sample
@@ -30,15 +30,15 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
+from wospp_des.engine.kernel import PRIO_TIMER, at
+from wospp_des.engine.mobility import MobileChannel, centroid, mean_bearing, r_rms
+from wospp_des.engine.primitive import Primitive
 from wospp_des.errors import ConfigError
-from wospp_des.kernel import PRIO_TIMER, at
-from wospp_des.mobility import MobileChannel, centroid, mean_bearing, r_rms
-from wospp_des.primitives.base import Primitive
 
 if TYPE_CHECKING:
-    from wospp_des.agent import Agent
-    from wospp_des.channel import Ping
-    from wospp_des.simulation import Simulation
+    from wospp_des.engine.agent import Agent
+    from wospp_des.engine.channel import Ping
+    from wospp_des.engine.simulation import Simulation
 
 __all__ = ["Locomotion", "positions", "positive_or_none"]
 

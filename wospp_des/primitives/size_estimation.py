@@ -19,11 +19,11 @@ instead of all of them, so it follows a swarm that loses or gains members within
 slowly as counts accumulate).
 
 Option ``correct``: each agent also keeps a collision-corrected estimate ``n_est_corr``
-(:mod:`wospp_des.size_correction`). From its own activation times it keeps the
+(:mod:`wospp_des.primitives.size_correction`). From its own activation times it keeps the
 gaps longer than the quiet threshold ``t_activate + t_ref + quiet_margin``: after such
 a quiet spell the wait for the next wave is the wait for the next timer to expire
 anywhere, which collisions do not change, and its law (uniform timers in
-``1..tp_max``) gives N by maximum likelihood (:func:`~wospp_des.size_correction.quiet_size`).
+``1..tp_max``) gives N by maximum likelihood (:func:`~wospp_des.primitives.size_correction.quiet_size`).
 An agent with fewer than ``min_quiet`` quiet gaps (a saturated swarm) has no corrected
 estimate (NaN); the default of 100 makes the estimate's relative standard error
 (about ``1 / sqrt(quiet gaps)``, per agent in the agent table as ``n_est_corr_se``)
@@ -42,9 +42,9 @@ from typing import Any
 
 import numpy as np
 
+from wospp_des.engine.primitive import Primitive
 from wospp_des.errors import ConfigError
-from wospp_des.primitives.base import Primitive
-from wospp_des.size_correction import (
+from wospp_des.primitives.size_correction import (
     DEFAULT_MARGIN,
     DEFAULT_MIN_QUIET,
     quiet_size,
@@ -90,7 +90,7 @@ class CorrectedSizeState(SizeState):
 
     The time of the last activation (relay or initiation) and two running sums over the
     quiet gaps (activation gaps longer than the quiet threshold): their number and
-    their summed residual hazard (:func:`~wospp_des.size_correction.residual_hazard`).
+    their summed residual hazard (:func:`~wospp_des.primitives.size_correction.residual_hazard`).
     """
 
     __slots__ = ("last_activation", "quiet_h", "quiet_n")

@@ -32,15 +32,15 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pandas as pd
 
-from wospp_des import rng as keyed
+from wospp_des.engine import rng as keyed
+from wospp_des.engine.primitive import Primitive
 from wospp_des.errors import ConfigError
-from wospp_des.primitives.base import Primitive
 from wospp_des.primitives.spatial import angle_error, bearings_to, outer_mask
 
 if TYPE_CHECKING:
-    from wospp_des.agent import Agent
-    from wospp_des.channel import Ping
-    from wospp_des.simulation import Simulation
+    from wospp_des.engine.agent import Agent
+    from wospp_des.engine.channel import Ping
+    from wospp_des.engine.simulation import Simulation
 
 __all__ = ["DirectionPrimitive", "DirectionState", "SwarmCenter"]
 

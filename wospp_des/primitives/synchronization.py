@@ -16,9 +16,9 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from wospp_des.engine.primitive import Primitive
 from wospp_des.errors import ConfigError
 from wospp_des.metrics import dphi_max, first_time_stays, hop_diameter
-from wospp_des.primitives.base import Primitive
 
 __all__ = ["Synchronization"]
 

@@ -18,7 +18,6 @@ are the keys of :data:`KINDS`), :func:`load_dataset` (shipped deployments, see
 :data:`DATASETS`), :func:`describe` / :func:`plot_topology` (inspection).
 """
 
-from wospp_des.topology.build import COMMON_KEYS, KINDS, build_topology, kind_parameters
 from wospp_des.topology.datasets import DATASETS, load_dataset
 from wospp_des.topology.generators import (
     geometric_graph,
@@ -38,6 +37,7 @@ from wospp_des.topology.io import (
     read_positions,
     read_positions_csv,
 )
+from wospp_des.topology.kinds import COMMON_KEYS, KINDS, build_topology, kind_parameters
 from wospp_des.topology.summary import describe, format_description, plot_topology
 from wospp_des.topology.validate import validate_graph
 

@@ -6,10 +6,10 @@ A config (documented field by field in ``experiments/README.md``) has the sectio
 value -- for every point of the sweep, by building the point's simulation -- and returns
 an :class:`Experiment`, whose :meth:`Experiment.runs` lists the runs to do. Problems
 raise :class:`~wospp_des.errors.ConfigError` naming the file, the line (found by
-scanning the TOML text, see :mod:`wospp_des.toml_lines`) and the key.
+scanning the TOML text, see :mod:`wospp_des.experiment.toml_lines`) and the key.
 
-Sweep expansion, run ids and seeds live in :mod:`wospp_des.sweep`, the building of one
-point's simulation in :mod:`wospp_des.build`; their public names are importable from
+Sweep expansion, run ids and seeds live in :mod:`wospp_des.experiment.sweep`, the building of one
+point's simulation in :mod:`wospp_des.experiment.build`; their public names are importable from
 here too.
 """
 
@@ -27,18 +27,18 @@ from typing import Any
 
 import networkx as nx
 
-from wospp_des.api import topology_rng
-from wospp_des.build import (
+from wospp_des.engine.channel import ChannelSpec
+from wospp_des.engine.primitive import did_you_mean
+from wospp_des.engine.rng import topology_rng
+from wospp_des.errors import ConfigError
+from wospp_des.experiment.build import (
     PARAM_FIELDS,
     build_graph,
     build_simulation,
     primitive_class,
     split_params,
 )
-from wospp_des.channel import ChannelSpec
-from wospp_des.errors import ConfigError
-from wospp_des.primitives.base import did_you_mean
-from wospp_des.sweep import (
+from wospp_des.experiment.sweep import (
     canonical_json,
     column_name,
     config_hash,
@@ -47,7 +47,7 @@ from wospp_des.sweep import (
     run_seed,
     sweep_values,
 )
-from wospp_des.toml_lines import TomlLines
+from wospp_des.experiment.toml_lines import TomlLines
 
 __all__ = [
     "CHANNEL_KEYS",

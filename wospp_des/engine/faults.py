@@ -1,10 +1,10 @@
 """Faults and membership: agents that fail, agents that join, swarms that merge.
 
 A :class:`Faults` spec says who leaves and who joins the swarm, and when. Applied to
-a built :class:`~wospp_des.simulation.Simulation` (before ``run``), it schedules
+a built :class:`~wospp_des.engine.simulation.Simulation` (before ``run``), it schedules
 ``agent.fail()`` and ``agent.join()`` on the kernel::
 
-    sim = Simulation(graph, "size_estimation", params=Params(tp_max=200), seed=3)
+    sim = Simulation(graph, SizeEstimation, params=Params(tp_max=200), seed=3)
     faults = Faults.from_dict({"fail_at": {"time": "10 tp_max", "fraction": 0.5}})
     schedule = faults.apply(sim)
     result = sim.run("30 tp_max")
@@ -36,7 +36,7 @@ one selector key is required. Times are steps or ``"<k> tp_max"``.
 fails with that probability; at least one step), drawn again whenever it (re)joins;
 ``join_rate`` likewise brings failed and absent agents back.
 
-Random choices are keyed draws (:mod:`wospp_des.rng`, purpose ``"fault"``) of the
+Random choices are keyed draws (:mod:`wospp_des.engine.rng`, purpose ``"fault"``) of the
 event and the agent index, so they do not depend on processing order: a run stays a
 pure function of (config, seed).
 
@@ -55,14 +55,14 @@ from typing import TYPE_CHECKING, Any
 import pandas as pd
 from simpy.core import URGENT
 
-from wospp_des import rng as keyed
+from wospp_des.engine import rng as keyed
+from wospp_des.engine.kernel import at
+from wospp_des.engine.simulation import parse_horizon
 from wospp_des.errors import ConfigError
-from wospp_des.kernel import at
-from wospp_des.simulation import parse_horizon
 
 if TYPE_CHECKING:
-    from wospp_des.agent import Agent
-    from wospp_des.simulation import Simulation
+    from wospp_des.engine.agent import Agent
+    from wospp_des.engine.simulation import Simulation
 
 __all__ = ["FaultEvent", "FaultSchedule", "Faults", "Selector", "apply_faults"]
 

@@ -12,7 +12,7 @@ blocks (:class:`wospp_des.primitives.Primitive`). An agent is *inactive*, *activ
 Refractory is a timestamp (``busy_until``), not an event: the end of a refractory
 period costs nothing. The process waits on one wake-up event, which the kernel
 triggers when the agent hears or its timer fires, and then runs the code block. The
-kernel's phase order (see :mod:`wospp_des.kernel`) makes "refractory ends, then pings
+kernel's phase order (see :mod:`wospp_des.engine.kernel`) makes "refractory ends, then pings
 are heard, then timers fire" hold at every instant.
 """
 
@@ -23,12 +23,12 @@ from typing import TYPE_CHECKING, Any
 
 import simpy
 
-from wospp_des import rng as keyed
-from wospp_des.channel import BLANK_PING
+from wospp_des.engine import rng as keyed
+from wospp_des.engine.channel import BLANK_PING
 from wospp_des.errors import ConfigError
 
 if TYPE_CHECKING:
-    from wospp_des.simulation import Simulation
+    from wospp_des.engine.simulation import Simulation
 
 __all__ = ["ACTIVE", "INACTIVE", "REFRACTORY", "Agent"]
 
@@ -228,7 +228,7 @@ class Agent:
 
     @property
     def params(self):
-        """The run's :class:`~wospp_des.params.Params`."""
+        """The run's :class:`~wospp_des.engine.params.Params`."""
         return self.sim.params
 
     @property

@@ -7,7 +7,7 @@ delay, skips receivers that are certainly deaf at the arrival time (active or
 refractory: a timestamp comparison), and appends the ping to the kernel's bucket for
 the arrival instant. No SimPy event is created per neighbour.
 
-Loss and random delays are keyed draws (:mod:`wospp_des.rng`) of
+Loss and random delays are keyed draws (:mod:`wospp_des.engine.rng`) of
 ``(sender, receiver, broadcast time)``, so they do not depend on the order in which
 simultaneous broadcasts are processed. A per-edge ``delay`` overrides the global
 delay; a per-edge ``p_loss`` combines with the global loss (``ChannelSpec.edge_loss``).
@@ -23,7 +23,7 @@ from typing import Any
 import networkx as nx
 import numpy as np
 
-from wospp_des import rng as keyed
+from wospp_des.engine import rng as keyed
 from wospp_des.errors import ConfigError, TopologyError
 
 __all__ = [

@@ -1,56 +1,23 @@
-"""The ``wospp`` command line.
+"""``wospp run``: validate an experiment config, run it, print what it gave.
 
-Verbs are added by ``register_cli(subparsers)`` functions: this module registers
-``run``; the topology and analysis subsystems register theirs
-(:data:`EXTENSIONS`, skipped while a module does not exist). Each verb's parser sets
-``func`` (``parser.set_defaults(func=...)``), a function of the parsed arguments
-returning the exit status.
-
-Exit status: 0 success; 1 internal error, or some runs of a sweep failed (they are
-recorded with status ``failed``); 2 invalid input (config, topology, options), with a
-message naming the file, line and key, never a traceback; 130 interrupted.
-
-Also runnable as ``python -m wospp_des.cli``.
+The verb's parser (:func:`register_cli`), the dry-run listing (:func:`format_plan`), a
+single run's summary (:func:`format_summary`) and the end-of-sweep overview
+(:func:`format_overview`). The experiment layer is imported when the verb runs, so that
+``wospp --help`` loads neither pandas nor the engine.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 import math
 import sys
-import traceback
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-import pandas as pd
+from wospp_des.experiment.columns import BOOKKEEPING_COLUMNS, RUN_FACTS
 
-from wospp_des.errors import ConfigError
-
-__all__ = [
-    "EXTENSIONS",
-    "build_parser",
-    "format_overview",
-    "format_plan",
-    "format_summary",
-    "main",
-    "register_cli",
-]
-
-#: Modules whose ``register_cli(subparsers)`` adds further verbs, if they exist.
-EXTENSIONS = ("wospp_des.topology.cli", "wospp_des.analysis.cli", "wospp_des.viz")
-
-_BOOKKEEPING = (
-    "run_id",
-    "replicate",
-    "seed",
-    "status",
-    "error",
-    "wall_s",
-    "version",
-    "config_hash",
-)
+__all__ = ["format_overview", "format_plan", "format_summary", "register_cli", "run_command"]
 
 
 def register_cli(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -128,7 +95,7 @@ def format_plan(experiment: Any) -> str:
     Parameters
     ----------
     experiment
-        A :class:`wospp_des.config.Experiment`.
+        A :class:`wospp_des.experiment.validate.Experiment`.
     """
     keys = list(experiment.sweep_keys)
     header = ["run_id", "replicate", "seed", *keys]
@@ -152,24 +119,11 @@ def format_plan(experiment: Any) -> str:
 def format_summary(row: Mapping[str, Any]) -> str:
     """A single run's ``runs`` row as a two-column table (summary metrics first)."""
     params = [k for k in row if "." in k or k == "primitive"]
-    metrics = [k for k in row if k not in params and k not in _BOOKKEEPING]
+    metrics = [k for k in row if k not in params and k not in BOOKKEEPING_COLUMNS]
     keys = [*metrics, "status", "error", "seed", "wall_s"]
     keys = [k for k in keys if k in row and not (k == "error" and row[k] is None)]
     width = max(len(k) for k in keys)
     return "\n".join(f"{k.ljust(width)}  {_cell(row[k])}" for k in keys)
-
-
-#: Run facts every primitive reports; the overview shows the primitive's own metrics.
-_RUN_FACTS = (
-    "n_agents",
-    "n_edges",
-    "horizon",
-    "initiations",
-    "relays",
-    "broadcasts",
-    "pings_sent",
-    "pings_lost",
-)
 
 
 def format_overview(out: Path, max_metrics: int = 3) -> str:
@@ -178,6 +132,8 @@ def format_overview(out: Path, max_metrics: int = 3) -> str:
     Reads the finished ``runs`` table of ``out``; failed runs are left out. Returns an
     empty string when there is nothing to show.
     """
+    import pandas as pd
+
     from wospp_des.analysis import load_results
 
     res = load_results(out)
@@ -185,7 +141,7 @@ def format_overview(out: Path, max_metrics: int = 3) -> str:
     if runs.empty:
         return ""
     keys = [k for k in res.sweep_keys if k in runs.columns]
-    skip = {*_BOOKKEEPING, *_RUN_FACTS, *keys}
+    skip = {*BOOKKEEPING_COLUMNS, *RUN_FACTS, *keys}
     metrics = [
         c
         for c in runs.columns
@@ -224,8 +180,8 @@ def run_command(args: argparse.Namespace) -> int:
     ConfigError
         Invalid config, options or results directory.
     """
-    from wospp_des.config import load_config
-    from wospp_des.runner import run_experiment
+    from wospp_des.experiment.runner import run_experiment
+    from wospp_des.experiment.validate import load_config
 
     experiment = load_config(args.config)
     if args.dry_run:
@@ -260,71 +216,3 @@ def run_command(args: argparse.Namespace) -> int:
         )
         return 1
     return 0
-
-
-def build_parser() -> argparse.ArgumentParser:
-    """The ``wospp`` parser with ``run`` and every available extension verb."""
-    parser = argparse.ArgumentParser(
-        prog="wospp", description="WOSPP discrete-event simulation: experiments and tools."
-    )
-    parser.add_argument(
-        "--debug", action="store_true", help="show the traceback of internal errors"
-    )
-    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
-    register_cli(subparsers)
-    for name in EXTENSIONS:
-        try:
-            module = importlib.import_module(name)
-        except ModuleNotFoundError as exc:
-            if exc.name is not None and name.startswith(exc.name):
-                continue  # that subsystem is not there (yet)
-            raise
-        module.register_cli(subparsers)
-    return parser
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``wospp``.
-
-    Parameters
-    ----------
-    argv
-        Arguments without the program name (default: ``sys.argv[1:]``).
-
-    Returns
-    -------
-    int
-        The exit status (see the module docstring).
-    """
-    parser = build_parser()
-    try:
-        args = parser.parse_args(argv)
-    except SystemExit as exc:  # --help or a usage error (argparse prints it)
-        return int(exc.code or 0)
-    handler = getattr(args, "func", None) or getattr(args, "handler", None)
-    if handler is None:
-        parser.print_help(sys.stderr)
-        return 2
-    debug = bool(getattr(args, "debug", False))
-    try:
-        return int(handler(args))
-    except ConfigError as exc:
-        print(f"wospp: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("wospp: interrupted; rerun the same command to resume", file=sys.stderr)
-        return 130
-    except Exception as exc:
-        if debug:
-            traceback.print_exc()
-        else:
-            print(
-                f"wospp: internal error: {type(exc).__name__}: {exc} "
-                "(rerun with --debug for the traceback)",
-                file=sys.stderr,
-            )
-        return 1
-
-
-if __name__ == "__main__":
-    sys.exit(main())

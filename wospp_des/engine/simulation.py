@@ -21,14 +21,14 @@ import numpy as np
 import pandas as pd
 import simpy
 
-from wospp_des import rng as keyed
-from wospp_des.agent import Agent
-from wospp_des.channel import Channel, ChannelSpec
+from wospp_des.engine import rng as keyed
+from wospp_des.engine.agent import Agent
+from wospp_des.engine.channel import Channel, ChannelSpec
+from wospp_des.engine.kernel import Kernel
+from wospp_des.engine.params import Params
+from wospp_des.engine.primitive import Primitive
+from wospp_des.engine.trace import Recorder, wave_table
 from wospp_des.errors import ConfigError
-from wospp_des.kernel import Kernel
-from wospp_des.params import Params
-from wospp_des.primitives import Primitive, get
-from wospp_des.trace import Recorder, wave_table
 
 __all__ = ["Result", "Simulation", "parse_horizon"]
 
@@ -49,6 +49,20 @@ def parse_horizon(horizon: int | float | str, tp_max: int) -> float:
     if not math.isfinite(horizon):
         raise ConfigError(f"experiment.horizon must be finite, got {horizon!r}")
     return horizon
+
+
+def _instance(primitive: Primitive | type[Primitive], options: dict[str, Any]) -> Primitive:
+    """The primitive instance a simulation runs, from a class and options or an instance."""
+    if isinstance(primitive, Primitive):
+        if options:
+            raise ConfigError("options cannot be given with a primitive instance")
+        return primitive
+    if isinstance(primitive, type) and issubclass(primitive, Primitive):
+        return primitive(**options)
+    raise TypeError(
+        f"Simulation needs a Primitive class or instance, got {primitive!r}; "
+        "look a name up with wospp_des.primitives.get(name, **options)"
+    )
 
 
 @contextmanager
@@ -85,7 +99,7 @@ class Result:
     metrics
         Long table ``time, metric, value`` sampled every ``sample_every`` steps.
     trace
-        The event trace (schema in :mod:`wospp_des.trace`) or ``None`` if off.
+        The event trace (schema in :mod:`wospp_des.engine.trace`) or ``None`` if off.
     agents
         Final per-agent state: ``agent`` (node id) plus the primitive's columns.
     positions
@@ -114,7 +128,7 @@ class Result:
     def waves(self) -> pd.DataFrame:
         """Per-wave coverage and collisions (needs the trace; see :func:`wave_table`)."""
         if self.trace is None:
-            raise ConfigError("waves() needs a trace: run with trace=True")
+            raise RuntimeError("waves() needs a trace: run with trace=True")
         return wave_table(self.trace, self.n_agents)
 
 
@@ -128,8 +142,9 @@ class Simulation:
         gives positions (needed for direction of arrival); edge attributes ``p_loss``
         and ``delay`` override the channel per link.
     primitive
-        A registered name (``"synchronization"``, ``"size_estimation"``,
-        ``"leader_election"``, ...), a :class:`Primitive` subclass or an instance.
+        A :class:`Primitive` subclass (built with ``options``) or an instance. The
+        engine resolves no names: look one up with
+        :func:`wospp_des.primitives.get` (or use :func:`wospp_des.simulate`).
     params
         Timing parameters (default :class:`Params()`).
     channel
@@ -141,7 +156,7 @@ class Simulation:
     sample_every
         Metric sampling interval in steps (default ``max(1, tp_max // 10)``).
     options
-        Options of the primitive when it is given by name.
+        Options of the primitive when it is given as a class.
     env
         A SimPy environment to share with other simulations (the layers of an
         interleaved composition share one clock); default: a new one. Whoever owns a
@@ -151,7 +166,7 @@ class Simulation:
     def __init__(
         self,
         graph: nx.Graph,
-        primitive: str | Primitive | type[Primitive],
+        primitive: Primitive | type[Primitive],
         *,
         params: Params | None = None,
         channel: ChannelSpec | None = None,
@@ -175,7 +190,7 @@ class Simulation:
         ):
             raise ConfigError(f"experiment.sample_every must be > 0 steps, got {sample_every!r}")
         self.sample_every = sample_every
-        proto = get(primitive, **(options or {}))
+        proto = _instance(primitive, options or {})
         self.env = env if env is not None else simpy.Environment()
         self.kernel = Kernel(self.env)
         labels = list(graph.nodes)
@@ -207,7 +222,7 @@ class Simulation:
             self.recorder,
         )
         if proto.mobile:
-            from wospp_des.mobility import MobileChannel
+            from wospp_des.engine.mobility import MobileChannel
 
             return MobileChannel(*args)
         return Channel(*args)
@@ -254,7 +269,7 @@ class Simulation:
     def start(self, until: float | str) -> None:
         """Prepare a run to ``until`` without running it (for driving with :meth:`step`)."""
         if self._ran:
-            raise ConfigError("this Simulation has already run; build a new one")
+            raise RuntimeError("this Simulation has already run; build a new one")
         self._ran = True
         self.horizon = parse_horizon(until, self.params.tp_max)
         self._t0 = _time.perf_counter()

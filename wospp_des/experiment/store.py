@@ -38,6 +38,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from wospp_des.errors import ConfigError
+from wospp_des.experiment.columns import BOOKKEEPING_COLUMNS, METRICS_COLUMNS, TRACES_COLUMNS
 
 __all__ = [
     "BOOKKEEPING_TYPES",
@@ -57,33 +58,34 @@ TABLES = ("runs", "metrics", "traces")
 #: File name of the zero-row part that carries a folder's schema.
 SCHEMA_PART = "part-0-schema.parquet"
 #: Types of the bookkeeping columns of ``runs``, in column order.
-BOOKKEEPING_TYPES: Mapping[str, pa.DataType] = {
-    "run_id": pa.string(),
-    "replicate": pa.int64(),
-    "seed": pa.int64(),
-    "status": pa.string(),
-    "error": pa.string(),
-    "wall_s": pa.float64(),
-    "version": pa.string(),
-    "config_hash": pa.string(),
-}
+BOOKKEEPING_TYPES: Mapping[str, pa.DataType] = dict(
+    zip(
+        BOOKKEEPING_COLUMNS,
+        [
+            pa.string(),  # run_id
+            pa.int64(),  # replicate
+            pa.int64(),  # seed
+            pa.string(),  # status
+            pa.string(),  # error
+            pa.float64(),  # wall_s
+            pa.string(),  # version
+            pa.string(),  # config_hash
+        ],
+        strict=True,
+    )
+)
 #: Types of ``metrics``.
-METRICS_TYPES: Mapping[str, pa.DataType] = {
-    "run_id": pa.string(),
-    "time": pa.float64(),
-    "metric": pa.string(),
-    "value": pa.float64(),
-}
+METRICS_TYPES: Mapping[str, pa.DataType] = dict(
+    zip(METRICS_COLUMNS, (pa.string(), pa.float64(), pa.string(), pa.float64()), strict=True)
+)
 #: Types of ``traces``; the node columns take the type of the graph's node ids.
-TRACES_TYPES: Mapping[str, pa.DataType] = {
-    "run_id": pa.string(),
-    "time": pa.float64(),
-    "agent": pa.null(),
-    "event": pa.string(),
-    "sender": pa.null(),
-    "wave_initiator": pa.null(),
-    "wave_start": pa.float64(),
-}
+TRACES_TYPES: Mapping[str, pa.DataType] = dict(
+    zip(
+        TRACES_COLUMNS,
+        (pa.string(), pa.float64(), pa.null(), pa.string(), pa.null(), pa.null(), pa.float64()),
+        strict=True,
+    )
+)
 
 _ORDER = (pa.null(), pa.bool_(), pa.int64(), pa.float64(), pa.string())
 _MANIFEST = "manifest.json"

@@ -27,6 +27,7 @@ __all__ = [
     "mix",
     "normal",
     "time_key",
+    "topology_rng",
     "uniform",
     "uniform_array",
 ]
@@ -134,3 +135,8 @@ class Keys:
         return np.random.default_rng(
             np.random.SeedSequence(ss.entropy, spawn_key=(*ss.spawn_key, idx))
         )
+
+
+def topology_rng(seed: int | np.random.SeedSequence) -> np.random.Generator:
+    """The Generator a run with ``seed`` uses to build its random topology."""
+    return Keys(seed).generator("topology")

@@ -1,8 +1,8 @@
 """Building one run: the primitive class, the topology and the simulation of a point.
 
 :func:`build_simulation` turns the resolved sections of one sweep point (as
-:attr:`wospp_des.config.RunSpec.config`) and a seed into a
-:class:`~wospp_des.simulation.Simulation` and its horizon; :func:`primitive_class`
+:attr:`wospp_des.experiment.validate.RunSpec.config`) and a seed into a
+:class:`~wospp_des.engine.simulation.Simulation` and its horizon; :func:`primitive_class`
 and :func:`build_graph` are its two lookups, also used while validating a config.
 Invalid values raise :class:`~wospp_des.errors.ConfigError` naming the key.
 """
@@ -18,14 +18,15 @@ from typing import Any
 import networkx as nx
 import numpy as np
 
-from wospp_des.api import topology_rng
-from wospp_des.channel import ChannelSpec
+from wospp_des.engine.channel import ChannelSpec
+from wospp_des.engine.faults import apply_faults
+from wospp_des.engine.params import Params
+from wospp_des.engine.primitive import Primitive
+from wospp_des.engine.rng import topology_rng
+from wospp_des.engine.simulation import Simulation, parse_horizon
 from wospp_des.errors import ConfigError
-from wospp_des.faults import apply_faults
-from wospp_des.params import Params
-from wospp_des.primitives import REGISTRY, Primitive
-from wospp_des.primitives.base import did_you_mean
-from wospp_des.simulation import Simulation, parse_horizon
+from wospp_des.primitives import primitive_class as registered_class
+from wospp_des.topology import build_topology
 
 __all__ = [
     "PARAM_FIELDS",
@@ -64,12 +65,7 @@ def primitive_class(name: str) -> type[Primitive]:
     if not isinstance(name, str) or not name:
         raise ConfigError(f"primitive.name must be a non-empty string, got {name!r}")
     if ":" not in name:
-        if name in REGISTRY:
-            return REGISTRY[name]
-        raise ConfigError(
-            f"primitive.name: unknown primitive {name!r}{did_you_mean(name, list(REGISTRY))}; "
-            f"known: {', '.join(sorted(REGISTRY))} (or 'module:Class')"
-        )
+        return registered_class(name)
     module_name, _, attr = name.partition(":")
     try:
         module = importlib.import_module(module_name)
@@ -84,34 +80,13 @@ def primitive_class(name: str) -> type[Primitive]:
     return cls
 
 
-def _random_disc_only(
-    spec: Mapping[str, Any], *, rng: np.random.Generator, base_dir: Path | None = None
-) -> nx.Graph:
-    """Stand-in for the topology package's builder: kind ``random_disc`` only."""
-    from wospp_des.topology.generators import random_disc
-
-    params = {k: v for k, v in spec.items() if k != "kind"}
-    if spec.get("kind") != "random_disc":
-        raise ConfigError(f"topology.kind: unknown kind {spec.get('kind')!r}; known: random_disc")
-    allowed = ("n", "radius", "r", "max_tries")
-    for key in params:
-        if key not in allowed:
-            raise ConfigError(
-                f"topology.{key}: unknown parameter{did_you_mean(key, list(allowed))}"
-            )
-    for key in ("n", "radius"):
-        if key not in params:
-            raise ConfigError(f"topology.{key} is required for kind 'random_disc'")
-    return random_disc(rng=rng, **params)
-
-
 def build_graph(
     spec: Mapping[str, Any], *, rng: np.random.Generator, base_dir: Path | None
 ) -> nx.Graph:
     """Build a run's topology from its ``[topology]`` table.
 
     Uses :func:`wospp_des.topology.build_topology` (every kind of
-    :data:`wospp_des.topology.KINDS`); without it, only ``random_disc`` is known.
+    :data:`wospp_des.topology.KINDS`).
 
     Parameters
     ----------
@@ -122,10 +97,6 @@ def build_graph(
     base_dir
         Folder relative ``path`` values are resolved against (the config's folder).
     """
-    try:
-        from wospp_des.topology import build_topology
-    except ImportError:
-        build_topology = _random_disc_only
     return build_topology(spec, rng=rng, base_dir=base_dir)
 
 

@@ -2,7 +2,7 @@
 
 :class:`MobileChannel` is the channel of locomotion primitives (aggregation, following
 a leader, gas expansion). It delivers pings with the same code as the static
-:class:`~wospp_des.channel.Channel`; only the answer to "who hears this broadcast"
+:class:`~wospp_des.engine.channel.Channel`; only the answer to "who hears this broadcast"
 differs: the agents within the perception range of the sender *at broadcast time*,
 found in a uniform grid hash (:class:`SpatialHash`, cell size = range) that a move
 updates in O(1). No graph is rebuilt per ping.
@@ -38,8 +38,8 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
-from wospp_des import rng as keyed
-from wospp_des.channel import Channel, ChannelSpec
+from wospp_des.engine import rng as keyed
+from wospp_des.engine.channel import Channel, ChannelSpec
 from wospp_des.errors import ConfigError
 
 __all__ = [
@@ -158,7 +158,7 @@ class Space:
 class MobileChannel(Channel):
     """A channel over moving agents: neighbours are the agents within range now.
 
-    Same constructor as :class:`~wospp_des.channel.Channel`; the graph supplies the
+    Same constructor as :class:`~wospp_des.engine.channel.Channel`; the graph supplies the
     agents, their initial ``pos`` and the range ``graph.graph["range"]`` (default 1.0).
     Its edges are not used after construction.
 

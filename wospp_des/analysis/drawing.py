@@ -17,13 +17,12 @@ the final estimates (``Result.agents``) are known; they are drawn at times at or
 the horizon only.
 
 matplotlib is imported inside the drawing functions: ``import wospp_des`` never loads
-it. The command-line verbs ``wospp snapshot`` and ``wospp animate`` are added by
-:func:`register_cli`.
+it. The command-line verbs ``wospp snapshot`` and ``wospp animate``, which run a config
+and draw it, live in :mod:`wospp_des.cli.pictures`; this module only draws.
 """
 
 from __future__ import annotations
 
-import argparse
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -36,14 +35,13 @@ import pandas as pd
 from wospp_des.errors import ConfigError
 
 if TYPE_CHECKING:
-    from wospp_des.simulation import Result, Simulation
+    from wospp_des.engine.simulation import Result, Simulation
 
 __all__ = [
     "STATE_COLOURS",
     "SwarmView",
     "agent_states",
     "animate",
-    "register_cli",
     "snapshot",
     "view",
 ]
@@ -73,7 +71,7 @@ def agent_states(trace: pd.DataFrame | None, agents: Sequence[Any], times: Seque
     Parameters
     ----------
     trace
-        The event trace (:mod:`wospp_des.trace` schema), or ``None``.
+        The event trace (:mod:`wospp_des.engine.trace` schema), or ``None``.
     agents
         Agent ids (the columns of the result, in this order).
     times
@@ -312,7 +310,7 @@ def snapshot(
     Parameters
     ----------
     data
-        A :class:`SwarmView`, a :class:`~wospp_des.simulation.Result`, or a pair
+        A :class:`SwarmView`, a :class:`~wospp_des.engine.simulation.Result`, or a pair
         ``(sim, result)``.
     times
         Times of the panels (steps).
@@ -374,7 +372,7 @@ def animate(
     Parameters
     ----------
     data
-        A :class:`SwarmView`, a :class:`~wospp_des.simulation.Result`, or a pair
+        A :class:`SwarmView`, a :class:`~wospp_des.engine.simulation.Result`, or a pair
         ``(sim, result)``.
     path
         Output file (``.gif``).
@@ -424,100 +422,3 @@ def animate(
     anim.save(str(out), writer=PillowWriter(fps=fps), dpi=dpi)
     plt.close(fig)
     return out
-
-
-# -- command line ------------------------------------------------------------------------
-def _parse_times(text: str, tp_max: int) -> list[float]:
-    from wospp_des.simulation import parse_horizon
-
-    out = []
-    for part in text.split(","):
-        part = part.strip()
-        if not part:
-            continue
-        try:
-            out.append(float(part))
-        except ValueError:
-            out.append(parse_horizon(part, tp_max))
-    if not out:
-        raise ConfigError(f"--times: no times in {text!r}")
-    return out
-
-
-def run_for_pictures(
-    config_path: str | Path, *, seed: int | None = None, point: int = 0
-) -> tuple[Simulation, Result]:
-    """Run one run of an experiment config with traces on; return ``(sim, result)``.
-
-    Parameters
-    ----------
-    config_path
-        An experiment config (``wospp_des.config.load_config``).
-    seed
-        Seed of the run (default: the seed of the config's first run of ``point``).
-    point
-        Index of the sweep point (default 0, the first).
-    """
-    from wospp_des.build import build_simulation
-    from wospp_des.config import load_config
-
-    exp = load_config(config_path)
-    if not 0 <= point < len(exp.points):
-        raise ConfigError(f"--point must be in 0..{len(exp.points) - 1}, got {point}")
-    specs = [s for s in exp.runs() if s.point == exp.points[point].values]
-    spec = specs[0]
-    config = {k: dict(v) for k, v in spec.config.items()}
-    config.setdefault("output", {})["traces"] = True
-    run_seed = spec.seed if seed is None else seed
-    base = Path(spec.base_dir) if spec.base_dir is not None else None
-    sim, horizon = build_simulation(config, run_seed, base_dir=base)
-    faults = config.get("faults")
-    if faults:
-        from wospp_des.faults import apply_faults
-
-        apply_faults(sim, faults)
-    return sim, sim.run(horizon)
-
-
-def _cmd_snapshot(args: argparse.Namespace) -> int:
-    sim, result = run_for_pictures(args.config, seed=args.seed, point=args.point)
-    times = _parse_times(args.times, sim.params.tp_max)
-    snapshot(view(result, sim, title=sim.primitive.name), times, args.output)
-    return 0
-
-
-def _cmd_animate(args: argparse.Namespace) -> int:
-    sim, result = run_for_pictures(args.config, seed=args.seed, point=args.point)
-    animate(
-        view(result, sim, title=sim.primitive.name), args.output, frames=args.frames, fps=args.fps
-    )
-    return 0
-
-
-def register_cli(subparsers: Any) -> None:
-    """Add ``snapshot`` and ``animate`` to an ``argparse`` subparsers object.
-
-    Each verb's parser sets ``func`` (``args.func(args) -> int``); invalid input
-    raises :class:`~wospp_des.errors.ConfigError`, which ``wospp`` turns into exit
-    status 2::
-
-        wospp snapshot CONFIG -o FILE.png --times 0,2500,"4 tp_max" [--seed K] [--point I]
-        wospp animate CONFIG -o FILE.gif [--seed K] [--frames N] [--fps F] [--point I]
-    """
-    common = argparse.ArgumentParser(add_help=False)
-    common.add_argument("config", help="experiment config (TOML); one run of it is drawn")
-    common.add_argument("--seed", type=int, default=None, help="seed (default: first run's)")
-    common.add_argument("--point", type=int, default=0, help="sweep point index (default 0)")
-    snap = subparsers.add_parser(
-        "snapshot", parents=[common], help="draw the swarm at given times into a PNG"
-    )
-    snap.add_argument("-o", "--output", required=True, help="output PNG file")
-    snap.add_argument("--times", required=True, help="comma-separated times: steps or '<k> tp_max'")
-    snap.set_defaults(func=_cmd_snapshot)
-    anim = subparsers.add_parser(
-        "animate", parents=[common], help="animate one run of a config into a GIF"
-    )
-    anim.add_argument("-o", "--output", required=True, help="output GIF file")
-    anim.add_argument("--frames", type=int, default=60, help="number of frames (default 60)")
-    anim.add_argument("--fps", type=int, default=10, help="frames per second (default 10)")
-    anim.set_defaults(func=_cmd_animate)

@@ -1,6 +1,6 @@
 """The primitive API: two code blocks, per-agent state, and the metrics that show it.
 
-A primitive never copies the agent loop (:mod:`wospp_des.agent`); it supplies
+A primitive never copies the agent loop (:mod:`wospp_des.engine.agent`); it supplies
 
 * :meth:`Primitive.setup` -- per-agent state (``agent.mem``) and the initial timer;
 * :meth:`Primitive.initiate` -- the Initiate code block (the agent's timer fired);
@@ -44,9 +44,9 @@ from wospp_des.errors import ConfigError
 if TYPE_CHECKING:
     import pandas as pd
 
-    from wospp_des.agent import Agent
-    from wospp_des.channel import Ping
-    from wospp_des.simulation import Simulation
+    from wospp_des.engine.agent import Agent
+    from wospp_des.engine.channel import Ping
+    from wospp_des.engine.simulation import Simulation
 
 __all__ = ["Primitive", "did_you_mean"]
 

@@ -3,7 +3,8 @@
 SOURCE is a topology file (kind guessed from the extension), a shipped dataset name
 (``intel_lab``), or a generator spec ``kind:key=value,...`` such as
 ``random_disc:n=50,radius=3.34,seed=1``. Handlers return an exit code and raise
-:class:`~wospp_des.errors.TopologyError` on bad input.
+:class:`~wospp_des.errors.TopologyError` on bad input. The topology package is
+imported when a verb runs, so that ``wospp --help`` stays fast.
 """
 
 from __future__ import annotations
@@ -11,13 +12,10 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import networkx as nx
-import numpy as np
-
-from wospp_des.topology.build import build_topology, parse_source
-from wospp_des.topology.summary import describe, format_description, plot_topology
-from wospp_des.topology.validate import ON_DISCONNECTED
+if TYPE_CHECKING:
+    import networkx as nx
 
 __all__ = ["cmd_info", "cmd_plot", "load_source", "register_cli"]
 
@@ -43,6 +41,10 @@ def load_source(source: str, *, seed: int = 0, on_disconnected: str | None = Non
     -------
     networkx.Graph
     """
+    import numpy as np
+
+    from wospp_des.topology.kinds import build_topology, parse_source
+
     spec = parse_source(source)
     if on_disconnected is not None:
         spec["on_disconnected"] = on_disconnected
@@ -51,6 +53,8 @@ def load_source(source: str, *, seed: int = 0, on_disconnected: str | None = Non
 
 def cmd_info(args: argparse.Namespace) -> int:
     """Print :func:`describe` of SOURCE (text, or JSON with ``--json``); return 0."""
+    from wospp_des.topology.summary import describe, format_description
+
     g = load_source(args.source, seed=args.seed, on_disconnected=args.on_disconnected)
     info = describe(g)
     if args.json:
@@ -62,6 +66,8 @@ def cmd_info(args: argparse.Namespace) -> int:
 
 def cmd_plot(args: argparse.Namespace) -> int:
     """Draw SOURCE to ``args.output`` with :func:`plot_topology`; return 0."""
+    from wospp_des.topology.summary import plot_topology
+
     g = load_source(args.source, seed=args.seed, on_disconnected=args.on_disconnected)
     out = Path(args.output)
     plot_topology(g, out)
@@ -74,9 +80,9 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="generator seed (default 0)")
     p.add_argument(
         "--on-disconnected",
-        choices=ON_DISCONNECTED,
+        metavar="RULE",
         default=None,
-        help="what to do with a disconnected graph (default: keep)",
+        help="fail, largest (keep the largest component) or keep (default)",
     )
 
 

@@ -1,0 +1,95 @@
+"""The ``wospp`` command line.
+
+Each verb lives in a module of this package (:data:`VERBS`) whose
+``register_cli(subparsers)`` adds it; its parser sets ``func``
+(``parser.set_defaults(func=...)``), a function of the parsed arguments returning the
+exit status. Verb modules import the layers they drive only when the verb runs, so
+``wospp --help`` answers without loading pandas or the engine.
+
+Exit status: 0 success; 1 internal error, or some runs of a sweep failed (they are
+recorded with status ``failed``); 2 invalid input (config, topology, options), with a
+message naming the file, line and key, never a traceback; 130 interrupted.
+
+Also runnable as ``python -m wospp_des``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+import traceback
+from collections.abc import Sequence
+
+from wospp_des.errors import ConfigError
+
+__all__ = ["VERBS", "build_parser", "main"]
+
+#: Modules whose ``register_cli(subparsers)`` adds the verbs, in the order of ``--help``.
+VERBS = (
+    "wospp_des.cli.run",
+    "wospp_des.cli.topology",
+    "wospp_des.cli.report",
+    "wospp_des.cli.pictures",
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``wospp`` parser with every verb of :data:`VERBS`."""
+    parser = argparse.ArgumentParser(
+        prog="wospp", description="WOSPP discrete-event simulation: experiments and tools."
+    )
+    parser.add_argument(
+        "--debug", action="store_true", help="show the traceback of internal errors"
+    )
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in VERBS:
+        importlib.import_module(name).register_cli(subparsers)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``wospp``.
+
+    Parameters
+    ----------
+    argv
+        Arguments without the program name (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The exit status (see the module docstring).
+    """
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help or a usage error (argparse prints it)
+        return int(exc.code or 0)
+    handler = getattr(args, "func", None) or getattr(args, "handler", None)
+    if handler is None:
+        parser.print_help(sys.stderr)
+        return 2
+    debug = bool(getattr(args, "debug", False))
+    try:
+        return int(handler(args))
+    except ConfigError as exc:
+        print(f"wospp: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("wospp: interrupted; rerun the same command to resume", file=sys.stderr)
+        return 130
+    except Exception as exc:
+        if debug:
+            traceback.print_exc()
+        else:
+            print(
+                f"wospp: internal error: {type(exc).__name__}: {exc} "
+                "(rerun with --debug for the traceback)",
+                file=sys.stderr,
+            )
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
