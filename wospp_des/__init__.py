@@ -18,10 +18,10 @@ quick and loads neither pandas nor the engine.
 from __future__ import annotations
 
 from importlib import import_module
-from importlib.metadata import PackageNotFoundError, version
 from typing import TYPE_CHECKING, Any
 
 from wospp_des.errors import ConfigError, TopologyError
+from wospp_des.version import __version__
 
 if TYPE_CHECKING:
     from wospp_des.api import simulate
@@ -31,11 +31,6 @@ if TYPE_CHECKING:
     from wospp_des.engine.simulation import Result, Simulation
     from wospp_des.primitives import register
     from wospp_des.topology import random_disc
-
-try:
-    __version__ = version("wospp-des")
-except PackageNotFoundError:  # running from a source tree that is not installed
-    __version__ = "0.0.0+unknown"
 
 #: Where each public name lives.
 _LAZY = {

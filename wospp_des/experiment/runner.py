@@ -127,7 +127,7 @@ def run_one(spec: RunSpec) -> RunOutput:
         anything raised inside the run. ``wall_s`` is the run's wall time (topology
         included); everything else is a pure function of ``spec``.
     """
-    from wospp_des import __version__
+    from wospp_des.version import __version__
 
     t0 = time.perf_counter()
     row: dict[str, Any] = {

@@ -212,7 +212,7 @@ class Experiment:
 
     def manifest(self) -> dict[str, Any]:
         """The ``manifest.json`` content: name, config_hash, version, sweep_keys, n_runs."""
-        from wospp_des import __version__
+        from wospp_des.version import __version__
 
         return {
             "name": self.name,
