@@ -23,7 +23,7 @@ from wospp_des.cli.report import register_cli
 from wospp_des.errors import ConfigError
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-REPO_ROOT = Path(__file__).resolve().parents[1]
+REPO_ROOT = Path(__file__).resolve().parents[2]
 
 
 def write_results_dir(

@@ -349,7 +349,7 @@ def test_iotlab_lille():
     assert all(0.0 <= d["p_loss"] <= 0.2 for _, _, d in g.edges(data=True))
 
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "topologies"
+EXAMPLES = Path(__file__).resolve().parents[2] / "topologies"
 
 
 @pytest.mark.skipif(not EXAMPLES.is_dir(), reason="example folder not present")

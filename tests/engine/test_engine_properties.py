@@ -7,7 +7,6 @@ import numpy as np
 import pandas as pd
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from test_engine_traces import OneShot
 
 from wospp_des.engine import rng as keyed
 from wospp_des.engine.channel import ChannelSpec
@@ -21,6 +20,8 @@ from wospp_des.testing import (
     run_traced,
 )
 from wospp_des.topology import random_disc
+
+from helpers.primitives import OneShot
 
 
 @st.composite

@@ -16,8 +16,8 @@ from wospp_des.cli.main import main
 from wospp_des.experiment.runner import run_experiment
 from wospp_des.experiment.validate import load_config
 
-ROOT = Path(__file__).resolve().parents[1]
-HELPERS = Path(__file__).resolve().parent / "helpers"
+ROOT = Path(__file__).resolve().parents[2]
+TESTS = Path(__file__).resolve().parents[1]
 QUICKSTART = ROOT / "experiments" / "quickstart.toml"
 
 SWEEP = """\
@@ -70,7 +70,7 @@ def write(tmp_path: Path, text: str, name: str) -> Path:
 def subprocess_env() -> dict[str, str]:
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join(
-        [str(ROOT), str(HELPERS), *filter(None, [env.get("PYTHONPATH")])]
+        [str(ROOT), str(TESTS), *filter(None, [env.get("PYTHONPATH")])]
     )
     return env
 
@@ -176,9 +176,8 @@ def test_usage_errors_exit_2(capsys):
     assert main(["--help"]) == 0
 
 
-def test_failed_runs_exit_1_with_a_count(tmp_path, monkeypatch, capsys):
-    monkeypatch.syspath_prepend(str(HELPERS))
-    text = SINGLE.replace('"leader_election"', '"wospp_failing_primitive:Exploding"').replace(
+def test_failed_runs_exit_1_with_a_count(tmp_path, capsys):
+    text = SINGLE.replace('"leader_election"', '"helpers.primitives:Exploding"').replace(
         "t_ref = 4", "t_ref = 4\nexplode = true"
     )
     config = write(tmp_path, text, "fail.toml")

@@ -1,16 +1,17 @@
 """Smoke tests of the scripts in ``analysis/`` on small hand-built results directories.
 
 No simulation runs: the directories are written with ``pandas.to_parquet`` in the shape
-of the result contract, with the columns each script reads.
+of the result contract, with the columns each script reads. The folder is not a
+package: :func:`runpy.run_path` executes a script under a name of its own (not
+``__main__``, so it does not run its command line) and the test calls the ``main(argv)``
+that ``python analysis/<script>.py RESULTS -o OUT`` would call, in this process.
 """
 
 from __future__ import annotations
 
-import importlib.util
 import itertools
-import sys
+import runpy
 from pathlib import Path
-from types import ModuleType
 
 import numpy as np
 import pandas as pd
@@ -18,19 +19,14 @@ import pytest
 
 pytest.importorskip("matplotlib")
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
+REPO_ROOT = Path(__file__).resolve().parents[2]
 PNG = b"\x89PNG\r\n\x1a\n"
 
 
-def script(name: str) -> ModuleType:
-    """Import ``analysis/<name>.py`` as a module (the folder is not a package)."""
-    path = REPO_ROOT / "analysis" / f"{name}.py"
-    spec = importlib.util.spec_from_file_location(f"analysis_{name}", path)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module
+def script(name: str, root: Path, out: Path) -> int:
+    """The exit status of ``python analysis/<name>.py ROOT -o OUT``, run in this process."""
+    namespace = runpy.run_path(str(REPO_ROOT / "analysis" / f"{name}.py"), run_name=name)
+    return namespace["main"]([str(root), "-o", str(out)])
 
 
 def write_dir(folder: Path, runs: list[dict], metrics: list[tuple]) -> Path:
@@ -115,9 +111,8 @@ def test_figures_draws_every_figure_it_has_results_for(tmp_path: Path) -> None:
     write_dir(root / "fig08_size_correction", corrected, corr_metrics)
     grid = write_dir(root / "fig09_size_estimation", grid_runs, [])
     (grid / "manifest.json").write_text('{"sweep_keys": ["topology.n", "params.tp_max"]}')
-    figures = script("figures")
     out = tmp_path / "out"
-    assert figures.main([str(root), "-o", str(out)]) == 0
+    assert script("paper_figures", root, out) == 0
     names = {p.name for p in out.glob("*.png")}
     assert names == {
         "fig05_synchronization.png",
@@ -130,7 +125,7 @@ def test_figures_draws_every_figure_it_has_results_for(tmp_path: Path) -> None:
     assert dphi["mean"] == pytest.approx(0.26)
     corr = numbers[numbers["quantity"].str.startswith("corrected N_est")].iloc[0]
     assert corr["mean"] == pytest.approx(50.0)
-    assert figures.main([str(tmp_path / "empty"), "-o", str(out)]) == 1
+    assert script("paper_figures", tmp_path / "empty", out) == 1
 
 
 def test_resilience_finds_the_first_significantly_worse_loss(tmp_path: Path) -> None:
@@ -161,9 +156,8 @@ def test_resilience_finds_the_first_significantly_worse_loss(tmp_path: Path) -> 
         )
     root = tmp_path / "results"
     write_dir(root / "resilience", runs, [])
-    resilience = script("resilience")
     out = tmp_path / "out"
-    assert resilience.main([str(root), "-o", str(out)]) == 0
+    assert script("resilience", root, out) == 0
     table = pd.read_csv(out / "resilience.csv").set_index("topology")
     assert table.loc["disc N=50 R_s=3.34", "x_first_worse"] == 0.6
     assert np.isnan(table.loc["intel_lab", "x_first_worse_bonferroni"])
@@ -190,9 +184,8 @@ def test_size_correction_calibrates_on_half_and_reports_held_out(tmp_path: Path)
         )
     root = tmp_path / "results"
     write_dir(root / "fig09_size_correction", runs, [])
-    correction = script("size_correction")
     out = tmp_path / "out"
-    assert correction.main([str(root), "-o", str(out)]) == 0
+    assert script("calibrate_size_correction", root, out) == 0
     text = (out / "size_correction.md").read_text()
     assert "Quiet margin calibrated: 4 steps" in text
     assert "| quiet-gap correction | 4/4 | 2.0 % |" in text

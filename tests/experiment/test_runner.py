@@ -14,8 +14,6 @@ from wospp_des.experiment.runner import run_experiment, run_one
 from wospp_des.experiment.store import SCHEMA_PART
 from wospp_des.experiment.validate import load_config
 
-HELPERS = Path(__file__).resolve().parent / "helpers"
-
 SMALL = """\
 [experiment]
 name = "small"
@@ -49,7 +47,7 @@ seeds = 2
 horizon = 50
 
 [primitive]
-name = "wospp_failing_primitive:Exploding"
+name = "helpers.primitives:Exploding"
 
 [params]
 tp_max = 10
@@ -185,8 +183,7 @@ def test_dask_local_cluster_gives_identical_results(tmp_path):
     assert_same_results(tmp_path / "w1", tmp_path / "dask")
 
 
-def test_failed_runs_are_recorded_and_the_sweep_goes_on(tmp_path, monkeypatch):
-    monkeypatch.syspath_prepend(str(HELPERS))
+def test_failed_runs_are_recorded_and_the_sweep_goes_on(tmp_path):
     path = tmp_path / "failing.toml"
     path.write_text(FAILING, encoding="utf-8")
     exp = load_config(path)
@@ -207,8 +204,7 @@ def test_failed_runs_are_recorded_and_the_sweep_goes_on(tmp_path, monkeypatch):
     assert set(metrics["run_id"]) == set(ok["run_id"])
 
 
-def test_column_types_do_not_depend_on_which_run_finished_first(tmp_path, monkeypatch):
-    monkeypatch.syspath_prepend(str(HELPERS))
+def test_column_types_do_not_depend_on_which_run_finished_first(tmp_path):
     path = tmp_path / "failing.toml"
     path.write_text(FAILING, encoding="utf-8")
     flipped = tmp_path / "flipped.toml"
@@ -258,8 +254,7 @@ def test_unfinished_run_parts_are_replaced_not_duplicated(tmp_path):
     assert not list((out / "metrics.parquet").glob(".tmp-*"))
 
 
-def test_retry_failed_redoes_only_failed_runs(tmp_path, monkeypatch):
-    monkeypatch.syspath_prepend(str(HELPERS))
+def test_retry_failed_redoes_only_failed_runs(tmp_path):
     path = tmp_path / "failing.toml"
     path.write_text(FAILING, encoding="utf-8")
     exp = load_config(path)

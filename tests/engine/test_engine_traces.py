@@ -1,8 +1,9 @@
 """Hand-worked traces on tiny graphs: the time of every event is asserted.
 
 Conventions for all cases: t_activate = 1, delay 0 unless stated; the OneShot
-primitive lets chosen agents initiate once at chosen times and does nothing else, so
-each case has exactly one wave whose every step can be worked out by hand.
+primitive (``helpers.primitives``) lets chosen agents initiate once at chosen times and
+does nothing else, so each case has exactly one wave whose every step can be worked out
+by hand.
 """
 
 from __future__ import annotations
@@ -12,27 +13,10 @@ import pytest
 
 from wospp_des import Params, Simulation
 from wospp_des.engine.kernel import PRIO_TIMER, at
-from wospp_des.engine.primitive import Primitive
 from wospp_des.primitives import LeaderElection
 from wospp_des.testing import assert_no_hearing_while_busy, events, run_traced
 
-
-class OneShot(Primitive):
-    """Agents in ``start`` initiate once at the given time; nothing else happens."""
-
-    name = "one_shot"
-    options = {"start": {}, "relay_timer": None}
-
-    def setup(self, agent):
-        t = self.opts["start"].get(agent.label)
-        if t is None:
-            agent.deactivate_timer()
-        else:
-            agent.set_timer(t)
-
-    def relay(self, agent, pings):
-        if self.opts["relay_timer"] is not None:
-            agent.set_timer(self.opts["relay_timer"])
+from helpers.primitives import OneShot
 
 
 def run(graph, horizon=20, **kw):

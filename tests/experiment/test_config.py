@@ -17,9 +17,8 @@ from wospp_des.experiment.validate import (
     run_seed,
 )
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 EXPERIMENTS = ROOT / "experiments"
-HELPERS = Path(__file__).resolve().parent / "helpers"
 
 BASE = """\
 [experiment]
@@ -94,14 +93,13 @@ def test_seeds_list_gives_replicate_indices(tmp_path):
     assert [(s.replicate, s.seed) for s in listed.runs()] == [(1, seeds[1]), (4, seeds[4])]
 
 
-def test_module_class_primitive(monkeypatch):
-    monkeypatch.syspath_prepend(str(HELPERS))
-    cls = primitive_class("wospp_failing_primitive:Exploding")
+def test_module_class_primitive():
+    cls = primitive_class("helpers.primitives:Exploding")
     assert cls.__name__ == "Exploding"
     with pytest.raises(ConfigError, match="cannot import module"):
         primitive_class("no_such_module_xyz:Thing")
     with pytest.raises(ConfigError, match="not a Primitive subclass"):
-        primitive_class("wospp_failing_primitive:Nope")
+        primitive_class("helpers.primitives:Nope")
 
 
 # -- validation: one test per kind of error ----------------------------------------------

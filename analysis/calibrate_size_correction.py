@@ -19,7 +19,7 @@ A cell counts as *estimated* when at least half of its agents have a corrected
 estimate in every run (the estimator abstains when the swarm saturates: waves come
 faster than the busy period ``t_activate + t_ref``). Usage::
 
-    python analysis/size_correction.py results -o results/report/size_correction
+    python analysis/calibrate_size_correction.py results -o results/report/size_correction
 """
 
 from __future__ import annotations
@@ -193,7 +193,7 @@ def summary_rows(cells: pd.DataFrame, tau: float) -> list[list[str]]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Command line: ``size_correction.py RESULTS_ROOT -o OUT``.
+    """Command line: ``calibrate_size_correction.py RESULTS_ROOT -o OUT``.
 
     Parameters
     ----------

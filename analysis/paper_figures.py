@@ -20,7 +20,7 @@ results directory               figure
 
 Missing directories are skipped. Usage::
 
-    python analysis/figures.py results -o results/report/figures
+    python analysis/paper_figures.py results -o results/report/figures
 """
 
 from __future__ import annotations
@@ -463,7 +463,7 @@ def make_figures(root: str | Path, out: str | Path) -> tuple[list[Path], pd.Data
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Command line: ``figures.py RESULTS_ROOT -o OUT``.
+    """Command line: ``paper_figures.py RESULTS_ROOT -o OUT``.
 
     Parameters
     ----------

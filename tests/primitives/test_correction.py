@@ -2,8 +2,8 @@
 
 The held-out test runs the corrected estimator on figure-9 grid points (R_s = 1 r,
 t_ref = 5, 25 tp_max) that the calibration of the quiet margin did not use: the
-calibration (``analysis/size_correction.py``) uses the grid cells whose row and column
-indices sum to an even number; the points below have an odd sum.
+calibration (``analysis/calibrate_size_correction.py``) uses the grid cells whose row
+and column indices sum to an even number; the points below have an odd sum.
 """
 
 from __future__ import annotations
