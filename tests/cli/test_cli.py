@@ -225,6 +225,7 @@ def test_extension_verbs_are_wired_in(capsys):
     capsys.readouterr()
 
 
+@pytest.mark.slow  # 26-28 s: three sweeps, two of them in subprocesses
 def test_kill_and_resume_equals_an_uninterrupted_run(tmp_path):
     config = write(tmp_path, SWEEP, "resume.toml")
     exp = load_config(config)

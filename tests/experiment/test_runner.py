@@ -174,6 +174,7 @@ def test_workers_one_and_two_give_identical_results(tmp_path):
     assert_same_results(tmp_path / "w1", tmp_path / "w2")
 
 
+@pytest.mark.slow  # 16-18 s: starting a local Dask cluster
 def test_dask_local_cluster_gives_identical_results(tmp_path):
     pytest.importorskip("distributed")
     exp = load_config(small_config(tmp_path, seeds=2, losses="[0.0, 0.5]"))
