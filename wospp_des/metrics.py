@@ -4,12 +4,37 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
+from typing import TYPE_CHECKING
 
 import networkx as nx
 import numpy as np
-import pandas as pd
 
-__all__ = ["dphi_max", "first_time_stays", "hop_diameter", "phase_spread"]
+if TYPE_CHECKING:
+    import pandas as pd
+
+__all__ = ["circular_mean", "dphi_max", "first_time_stays", "hop_diameter", "phase_spread"]
+
+
+def circular_mean(angles: Iterable[float]) -> float:
+    """Direction of the mean unit vector of ``angles`` (radians), in (-pi, pi].
+
+    The unit vectors are added one by one in the given order (the agents' headings in
+    :func:`wospp_des.engine.mobility.mean_bearing` depend on exactly this arithmetic).
+    NaN if there are no angles or their unit vectors cancel (resultant length below 1e-9).
+
+    Examples
+    --------
+    >>> round(math.degrees(circular_mean([math.radians(350), math.radians(10)])), 6)
+    0.0
+    """
+    sx = 0.0
+    sy = 0.0
+    for a in angles:
+        sx += math.cos(a)
+        sy += math.sin(a)
+    if sx * sx + sy * sy < 1e-18:
+        return math.nan
+    return math.atan2(sy, sx)
 
 
 def phase_spread(phases: Iterable[float]) -> float:
@@ -44,14 +69,27 @@ def first_time_stays(times: pd.Series | np.ndarray, ok: pd.Series | np.ndarray) 
 def hop_diameter(graph: nx.Graph, exact_up_to: int = 3000) -> int:
     """Hop diameter (longest shortest path) of a connected graph.
 
-    Exact for up to ``exact_up_to`` nodes; beyond that a double-sweep BFS lower bound,
-    which is exact on trees and very close on geometric graphs. Directed graphs use
-    out-edges (a wave's reach).
+    Exact for up to ``exact_up_to`` nodes (breadth-first searches from every node, in
+    blocks of 256 sources, by :func:`scipy.sparse.csgraph.shortest_path`); beyond that a
+    double-sweep BFS lower bound, which is exact on trees and very close on geometric
+    graphs. Directed graphs use out-edges (a wave's reach). On a graph that is not
+    (strongly) connected, the longest of the finite shortest paths.
     """
-    if graph.number_of_nodes() <= 1:
+    n = graph.number_of_nodes()
+    if n <= 1:
         return 0
-    if graph.number_of_nodes() <= exact_up_to:
-        return max(max(d.values()) for _, d in nx.all_pairs_shortest_path_length(graph))
+    if n <= exact_up_to:
+        from scipy.sparse.csgraph import shortest_path
+
+        adj = nx.to_scipy_sparse_array(graph, weight=None, format="csr")
+        best = 0.0
+        for start in range(0, n, 256):
+            sources = np.arange(start, min(start + 256, n))
+            dist = shortest_path(
+                adj, directed=graph.is_directed(), unweighted=True, indices=sources
+            )
+            best = max(best, float(dist[np.isfinite(dist)].max()))
+        return int(best)
     start = next(iter(graph.nodes))
     far = start
     best = 0

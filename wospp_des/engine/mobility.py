@@ -41,6 +41,7 @@ from scipy.spatial import ConvexHull, QhullError, cKDTree
 from wospp_des.engine import rng as keyed
 from wospp_des.engine.channel import Channel, ChannelSpec
 from wospp_des.errors import ConfigError
+from wospp_des.metrics import circular_mean
 
 __all__ = [
     "MobileChannel",
@@ -249,16 +250,8 @@ def mean_bearing(bearings: Sequence[float | None]) -> float | None:
     ``None`` when there is no bearing or the vectors cancel (resultant length below
     1e-9), so the caller does not move.
     """
-    sx = 0.0
-    sy = 0.0
-    for b in bearings:
-        if b is None:
-            continue
-        sx += math.cos(b)
-        sy += math.sin(b)
-    if sx * sx + sy * sy < 1e-18:
-        return None
-    return math.atan2(sy, sx)
+    mean = circular_mean(b for b in bearings if b is not None)
+    return None if math.isnan(mean) else mean
 
 
 # -- geometry metrics -------------------------------------------------------------------

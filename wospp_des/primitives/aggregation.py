@@ -48,34 +48,42 @@ def series(metrics: pd.DataFrame, name: str) -> pd.DataFrame:
     return metrics.loc[metrics["metric"] == name, ["time", "value"]]
 
 
-def geometry_summary(metrics: pd.DataFrame, fraction: float = 0.3) -> dict[str, Any]:
+def geometry_summary(
+    metrics: pd.DataFrame, fraction: float | None = 0.3, *, shape: bool = False
+) -> dict[str, Any]:
     """R_rms and connectivity summary of a locomotion run from its sampled metrics.
 
     Parameters
     ----------
     metrics
-        Long table ``time, metric, value`` with ``r_rms`` and ``components`` samples.
+        Long table ``time, metric, value`` with ``r_rms`` and ``components`` samples
+        (and ``centroid_x``, ``centroid_y``, ``area`` with ``shape``).
     fraction
         ``time_to_aggregate`` is the first sample time from which ``r_rms`` stays at or
-        below ``fraction`` times its first sample.
+        below ``fraction`` times its first sample; ``None`` leaves it out.
+    shape
+        Also ``centroid_shift`` (distance between the first and last centroid) and
+        ``area_final`` (last convex-hull area), as the compositions report them.
 
     Returns
     -------
     dict
         ``r_rms_initial``, ``r_rms_final``, ``r_rms_ratio``, ``time_to_aggregate``,
-        ``components_final``, ``connected_final``.
+        ``components_final``, ``connected_final``; each only if its metric was sampled.
     """
     s = series(metrics, "r_rms")
     out: dict[str, Any] = {}
     if len(s):
+        if shape:
+            cx, cy = series(metrics, "centroid_x")["value"], series(metrics, "centroid_y")["value"]
+            out["centroid_shift"] = math.hypot(cx.iloc[-1] - cx.iloc[0], cy.iloc[-1] - cy.iloc[0])
         r0 = float(s["value"].iloc[0])
         r1 = float(s["value"].iloc[-1])
-        out.update(
-            r_rms_initial=r0,
-            r_rms_final=r1,
-            r_rms_ratio=r1 / r0 if r0 > 0 else math.nan,
-            time_to_aggregate=first_time_stays(s["time"], s["value"] <= fraction * r0),
-        )
+        out.update(r_rms_initial=r0, r_rms_final=r1, r_rms_ratio=r1 / r0 if r0 > 0 else math.nan)
+        if fraction is not None:
+            out["time_to_aggregate"] = first_time_stays(s["time"], s["value"] <= fraction * r0)
+        if shape:
+            out["area_final"] = float(series(metrics, "area")["value"].iloc[-1])
     c = series(metrics, "components")
     if len(c):
         k = int(c["value"].iloc[-1])

@@ -99,6 +99,7 @@ from wospp_des.engine.primitive import Primitive
 from wospp_des.engine.simulation import Simulation
 from wospp_des.errors import ConfigError
 from wospp_des.primitives import registry
+from wospp_des.primitives.aggregation import geometry_summary
 
 __all__ = ["Interleaved", "Part", "Sequential", "layer_seed", "parse_parts"]
 
@@ -221,26 +222,6 @@ def _geometry(sim: Simulation) -> dict[str, float]:
     }
 
 
-def _geometry_summary(metrics: pd.DataFrame) -> dict[str, Any]:
-    def s(name: str) -> pd.Series:
-        return metrics.loc[metrics["metric"] == name, "value"]
-
-    rr, cx, cy = s("r_rms"), s("centroid_x"), s("centroid_y")
-    if not len(rr):
-        return {}
-    r0, r1 = float(rr.iloc[0]), float(rr.iloc[-1])
-    k = int(s("components").iloc[-1])
-    return {
-        "centroid_shift": math.hypot(cx.iloc[-1] - cx.iloc[0], cy.iloc[-1] - cy.iloc[0]),
-        "r_rms_initial": r0,
-        "r_rms_final": r1,
-        "r_rms_ratio": r1 / r0 if r0 > 0 else math.nan,
-        "area_final": float(s("area").iloc[-1]),
-        "components_final": k,
-        "connected_final": k == 1,
-    }
-
-
 class Sequential(Primitive):
     """Phases of primitives with fixed durations, looped (figure 16a, figure 17).
 
@@ -325,7 +306,7 @@ class Sequential(Primitive):
             "cycles_completed": (self.started - 1) // len(self.parts),
             "phase_final": self.current.name,
         }
-        out.update(_geometry_summary(metrics))
+        out.update(geometry_summary(metrics, None, shape=True))
         return out
 
     def agent_table(self, sim) -> dict[str, list]:
@@ -395,7 +376,7 @@ class Interleaved(Primitive):
     def summarize(self, sim, metrics) -> dict[str, Any]:
         out: dict[str, Any] = {}
         if self.mobile:
-            out.update(_geometry_summary(metrics))
+            out.update(geometry_summary(metrics, None, shape=True))
         for part, layer, keys in zip(self.parts, self.layers, self._keys, strict=True):
             pre = f"{part.label}_"
             names = {pre + key: key for key in keys}

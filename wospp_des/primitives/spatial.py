@@ -25,10 +25,11 @@ they judge:
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError, cKDTree
+
+from wospp_des.metrics import circular_mean
 
 __all__ = [
     "angle_error",
@@ -43,25 +44,6 @@ __all__ = [
     "precision_recall",
     "spearman",
 ]
-
-
-def circular_mean(angles: Sequence[float] | np.ndarray) -> float:
-    """Direction of the mean unit vector of ``angles`` (radians).
-
-    NaN if there are no angles or their unit vectors cancel (mean length below 1e-12).
-
-    Examples
-    --------
-    >>> round(math.degrees(circular_mean([math.radians(350), math.radians(10)])), 6)
-    0.0
-    """
-    a = np.asarray(angles, dtype=float)
-    if a.size == 0:
-        return math.nan
-    sx, sy = float(np.cos(a).sum()), float(np.sin(a).sum())
-    if math.hypot(sx, sy) < 1e-12 * a.size:
-        return math.nan
-    return math.atan2(sy, sx)
 
 
 def angle_error(estimate: np.ndarray | float, truth: np.ndarray | float) -> np.ndarray:

@@ -8,40 +8,17 @@ from typing import Any
 
 import networkx as nx
 import numpy as np
-from scipy.sparse import sparray
-from scipy.sparse.csgraph import connected_components, shortest_path
+from scipy.sparse.csgraph import connected_components
 
+from wospp_des.metrics import hop_diameter
 from wospp_des.topology.validate import parse_pos
 
 __all__ = ["EXACT_DIAMETER_MAX_NODES", "describe", "format_description", "plot_topology"]
 
 #: Largest component size for which the diameter is computed exactly (all-pairs BFS);
-#: above it, a double-sweep lower bound is reported.
+#: above it, a double-sweep lower bound is reported (see
+#: :func:`wospp_des.metrics.hop_diameter`).
 EXACT_DIAMETER_MAX_NODES = 5000
-
-
-def _diameter(adj: sparray, directed: bool) -> tuple[int, bool]:
-    """Diameter of a (strongly) connected graph given as CSR adjacency: (value, exact)."""
-    n = adj.shape[0]
-    if n <= 1:
-        return 0, True
-    if n <= EXACT_DIAMETER_MAX_NODES:
-        best = 0.0
-        for start in range(0, n, 256):
-            idx = np.arange(start, min(start + 256, n))
-            dist = shortest_path(adj, directed=directed, unweighted=True, indices=idx)
-            best = max(best, float(dist.max()))
-        return int(best), True
-    # Double sweep: BFS from a node, then from the farthest node found; repeat a few
-    # times from the new farthest node. Gives a lower bound, usually the exact value.
-    best, source = 0, 0
-    for _ in range(4):
-        dist = shortest_path(adj, directed=directed, unweighted=True, indices=[source])[0]
-        far = int(np.argmax(dist))
-        if dist[far] <= best and best > 0:
-            break
-        best, source = int(dist[far]), far
-    return best, False
 
 
 def _stats(values: list[float]) -> dict[str, float] | None:
@@ -89,8 +66,10 @@ def describe(g: nx.Graph) -> dict[str, Any]:
         np.minimum.at(first, labels, np.arange(n))
         order = sorted(range(count), key=lambda c: (-sizes_by_label[c], first[c]))
         sizes = [int(sizes_by_label[c]) for c in order]
-        keep = np.flatnonzero(labels == order[0])
-        diameter, exact = _diameter(adj[keep][:, keep], directed)
+        nodes = list(g.nodes)
+        largest = g.subgraph([nodes[i] for i in np.flatnonzero(labels == order[0])])
+        diameter = hop_diameter(largest, exact_up_to=EXACT_DIAMETER_MAX_NODES)
+        exact = sizes[0] <= EXACT_DIAMETER_MAX_NODES
     losses = [float(d["p_loss"]) for _, _, d in g.edges(data=True) if "p_loss" in d]
     delays = [float(d["delay"]) for _, _, d in g.edges(data=True) if "delay" in d]
     info: dict[str, Any] = {
