@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 from scipy import stats as sps
 
-from wospp_des.analysis.stats import (
+from wospp_des.analysis import (
     compare,
     convergence_time,
     convergence_times,
@@ -216,18 +216,24 @@ def test_compare_welch_difference_matches_hand_computation_and_scipy():
     assert row["t"] == pytest.approx(-2.0 / se)
     assert row["ci_low"] == pytest.approx(-2.0 - t_975_df6 * se)
     assert row["ci_high"] == pytest.approx(-2.0 + t_975_df6 * se)
-    expected = sps.ttest_ind([1, 2, 3, 4], [3, 4, 5, 6], equal_var=False)
-    assert row["p_value"] == pytest.approx(expected.pvalue)
+    assert row["p_value"] == pytest.approx(2.0 * sps.t.sf(2.0 / se, 6))
 
 
-def test_compare_unequal_variances_matches_scipy():
+def test_compare_unequal_variances_matches_welch_by_hand():
     a_values, b_values = [1.0, 2.0, 3.0, 4.0], [2.0, 4.0, 6.0, 9.0, 10.0]
     row = compare(_runs(a_values), _runs(b_values), "m", level=0.9).iloc[0]
-    expected = sps.ttest_ind(a_values, b_values, equal_var=False)
-    interval = expected.confidence_interval(0.9)
-    assert row["p_value"] == pytest.approx(expected.pvalue)
-    assert row["df"] == pytest.approx(expected.df)
-    assert (row["ci_low"], row["ci_high"]) == pytest.approx((interval.low, interval.high))
+    # By hand: means 2.5 and 6.2, sample variances 5/3 and 11.2, so the squared
+    # standard errors are 5/12 and 56/25, se^2 = 797/300, and the Welch–Satterthwaite
+    # df = se^4 / ((5/12)^2 / 3 + (56/25)^2 / 4) = 5.3784.
+    se = math.sqrt(797.0 / 300.0)
+    df = (797.0 / 300.0) ** 2 / ((5.0 / 12.0) ** 2 / 3.0 + (56.0 / 25.0) ** 2 / 4.0)
+    t = -3.7 / se
+    assert row["diff"] == pytest.approx(-3.7)
+    assert row["df"] == pytest.approx(df) and df == pytest.approx(5.3784, abs=1e-4)
+    assert row["t"] == pytest.approx(t)
+    assert row["p_value"] == pytest.approx(2.0 * sps.t.sf(abs(t), df))
+    half_width = sps.t.ppf(0.95, df) * se
+    assert (row["ci_low"], row["ci_high"]) == pytest.approx((-3.7 - half_width, -3.7 + half_width))
 
 
 def test_compare_by_group_and_degenerate_cases():

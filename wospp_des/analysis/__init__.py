@@ -25,15 +25,13 @@ they draw. Typical use::
 Statistics ignore runs whose ``status`` is not ``"ok"`` unless ``include_failed=True``.
 """
 
+from wospp_des.analysis.convergence import convergence_time, convergence_times
 from wospp_des.analysis.load import Results, fixed_parameters, infer_sweep_keys, load_results
 from wospp_des.analysis.report import write_report
-from wospp_des.analysis.stats import (
-    compare,
-    convergence_time,
-    convergence_times,
+from wospp_des.analysis.selection import ok_runs
+from wospp_des.analysis.significance import compare, first_significant_difference
+from wospp_des.analysis.summaries import (
     final_values,
-    first_significant_difference,
-    ok_runs,
     percent_deviation,
     summarize,
     summarize_series,

@@ -1,4 +1,4 @@
-"""Figures drawn from summary tables (the output of :mod:`wospp_des.analysis.stats`).
+"""Figures drawn from summary tables (the output of :mod:`wospp_des.analysis.summaries`).
 
 Each function takes a summary frame, draws one PNG with matplotlib's Agg canvas and
 returns its path. Matplotlib is imported inside the functions, so importing this module
@@ -16,6 +16,7 @@ import numpy as np
 import pandas as pd
 
 from wospp_des.analysis.labels import axis_label
+from wospp_des.analysis.selection import group_frames
 
 __all__ = ["group_label", "plot_against", "plot_heatmap", "plot_series"]
 
@@ -61,7 +62,7 @@ def plot_series(
     Parameters
     ----------
     summary
-        Output of :func:`~wospp_des.analysis.stats.summarize_series`: the ``by`` columns,
+        Output of :func:`~wospp_des.analysis.summaries.summarize_series`: the ``by`` columns,
         ``time``, ``mean``, ``ci_low``, ``ci_high``.
     out
         PNG file to write.
@@ -78,7 +79,7 @@ def plot_series(
         The written file.
     """
     figure, axes = _new_figure()
-    groups = _split(summary, list(by))
+    groups = group_frames(summary, list(by))
     colours = _colours(len(groups))
     for (key, frame), colour in zip(groups, colours, strict=True):
         frame = frame.sort_values("time")
@@ -117,7 +118,7 @@ def plot_against(
     Parameters
     ----------
     summary
-        Output of :func:`~wospp_des.analysis.stats.summarize` grouped by ``[*by, x]``.
+        Output of :func:`~wospp_des.analysis.summaries.summarize` grouped by ``[*by, x]``.
     out
         PNG file to write.
     x
@@ -139,7 +140,7 @@ def plot_against(
         summary[x]
     )
     categories = [] if numeric_x else sorted(summary[x].astype(str).unique())
-    groups = _split(summary, list(by))
+    groups = group_frames(summary, list(by))
     colours = _colours(len(groups))
     for (key, frame), colour in zip(groups, colours, strict=True):
         frame = frame.sort_values(x)
@@ -271,13 +272,6 @@ def _save(figure: Any, out: str | Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     figure.savefig(path, format="png")
     return path
-
-
-def _split(summary: pd.DataFrame, keys: list[str]) -> list[tuple[tuple, pd.DataFrame]]:
-    if not keys:
-        return [((), summary)]
-    grouped = summary.groupby(keys, dropna=False, sort=True)
-    return [(key if isinstance(key, tuple) else (key,), frame) for key, frame in grouped]
 
 
 def _colours(count: int) -> list[Any]:

@@ -3,13 +3,21 @@
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
-__all__ = ["format_value", "markdown_table", "parameter_list"]
+__all__ = [
+    "estimate_text",
+    "format_value",
+    "markdown_table",
+    "parameter_list",
+    "sentence",
+    "slug",
+]
 
 
 def format_value(value: Any, digits: int = 4) -> str:
@@ -89,6 +97,25 @@ def parameter_list(parameters: Mapping[str, Any]) -> str:
     if not parameters:
         return "none"
     return ", ".join(f"{name}={format_value(value)}" for name, value in parameters.items())
+
+
+def estimate_text(mean: float, low: float, high: float) -> str:
+    """``mean [low, high]`` for a table cell; ``–`` for no value, the mean without bounds."""
+    if math.isnan(mean):
+        return "–"
+    if math.isnan(low) or math.isnan(high):
+        return format_value(mean)
+    return f"{format_value(mean)} [{format_value(low)}, {format_value(high)}]"
+
+
+def sentence(text: str) -> str:
+    """``text`` with its first letter in upper case (a caption starting with a name)."""
+    return text[:1].upper() + text[1:]
+
+
+def slug(text: str) -> str:
+    """A file-name stem from a metric or key name: dots and odd characters as ``-``."""
+    return re.sub(r"[^A-Za-z0-9_-]+", "-", text.replace(".", "-")).strip("-") or "metric"
 
 
 def _escape(text: str) -> str:

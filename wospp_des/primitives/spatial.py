@@ -208,33 +208,21 @@ def precision_recall(predicted: np.ndarray, truth: np.ndarray) -> tuple[float, f
     return precision, recall
 
 
-def _ranks(v: np.ndarray) -> np.ndarray:
-    """Ranks 1..n with ties given their average rank."""
-    order = np.argsort(v, kind="stable")
-    ranks = np.empty(len(v), dtype=float)
-    sv = v[order]
-    i = 0
-    while i < len(v):
-        j = i
-        while j + 1 < len(v) and sv[j + 1] == sv[i]:
-            j += 1
-        ranks[order[i : j + 1]] = (i + j) / 2.0 + 1.0
-        i = j + 1
-    return ranks
-
-
 def spearman(a: np.ndarray, b: np.ndarray) -> float:
     """Spearman rank correlation of ``a`` and ``b`` (pairs with a NaN are dropped).
 
-    NaN if fewer than three pairs remain or either side is constant.
+    :func:`scipy.stats.spearmanr` (ties get their average rank). NaN if fewer than three
+    pairs remain or either side is constant.
     """
+    from scipy.stats import spearmanr
+
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
     ok = ~(np.isnan(a) | np.isnan(b))
     a, b = a[ok], b[ok]
-    if len(a) < 3:
+    if len(a) < 3 or np.all(a == a[0]) or np.all(b == b[0]):
         return math.nan
-    ra, rb = _ranks(a), _ranks(b)
-    if ra.std() == 0.0 or rb.std() == 0.0:
-        return math.nan
-    return float(np.corrcoef(ra, rb)[0, 1])
+    # SciPy reads its coefficient below the diagonal of the correlation matrix; with the
+    # arguments swapped it divides by the two spreads in the order of the hand-written
+    # version this replaced, so the shipped results keep their last bits.
+    return float(spearmanr(b, a).statistic)
