@@ -7,6 +7,7 @@ values, groups, intervals).
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 from typing import Literal
 
@@ -221,7 +222,12 @@ def _welch(a: np.ndarray, b: np.ndarray, level: float) -> tuple:
         p_value = 0.0 if diff != 0.0 else 1.0
         t_stat = math.copysign(math.inf, diff) if diff != 0.0 else math.nan
         return (*row, diff, diff, math.nan, t_stat, p_value)
-    test = sps.ttest_ind(a, b, equal_var=False)
+    with warnings.catch_warnings():
+        # Samples equal up to rounding (a metric that hardly varies) make SciPy warn of
+        # precision loss; the test is still the formula's answer, and a report should
+        # not print a warning per metric for it.
+        warnings.filterwarnings("ignore", "Precision loss", RuntimeWarning)
+        test = sps.ttest_ind(a, b, equal_var=False)
     interval = test.confidence_interval(confidence_level=level)
     return (
         *row,
