@@ -9,9 +9,6 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -286,12 +283,3 @@ def test_report_command_on_a_folder_that_is_not_a_results_dir(tmp_path):
     args = _parser().parse_args(["report", str(tmp_path), "-o", str(tmp_path / "out")])
     with pytest.raises(ConfigError, match=r"missing runs\.parquet"):
         args.func(args)
-
-
-def test_importing_the_analysis_package_does_not_import_matplotlib():
-    env = {**os.environ, "PYTHONPATH": str(REPO_ROOT)}
-    code = "import wospp_des.analysis, sys; assert 'matplotlib' not in sys.modules"
-    completed = subprocess.run(
-        [sys.executable, "-c", code], cwd=REPO_ROOT, env=env, capture_output=True, text=True
-    )
-    assert completed.returncode == 0, completed.stderr

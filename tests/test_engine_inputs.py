@@ -191,3 +191,27 @@ def test_edge_loss_rules_set_the_loss_of_a_measured_link(rule, expected):
 def test_edge_loss_rule_is_validated():
     with pytest.raises(ConfigError, match=r"channel.edge_loss must be one of"):
         ChannelSpec(edge_loss="add")
+
+
+class RecordBearingsTable(RecordBearings):
+    """:class:`RecordBearings` reporting each agent's first heard bearing in its table."""
+
+    name = "record_bearings_table"
+
+    def agent_table(self, sim):
+        return {"first_bearing": [a.mem[0] if a.mem else math.nan for a in sim.agents]}
+
+
+def test_wospp_run_takes_every_channel_field(wospp_run):
+    # Every field of ChannelSpec goes to the channel, none to Simulation (which would
+    # raise TypeError): the measured edge loss of 1 silences the link unless edge_loss
+    # says to ignore it, and sectors=4 quantises the bearing to a multiple of 90 degrees.
+    g = _pair(1.0, 0.9)  # true bearing from 1 to 0 about -138 degrees
+    g.edges[0, 1]["p_loss"] = 1.0
+    common = {"t_ref": 3, "tp_max": 10, "sectors": 4}
+    silenced = wospp_run(g, RecordBearingsTable, 100, edge_loss="combine", **common)
+    heard = wospp_run(g, RecordBearingsTable, 100, edge_loss="ignore", **common)
+    assert not (silenced.trace["event"] == "hear").any()
+    assert (heard.trace["event"] == "hear").any()
+    bearing = heard.agents["first_bearing"].iloc[1]
+    assert abs(math.remainder(bearing - math.pi, 2 * math.pi)) < 1e-9  # the sector of 180

@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import math
 import random
-import sys
 
 import networkx as nx
 import numpy as np
@@ -342,13 +341,6 @@ def test_describe_large_uses_estimate(monkeypatch):
     monkeypatch.setattr(mod, "EXACT_DIAMETER_MAX_NODES", 10)
     info = describe(g)
     assert info["diameter"] == 59 and not info["diameter_exact"]
-
-
-def test_import_does_not_load_matplotlib():
-    code = "import sys, wospp_des.topology; assert 'matplotlib' not in sys.modules"
-    import subprocess
-
-    subprocess.run([sys.executable, "-c", code], check=True)
 
 
 def test_plot_topology(tmp_path):

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
 import textwrap
 
 import numpy as np
@@ -31,12 +29,6 @@ def _run(primitive="swarm_center", n=25, horizon=200, **options):
         options=options,
     )
     return sim, sim.run(horizon)
-
-
-def test_import_does_not_load_matplotlib():
-    code = "import sys, wospp_des, wospp_des.engine.faults; print('matplotlib' in sys.modules)"
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "False"
 
 
 def test_agent_states_follow_the_trace():

@@ -21,7 +21,6 @@ from importlib import import_module
 from typing import TYPE_CHECKING, Any
 
 from wospp_des.errors import ConfigError, TopologyError
-from wospp_des.version import __version__
 
 if TYPE_CHECKING:
     from wospp_des.api import simulate
@@ -31,6 +30,7 @@ if TYPE_CHECKING:
     from wospp_des.engine.simulation import Result, Simulation
     from wospp_des.primitives import register
     from wospp_des.topology import random_disc
+    from wospp_des.version import __version__
 
 #: Where each public name lives.
 _LAZY = {
@@ -44,6 +44,7 @@ _LAZY = {
     "Simulation": "wospp_des.engine.simulation",
     "register": "wospp_des.primitives",
     "random_disc": "wospp_des.topology",
+    "__version__": "wospp_des.version",  # reading the installed metadata takes a while
 }
 
 __all__ = [

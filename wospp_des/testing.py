@@ -6,8 +6,9 @@ wospp-des installed these fixtures are available without imports:
 ``wospp_run``
     a factory ``wospp_run(graph, primitive, horizon, **kwargs) -> Result`` that runs with
     the trace on (keyword arguments go to :class:`~wospp_des.engine.simulation.Simulation`;
-    ``t_ref``, ``tp_max``, ``t_activate``, ``expiry``, ``p_loss`` and ``delay`` are
-    accepted directly).
+    the fields of :class:`~wospp_des.engine.params.Params` (``t_ref``, ``tp_max``, ...)
+    and of :class:`~wospp_des.engine.channel.ChannelSpec` (``p_loss``, ``delay``,
+    ``edge_loss``, ...) are accepted directly).
 ``wospp_graph``
     a factory of small named graphs: ``wospp_graph("line", 3)``, ``("ring", 8)``,
     ``("star", 6)``, ``("complete", 4)``, ``("grid", 3)``, with unit-spaced positions.
@@ -21,22 +22,26 @@ A user's test reads in a few lines::
 
 The assertions raise ``AssertionError`` with a message that names the first offending
 agent, time and event.
+
+pytest loads this module into every session of every project where wospp-des is
+installed, so importing it stays light: the engine, pandas and networkx are imported by
+the functions that use them.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Iterable, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import networkx as nx
-import pandas as pd
 import pytest
 
-from wospp_des.engine.channel import ChannelSpec
-from wospp_des.engine.params import Params
-from wospp_des.engine.simulation import Result, Simulation
-from wospp_des.primitives import get
+if TYPE_CHECKING:
+    import networkx as nx
+    import pandas as pd
+
+    from wospp_des.engine.simulation import Result
 
 __all__ = [
     "assert_every_wave_complete",
@@ -49,14 +54,25 @@ __all__ = [
     "wospp_run",
 ]
 
-_PARAM_KEYS = ("t_ref", "tp_max", "t_activate", "expiry")
-_CHANNEL_KEYS = ("p_loss", "delay", "noise", "sectors")
+
+def _init_fields(cls: type) -> tuple[str, ...]:
+    """Names of the fields a dataclass takes in its constructor."""
+    return tuple(f.name for f in dataclasses.fields(cls) if f.init)
 
 
 def run_traced(graph: nx.Graph, primitive: Any, horizon: float | str, **kwargs: Any) -> Result:
-    """Run one simulation with the trace on; see the ``wospp_run`` fixture."""
-    params = {k: kwargs.pop(k) for k in _PARAM_KEYS if k in kwargs}
-    chan = {k: kwargs.pop(k) for k in _CHANNEL_KEYS if k in kwargs}
+    """Run one simulation with the trace on; see the ``wospp_run`` fixture.
+
+    Keyword arguments named after a field of ``Params`` or ``ChannelSpec`` build those;
+    ``options`` go to the primitive; the rest go to ``Simulation``.
+    """
+    from wospp_des.engine.channel import ChannelSpec
+    from wospp_des.engine.params import Params
+    from wospp_des.engine.simulation import Simulation
+    from wospp_des.primitives import get
+
+    params = {k: kwargs.pop(k) for k in _init_fields(Params) if k in kwargs}
+    chan = {k: kwargs.pop(k) for k in _init_fields(ChannelSpec) if k in kwargs}
     kwargs.setdefault("trace", True)
     kwargs.setdefault("sample_every", 1)
     proto = get(primitive, **kwargs.pop("options", None) or {})
@@ -69,6 +85,8 @@ def small_graph(kind: str, n: int) -> nx.Graph:
 
     ``grid`` builds an ``n`` by ``n`` grid with nodes ``0..n*n-1``.
     """
+    import networkx as nx
+
     if kind == "line":
         g = nx.path_graph(n)
         pos = {i: (float(i), 0.0) for i in g}
@@ -109,6 +127,8 @@ def events(
     Handy for exact comparisons: ``assert events(tr, agent=1) == [(0.0, 1, "initiate", None), ...]``.
     ``sender`` is ``None`` where the row has none.
     """
+    import pandas as pd
+
     df = trace
     if agent is not None:
         df = df[df["agent"] == agent]
