@@ -49,3 +49,15 @@ def test_fail_at_halves_the_swarm(tmp_path):
 def test_bad_faults_key_is_named(tmp_path):
     with pytest.raises(ConfigError, match=r"faults\.toml.*fail_att"):
         load_config(_write(tmp_path, "fail_att = [{time = 10, fraction = 0.5}]"))
+
+
+def test_pictures_apply_the_faults_once(tmp_path):
+    # Applied twice, fraction 0.5 would leave 10 of the 40 agents instead of 20.
+    from wospp_des.cli.pictures import run_for_pictures
+
+    path = _write(tmp_path, 'fail_at = {time = "2 tp_max", fraction = 0.5}')
+    path.write_text(path.read_text().replace("n = 20", "n = 40"))
+    sim, result = run_for_pictures(path)
+    assert len(sim.agents) == 40
+    assert sum(agent.alive for agent in sim.agents) == 20
+    assert result.summary["n_true"] == 20
