@@ -25,10 +25,11 @@ they judge:
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError, cKDTree
+
+from wospp_des.metrics import circular_mean
 
 __all__ = [
     "angle_error",
@@ -43,25 +44,6 @@ __all__ = [
     "precision_recall",
     "spearman",
 ]
-
-
-def circular_mean(angles: Sequence[float] | np.ndarray) -> float:
-    """Direction of the mean unit vector of ``angles`` (radians).
-
-    NaN if there are no angles or their unit vectors cancel (mean length below 1e-12).
-
-    Examples
-    --------
-    >>> round(math.degrees(circular_mean([math.radians(350), math.radians(10)])), 6)
-    0.0
-    """
-    a = np.asarray(angles, dtype=float)
-    if a.size == 0:
-        return math.nan
-    sx, sy = float(np.cos(a).sum()), float(np.sin(a).sum())
-    if math.hypot(sx, sy) < 1e-12 * a.size:
-        return math.nan
-    return math.atan2(sy, sx)
 
 
 def angle_error(estimate: np.ndarray | float, truth: np.ndarray | float) -> np.ndarray:
@@ -226,33 +208,21 @@ def precision_recall(predicted: np.ndarray, truth: np.ndarray) -> tuple[float, f
     return precision, recall
 
 
-def _ranks(v: np.ndarray) -> np.ndarray:
-    """Ranks 1..n with ties given their average rank."""
-    order = np.argsort(v, kind="stable")
-    ranks = np.empty(len(v), dtype=float)
-    sv = v[order]
-    i = 0
-    while i < len(v):
-        j = i
-        while j + 1 < len(v) and sv[j + 1] == sv[i]:
-            j += 1
-        ranks[order[i : j + 1]] = (i + j) / 2.0 + 1.0
-        i = j + 1
-    return ranks
-
-
 def spearman(a: np.ndarray, b: np.ndarray) -> float:
     """Spearman rank correlation of ``a`` and ``b`` (pairs with a NaN are dropped).
 
-    NaN if fewer than three pairs remain or either side is constant.
+    :func:`scipy.stats.spearmanr` (ties get their average rank). NaN if fewer than three
+    pairs remain or either side is constant.
     """
+    from scipy.stats import spearmanr
+
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
     ok = ~(np.isnan(a) | np.isnan(b))
     a, b = a[ok], b[ok]
-    if len(a) < 3:
+    if len(a) < 3 or np.all(a == a[0]) or np.all(b == b[0]):
         return math.nan
-    ra, rb = _ranks(a), _ranks(b)
-    if ra.std() == 0.0 or rb.std() == 0.0:
-        return math.nan
-    return float(np.corrcoef(ra, rb)[0, 1])
+    # SciPy reads its coefficient below the diagonal of the correlation matrix; with the
+    # arguments swapped it divides by the two spreads in the order of the hand-written
+    # version this replaced, so the shipped results keep their last bits.
+    return float(spearmanr(b, a).statistic)
