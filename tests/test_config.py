@@ -8,14 +8,9 @@ from pathlib import Path
 import pytest
 
 from wospp_des.errors import ConfigError
-from wospp_des.experiment.validate import (
-    canonical_json,
-    load_config,
-    parse_config,
-    primitive_class,
-    run_id,
-    run_seed,
-)
+from wospp_des.experiment.build import primitive_class
+from wospp_des.experiment.sweep import canonical_json, run_id, run_seed
+from wospp_des.experiment.validate import load_config, parse_config
 
 ROOT = Path(__file__).resolve().parents[1]
 EXPERIMENTS = ROOT / "experiments"

@@ -95,7 +95,7 @@ def format_plan(experiment: Any) -> str:
     Parameters
     ----------
     experiment
-        A :class:`wospp_des.experiment.validate.Experiment`.
+        A :class:`wospp_des.experiment.spec.Experiment`.
     """
     keys = list(experiment.sweep_keys)
     header = ["run_id", "replicate", "seed", *keys]

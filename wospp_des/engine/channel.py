@@ -64,24 +64,36 @@ class DelayDistribution:
         if self.dist not in DELAY_DISTRIBUTIONS:
             raise ConfigError(
                 f"channel.delay.dist must be one of {', '.join(DELAY_DISTRIBUTIONS)}, "
-                f"got {self.dist!r}"
+                f"got {self.dist!r}",
+                key="channel.delay.dist",
             )
         for name in ("low", "high", "mean"):
             v = getattr(self, name)
             if not isinstance(v, int | float) or isinstance(v, bool) or not math.isfinite(v):
-                raise ConfigError(f"channel.delay.{name} must be a finite number, got {v!r}")
+                raise ConfigError(
+                    f"channel.delay.{name} must be a finite number, got {v!r}",
+                    key=f"channel.delay.{name}",
+                )
         if self.low < 0:
-            raise ConfigError(f"channel.delay.low must be >= 0, got {self.low!r}")
+            raise ConfigError(
+                f"channel.delay.low must be >= 0, got {self.low!r}", key="channel.delay.low"
+            )
         if self.dist != "exponential" and self.high < self.low:
             raise ConfigError(
-                f"channel.delay.high must be >= channel.delay.low, got {self.high!r} < {self.low!r}"
+                f"channel.delay.high must be >= channel.delay.low, got {self.high!r} < {self.low!r}",
+                key="channel.delay.high",
             )
         if self.dist == "uniform_int" and (
             self.low != int(self.low) or self.high != int(self.high)
         ):
-            raise ConfigError("channel.delay.low and .high must be integers for uniform_int")
+            raise ConfigError(
+                "channel.delay.low and .high must be integers for uniform_int",
+                key="channel.delay.low",
+            )
         if self.dist == "exponential" and self.mean <= 0:
-            raise ConfigError(f"channel.delay.mean must be > 0, got {self.mean!r}")
+            raise ConfigError(
+                f"channel.delay.mean must be > 0, got {self.mean!r}", key="channel.delay.mean"
+            )
 
     def sample(self, u: np.ndarray) -> np.ndarray:
         """Delays for uniforms ``u`` in [0, 1)."""
@@ -100,13 +112,17 @@ def _parse_delay(delay: Any) -> float | DelayDistribution:
         if extra or "dist" not in delay:
             raise ConfigError(
                 "channel.delay as a table needs 'dist' and may have 'low', 'high', 'mean'; "
-                f"got keys {sorted(delay)}"
+                f"got keys {sorted(delay)}",
+                key="channel.delay",
             )
         return DelayDistribution(**dict(delay))
     if not isinstance(delay, int | float) or isinstance(delay, bool) or not math.isfinite(delay):
-        raise ConfigError(f"channel.delay must be a number of steps or a table, got {delay!r}")
+        raise ConfigError(
+            f"channel.delay must be a number of steps or a table, got {delay!r}",
+            key="channel.delay",
+        )
     if delay < 0:
-        raise ConfigError(f"channel.delay must be >= 0, got {delay!r}")
+        raise ConfigError(f"channel.delay must be >= 0, got {delay!r}", key="channel.delay")
     return delay
 
 
@@ -147,7 +163,9 @@ class ChannelSpec:
     def __post_init__(self) -> None:
         p = self.p_loss
         if not isinstance(p, int | float) or isinstance(p, bool) or not 0.0 <= p <= 1.0:
-            raise ConfigError(f"channel.p_loss must be a probability in [0, 1], got {p!r}")
+            raise ConfigError(
+                f"channel.p_loss must be a probability in [0, 1], got {p!r}", key="channel.p_loss"
+            )
         object.__setattr__(self, "_delay", _parse_delay(self.delay))
         n = self.noise
         if (
@@ -155,14 +173,19 @@ class ChannelSpec:
             or isinstance(n, bool)
             or not (n >= 0 and math.isfinite(n))
         ):
-            raise ConfigError(f"channel.noise must be a finite number >= 0, got {n!r}")
+            raise ConfigError(
+                f"channel.noise must be a finite number >= 0, got {n!r}", key="channel.noise"
+            )
         k = self.sectors
         if not isinstance(k, int) or isinstance(k, bool) or k < 0:
-            raise ConfigError(f"channel.sectors must be an integer >= 0, got {k!r}")
+            raise ConfigError(
+                f"channel.sectors must be an integer >= 0, got {k!r}", key="channel.sectors"
+            )
         if self.edge_loss not in EDGE_LOSS_RULES:
             raise ConfigError(
                 f"channel.edge_loss must be one of {', '.join(EDGE_LOSS_RULES)}, "
-                f"got {self.edge_loss!r}"
+                f"got {self.edge_loss!r}",
+                key="channel.edge_loss",
             )
 
     @property

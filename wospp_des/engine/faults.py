@@ -48,6 +48,7 @@ at time T with ``join_at = {time = T, attr = "cluster", value = 1}``.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -78,9 +79,18 @@ _FAULT_KEYS = {"absent", "fail_at", "join_at", "fail_rate", "join_rate"}
 _SELECT_KEYS = {"fraction", "count", "agents", "attr", "value"}
 
 
+def _key(where: str) -> str:
+    """The config key of ``where`` without list indices (``faults.fail_at[0]`` -> ``faults.fail_at``)."""
+    return re.sub(r"\[\d+\]", "", where)
+
+
+def _error(where: str, message: str) -> ConfigError:
+    return ConfigError(message, key=_key(where))
+
+
 def _number(where: str, v: Any) -> float:
     if not isinstance(v, int | float) or isinstance(v, bool) or not math.isfinite(v):
-        raise ConfigError(f"{where} must be a finite number, got {v!r}")
+        raise _error(where, f"{where} must be a finite number, got {v!r}")
     return float(v)
 
 
@@ -110,36 +120,36 @@ class Selector:
     def from_dict(cls, d: Mapping[str, Any], where: str) -> Selector:
         """Validate a config table (``where`` names it in error messages)."""
         if not isinstance(d, Mapping):
-            raise ConfigError(f"{where} must be a table, got {d!r}")
+            raise _error(where, f"{where} must be a table, got {d!r}")
         extra = set(d) - _SELECT_KEYS - {"time"}
         if extra:
-            raise ConfigError(
-                f"{where}: unknown key(s) {sorted(extra)}; allowed: {sorted(_SELECT_KEYS)}"
+            raise _error(
+                where, f"{where}: unknown key(s) {sorted(extra)}; allowed: {sorted(_SELECT_KEYS)}"
             )
         if not (set(d) & {"fraction", "count", "agents", "attr"}):
-            raise ConfigError(f"{where} needs one of fraction, count, agents, attr")
+            raise _error(where, f"{where} needs one of fraction, count, agents, attr")
         fraction = d.get("fraction")
         if fraction is not None:
             fraction = _number(f"{where}.fraction", fraction)
             if not 0.0 <= fraction <= 1.0:
-                raise ConfigError(f"{where}.fraction must be in [0, 1], got {fraction!r}")
+                raise _error(where, f"{where}.fraction must be in [0, 1], got {fraction!r}")
         count = d.get("count")
         if count is not None and (
             not isinstance(count, int) or isinstance(count, bool) or count < 0
         ):
-            raise ConfigError(f"{where}.count must be an integer >= 0, got {count!r}")
+            raise _error(where, f"{where}.count must be an integer >= 0, got {count!r}")
         if fraction is not None and count is not None:
-            raise ConfigError(f"{where}: give fraction or count, not both")
+            raise _error(where, f"{where}: give fraction or count, not both")
         agents = d.get("agents")
         if agents is not None:
             if isinstance(agents, str) or not isinstance(agents, Sequence):
-                raise ConfigError(f"{where}.agents must be a list of node ids, got {agents!r}")
+                raise _error(where, f"{where}.agents must be a list of node ids, got {agents!r}")
             agents = tuple(agents)
         attr = d.get("attr")
         if attr is not None and not isinstance(attr, str):
-            raise ConfigError(f"{where}.attr must be a node attribute name, got {attr!r}")
+            raise _error(where, f"{where}.attr must be a node attribute name, got {attr!r}")
         if (attr is None) != ("value" not in d):
-            raise ConfigError(f"{where}: attr and value go together")
+            raise _error(where, f"{where}: attr and value go together")
         return cls(fraction=fraction, count=count, agents=agents, attr=attr, value=d.get("value"))
 
     def pick(self, sim: Simulation, pool: list[Agent], event: int) -> list[Agent]:
@@ -193,7 +203,9 @@ class Faults:
         for name in ("fail_rate", "join_rate"):
             v = _number(f"faults.{name}", getattr(self, name))
             if not 0.0 <= v <= 1.0:
-                raise ConfigError(f"faults.{name} must be a probability per step, got {v!r}")
+                raise _error(
+                    f"faults.{name}", f"faults.{name} must be a probability per step, got {v!r}"
+                )
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any] | None) -> Faults:
@@ -201,16 +213,16 @@ class Faults:
         if d is None:
             return cls()
         if not isinstance(d, Mapping):
-            raise ConfigError(f"faults must be a table, got {d!r}")
+            raise _error("faults", f"faults must be a table, got {d!r}")
         extra = set(d) - _FAULT_KEYS
         if extra:
-            raise ConfigError(
-                f"faults: unknown key(s) {sorted(extra)}; allowed: {sorted(_FAULT_KEYS)}"
+            raise _error(
+                "faults", f"faults: unknown key(s) {sorted(extra)}; allowed: {sorted(_FAULT_KEYS)}"
             )
         absent = d.get("absent")
         if absent is not None:
-            if "time" in absent:
-                raise ConfigError("faults.absent takes no time (it applies at t = 0)")
+            if isinstance(absent, Mapping) and "time" in absent:
+                raise _error("faults.absent", "faults.absent takes no time (it applies at t = 0)")
             absent = Selector.from_dict(absent, "faults.absent")
         return cls(
             absent=absent,
@@ -241,19 +253,22 @@ def _events(v: Any, where: str) -> tuple[FaultEvent, ...]:
         return ()
     items = [v] if isinstance(v, Mapping) else v
     if isinstance(items, str) or not isinstance(items, Sequence):
-        raise ConfigError(f"{where} must be a table or a list of tables, got {v!r}")
+        raise _error(where, f"{where} must be a table or a list of tables, got {v!r}")
     out = []
     for i, item in enumerate(items):
         w = f"{where}[{i}]"
         if not isinstance(item, Mapping) or "time" not in item:
-            raise ConfigError(f"{w} must be a table with a time, got {item!r}")
+            raise _error(w, f"{w} must be a table with a time, got {item!r}")
         t = item["time"]
         if isinstance(t, str):
-            parse_horizon(t, 1)  # validates the form; tp_max is applied later
+            try:
+                parse_horizon(t, 1)  # validates the form; tp_max is applied later
+            except ConfigError as exc:
+                raise _error(f"{w}.time", str(exc)) from None
         else:
             t = _number(f"{w}.time", t)
             if t < 0:
-                raise ConfigError(f"{w}.time must be >= 0, got {t!r}")
+                raise _error(w, f"{w}.time must be >= 0, got {t!r}")
         out.append(FaultEvent(time=t, select=Selector.from_dict(item, w)))
     return tuple(out)
 

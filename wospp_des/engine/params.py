@@ -32,12 +32,16 @@ EXPIRY_RULES = ("defer", "literal", "skip")
 def _check_number(name: str, value: Any, *, minimum: float, strict: bool, integer: bool) -> None:
     ok_type = isinstance(value, int | float) and not isinstance(value, bool)
     if not ok_type or not math.isfinite(value):
-        raise ConfigError(f"params.{name} must be a finite number, got {value!r}")
+        raise ConfigError(
+            f"params.{name} must be a finite number, got {value!r}", key=f"params.{name}"
+        )
     if integer and value != int(value):
-        raise ConfigError(f"params.{name} must be an integer, got {value!r}")
+        raise ConfigError(f"params.{name} must be an integer, got {value!r}", key=f"params.{name}")
     if value < minimum or (strict and value == minimum):
         rel = ">" if strict else ">="
-        raise ConfigError(f"params.{name} must be {rel} {minimum:g}, got {value!r}")
+        raise ConfigError(
+            f"params.{name} must be {rel} {minimum:g}, got {value!r}", key=f"params.{name}"
+        )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -68,7 +72,8 @@ class Params:
         _check_number("t_activate", self.t_activate, minimum=0, strict=True, integer=False)
         if self.expiry not in EXPIRY_RULES:
             raise ConfigError(
-                f"params.expiry must be one of {', '.join(EXPIRY_RULES)}, got {self.expiry!r}"
+                f"params.expiry must be one of {', '.join(EXPIRY_RULES)}, got {self.expiry!r}",
+                key="params.expiry",
             )
         object.__setattr__(self, "tp_max", int(self.tp_max))
 

@@ -46,6 +46,7 @@ if TYPE_CHECKING:
 
     from wospp_des.engine.agent import Agent
     from wospp_des.engine.channel import Ping
+    from wospp_des.engine.params import Params
     from wospp_des.engine.simulation import Simulation
 
 __all__ = ["Primitive", "did_you_mean"]
@@ -81,13 +82,24 @@ class Primitive:
                 raise ConfigError(
                     f"primitive {self.name!r} has no option {key!r}"
                     + did_you_mean(key, tuple(self.options))
-                    + (f"; its options are {', '.join(self.options)}" if self.options else "")
+                    + (f"; its options are {', '.join(self.options)}" if self.options else ""),
+                    key=f"params.{key}",
                 )
         self.opts: dict[str, Any] = {**self.options, **options}
         self.validate()
 
     def validate(self) -> None:
         """Check :attr:`opts`; raise :class:`~wospp_des.errors.ConfigError` if invalid."""
+
+    def check_params(self, params: Params) -> None:
+        """Check :attr:`opts` against a run's timing parameters (no simulation needed).
+
+        For options whose valid values depend on ``params`` (a threshold below
+        ``tp_max``, ...): raise :class:`~wospp_des.errors.ConfigError` if they clash.
+        Config validation calls it for every sweep point before any run is built; a
+        primitive that overrides it also calls it from :meth:`begin` with the run's
+        parameters. Default: nothing to check.
+        """
 
     def bind(self, sim: Simulation) -> Primitive:
         """A fresh copy of this primitive for one simulation (run-level state lives here)."""

@@ -30,7 +30,7 @@ from wospp_des.engine.primitive import Primitive
 from wospp_des.engine.trace import Recorder, wave_table
 from wospp_des.errors import ConfigError
 
-__all__ = ["Result", "Simulation", "parse_horizon"]
+__all__ = ["Result", "Simulation", "check_graph", "parse_horizon"]
 
 _HORIZON = re.compile(r"^\s*([0-9]*\.?[0-9]+)\s*(?:\*\s*)?tp_max\s*$")
 
@@ -41,14 +41,55 @@ def parse_horizon(horizon: int | float | str, tp_max: int) -> float:
         m = _HORIZON.match(horizon)
         if not m:
             raise ConfigError(
-                f"experiment.horizon must be a number of steps or '<k> tp_max', got {horizon!r}"
+                f"experiment.horizon must be a number of steps or '<k> tp_max', got {horizon!r}",
+                key="experiment.horizon",
             )
         return float(m.group(1)) * tp_max
     if isinstance(horizon, bool) or not isinstance(horizon, int | float) or not horizon >= 0:
-        raise ConfigError(f"experiment.horizon must be a number of steps >= 0, got {horizon!r}")
+        raise ConfigError(
+            f"experiment.horizon must be a number of steps >= 0, got {horizon!r}",
+            key="experiment.horizon",
+        )
     if not math.isfinite(horizon):
-        raise ConfigError(f"experiment.horizon must be finite, got {horizon!r}")
+        raise ConfigError(
+            f"experiment.horizon must be finite, got {horizon!r}", key="experiment.horizon"
+        )
     return horizon
+
+
+def check_graph(graph: nx.Graph, primitive: Primitive) -> None:
+    """Check that ``graph`` gives ``primitive`` what it needs to run on it.
+
+    The graph has nodes; a primitive using direction of arrival or moving agents needs
+    a position (``pos``) on every node, and moving agents a perception range
+    (``graph.graph["range"]``) > 0. :class:`Simulation` checks this when it is built;
+    config validation calls it on topologies read from files, which it parses anyway.
+
+    Raises
+    ------
+    ConfigError
+        Naming what is missing (key ``topology``).
+    """
+    if graph.number_of_nodes() == 0:
+        raise ConfigError("topology: the graph has no nodes", key="topology")
+    if not (primitive.mobile or primitive.needs_direction):
+        return
+    placed = all("pos" in data for _, data in graph.nodes(data=True))
+    if primitive.mobile:
+        if not placed:
+            raise ConfigError(
+                "moving agents need a position ('pos') on every node of the topology",
+                key="topology",
+            )
+        base = graph.graph.get("range", 1.0)
+        if not isinstance(base, int | float) or isinstance(base, bool) or not base > 0:
+            raise ConfigError(f"topology range must be a number > 0, got {base!r}", key="topology")
+    if primitive.needs_direction and not placed:
+        raise ConfigError(
+            f"primitive {primitive.name!r} needs direction of arrival, but the topology has "
+            "no node positions ('pos')",
+            key="topology",
+        )
 
 
 def _instance(primitive: Primitive | type[Primitive], options: dict[str, Any]) -> Primitive:
@@ -177,7 +218,7 @@ class Simulation:
         env: simpy.Environment | None = None,
     ) -> None:
         if graph.number_of_nodes() == 0:
-            raise ConfigError("topology: the graph has no nodes")
+            raise ConfigError("topology: the graph has no nodes", key="topology")
         self.graph = graph
         self.params = params if params is not None else Params()
         self.channel_spec = channel if channel is not None else ChannelSpec()
@@ -191,17 +232,13 @@ class Simulation:
             raise ConfigError(f"experiment.sample_every must be > 0 steps, got {sample_every!r}")
         self.sample_every = sample_every
         proto = _instance(primitive, options or {})
+        check_graph(graph, proto)
         self.env = env if env is not None else simpy.Environment()
         self.kernel = Kernel(self.env)
         labels = list(graph.nodes)
         self.recorder = Recorder(labels) if trace else None
         self.busy_until: list[float] = [0.0] * len(labels)
         self.channel = self._make_channel(proto)
-        if proto.needs_direction and not self.channel.has_positions:
-            raise ConfigError(
-                f"primitive {proto.name!r} needs direction of arrival, but the topology has "
-                "no node positions ('pos')"
-            )
         self.agents: list[Agent] = []
         self.primitive = proto.bind(self)
         self.agents = [Agent(self, i, v) for i, v in enumerate(labels)]

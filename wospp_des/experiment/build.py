@@ -1,10 +1,11 @@
 """Building one run: the primitive class, the topology and the simulation of a point.
 
 :func:`build_simulation` turns the resolved sections of one sweep point (as
-:attr:`wospp_des.experiment.validate.RunSpec.config`) and a seed into a
-:class:`~wospp_des.engine.simulation.Simulation` and its horizon; :func:`primitive_class`
-and :func:`build_graph` are its two lookups, also used while validating a config.
-Invalid values raise :class:`~wospp_des.errors.ConfigError` naming the key.
+:attr:`wospp_des.experiment.spec.RunSpec.config`) and a seed into a
+:class:`~wospp_des.engine.simulation.Simulation` and its horizon when the run runs;
+:func:`primitive_class` (also used while validating a config) and :func:`build_graph`
+are its two lookups. Invalid values raise :class:`~wospp_des.errors.ConfigError` naming
+the key.
 """
 
 from __future__ import annotations
@@ -63,19 +64,24 @@ def primitive_class(name: str) -> type[Primitive]:
         Unknown name (with a suggestion), module not importable, or not a Primitive.
     """
     if not isinstance(name, str) or not name:
-        raise ConfigError(f"primitive.name must be a non-empty string, got {name!r}")
+        raise ConfigError(
+            f"primitive.name must be a non-empty string, got {name!r}", key="primitive.name"
+        )
     if ":" not in name:
         return registered_class(name)
     module_name, _, attr = name.partition(":")
     try:
         module = importlib.import_module(module_name)
     except ImportError as exc:
-        raise ConfigError(f"primitive.name: cannot import module {module_name!r}: {exc}") from None
+        raise ConfigError(
+            f"primitive.name: cannot import module {module_name!r}: {exc}", key="primitive.name"
+        ) from None
     cls = getattr(module, attr, None)
     if not (isinstance(cls, type) and issubclass(cls, Primitive)):
         raise ConfigError(
             f"primitive.name: {name!r} is not a Primitive subclass "
-            f"(module {module_name!r} has no such class)"
+            f"(module {module_name!r} has no such class)",
+            key="primitive.name",
         )
     return cls
 
@@ -119,7 +125,7 @@ def build_simulation(
     base_dir
         Folder relative topology paths are resolved against.
     graph
-        A graph to use instead of building the topology (validation reuses one).
+        A graph to use instead of building the topology.
 
     Raises
     ------

@@ -1,6 +1,6 @@
 """Run an experiment: one run as a pure function, many runs on local processes or Dask.
 
-:func:`run_one` turns a :class:`~wospp_des.experiment.validate.RunSpec` into a :class:`RunOutput`
+:func:`run_one` turns a :class:`~wospp_des.experiment.spec.RunSpec` into a :class:`RunOutput`
 (the ``runs`` row, the metric series and the trace); it depends on nothing but its
 argument, so results are identical bit for bit whatever executes it. An exception
 inside the run becomes a ``failed`` row with the error text; it never stops a sweep.
@@ -31,7 +31,7 @@ import pandas as pd
 from wospp_des.errors import ConfigError
 from wospp_des.experiment.build import build_simulation
 from wospp_des.experiment.store import BOOKKEEPING_TYPES, ResultStore, column_types
-from wospp_des.experiment.validate import Experiment, RunSpec
+from wospp_des.experiment.spec import Experiment, RunSpec
 
 __all__ = [
     "EXECUTORS",

@@ -1,50 +1,45 @@
-"""Experiment configs: load and validate a TOML file into an :class:`Experiment`.
+"""Experiment configs: load and validate a TOML file into an :class:`~.spec.Experiment`.
 
 A config (documented field by field in ``experiments/README.md``) has the sections
 ``[experiment]``, ``[primitive]``, ``[params]``, ``[topology]``, ``[channel]``,
-``[sweep]`` and ``[output]``. :func:`load_config` reads one, checks every key, type and
-value -- for every point of the sweep, by building the point's simulation -- and returns
-an :class:`Experiment`, whose :meth:`Experiment.runs` lists the runs to do. Problems
-raise :class:`~wospp_des.errors.ConfigError` naming the file, the line (found by
-scanning the TOML text, see :mod:`wospp_des.experiment.toml_lines`) and the key.
+``[faults]``, ``[sweep]`` and ``[output]``. :func:`load_config` reads one, checks every
+key, type and value of every point of the sweep, and returns an
+:class:`~wospp_des.experiment.spec.Experiment`, whose ``runs()`` lists the runs to do.
 
-Sweep expansion, run ids and seeds live in :mod:`wospp_des.experiment.sweep`, the building of one
-point's simulation in :mod:`wospp_des.experiment.build`; their public names are importable from
-here too.
+Validation checks data, it builds no simulation: each point's timing
+(:class:`~wospp_des.engine.params.Params`), channel
+(:class:`~wospp_des.engine.channel.ChannelSpec`), primitive (its class with the
+point's options), ``[faults]`` (:meth:`~wospp_des.engine.faults.Faults.from_dict`) and
+horizon are the engine's own value objects, which check themselves; a topology's spec
+is checked against its kind (:func:`~wospp_des.topology.kinds.check_spec`), and a
+topology read from a file (or a shipped dataset) is parsed, once per distinct spec.
+Generated topologies are drawn when a run is built (:mod:`wospp_des.experiment.build`),
+so what only the drawn graph can tell (a connected placement, a node a primitive
+names) is reported by that run.
+
+Problems raise :class:`~wospp_des.errors.ConfigError` naming the file, the line and the
+key: the line of the error's ``key`` in the TOML text
+(:mod:`wospp_des.experiment.toml_lines`), or of the sweep entry that set it.
 """
 
 from __future__ import annotations
 
 import copy
-import dataclasses
-import math
 import re
 import tomllib
-from collections.abc import Iterator, Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-import networkx as nx
-
-from wospp_des.engine.channel import ChannelSpec
 from wospp_des.engine.primitive import did_you_mean
-from wospp_des.engine.rng import topology_rng
 from wospp_des.errors import ConfigError
-from wospp_des.experiment.build import (
-    PARAM_FIELDS,
-    build_graph,
-    build_simulation,
-    primitive_class,
-    split_params,
-)
+from wospp_des.experiment.checks import CHANNEL_KEYS, PointChecker, columns
+from wospp_des.experiment.spec import Experiment, Point
 from wospp_des.experiment.sweep import (
     canonical_json,
     column_name,
     config_hash,
     flatten,
-    run_id,
-    run_seed,
     sweep_values,
 )
 from wospp_des.experiment.toml_lines import TomlLines
@@ -52,21 +47,9 @@ from wospp_des.experiment.toml_lines import TomlLines
 __all__ = [
     "CHANNEL_KEYS",
     "EXPERIMENT_KEYS",
-    "PARAM_FIELDS",
     "SECTIONS",
-    "Experiment",
-    "Point",
-    "RunSpec",
-    "build_graph",
-    "build_simulation",
-    "canonical_json",
-    "column_name",
-    "flatten",
     "load_config",
     "parse_config",
-    "primitive_class",
-    "run_id",
-    "run_seed",
 ]
 
 #: Top-level tables of a config, in the order they are documented.
@@ -88,142 +71,8 @@ SWEEPABLE_EXPERIMENT_KEYS = ("horizon", "sample_every")
 PRIMITIVE_KEYS = ("name",)
 #: Keys of ``[output]``.
 OUTPUT_KEYS = ("traces",)
-#: Keys of ``[channel]`` and their defaults.
-CHANNEL_KEYS: Mapping[str, Any] = {
-    f.name: f.default for f in dataclasses.fields(ChannelSpec) if f.init
-}
 #: Keys of a ``channel.delay`` table.
 DELAY_KEYS = ("dist", "low", "high", "mean")
-
-_KEY_IN_MESSAGE = re.compile(
-    r"\b(experiment|primitive|params|topology|channel|output)\.([A-Za-z_][A-Za-z0-9_]*)"
-)
-
-
-# -- the experiment ----------------------------------------------------------------------
-@dataclass(frozen=True)
-class Point:
-    """One point of a sweep.
-
-    Attributes
-    ----------
-    values
-        Swept values: dotted key -> value (``{}`` without a sweep).
-    config
-        The resolved sections of the point (base config with the values applied).
-    columns
-        Every parameter leaf of the point as ``runs`` columns (``primitive``,
-        ``params.t_ref``, ``topology.kind``, ``channel.p_loss``, ...), defaults included.
-    """
-
-    values: dict[str, Any]
-    config: dict[str, dict[str, Any]]
-    columns: dict[str, Any]
-
-
-@dataclass(frozen=True)
-class RunSpec:
-    """Everything a worker needs to do one run (picklable; a pure function of it).
-
-    Attributes
-    ----------
-    run_id, replicate, seed
-        Identity of the run (see :func:`run_id`, :func:`run_seed`).
-    config_hash
-        Hash of the experiment's sweep-independent config.
-    point
-        The swept values (dotted key -> value).
-    config
-        The resolved sections of the point.
-    columns
-        The parameter columns of the run's ``runs`` row.
-    base_dir
-        Folder relative topology paths are resolved against.
-    """
-
-    run_id: str
-    replicate: int
-    seed: int
-    config_hash: str
-    point: dict[str, Any]
-    config: dict[str, dict[str, Any]]
-    columns: dict[str, Any]
-    base_dir: str | None
-
-
-@dataclass(frozen=True)
-class Experiment:
-    """A validated experiment config.
-
-    Attributes
-    ----------
-    name
-        ``experiment.name`` (default: the file name without ``.toml``).
-    path
-        The config file (or ``None`` for a config given as text).
-    text
-        The config's TOML text (copied to the results directory).
-    replicates
-        Replicate indices (``seeds = 3`` gives ``(0, 1, 2)``).
-    root_seed
-        ``experiment.seed``.
-    config_hash
-        16 hex digits identifying everything but the name, the seeds and the swept values.
-    sweep_keys
-        The ``runs`` columns the sweep varies (dotted paths, ``primitive``).
-    points
-        The expanded sweep points, in expansion order.
-    """
-
-    name: str
-    path: Path | None
-    text: str
-    replicates: tuple[int, ...]
-    root_seed: int
-    config_hash: str
-    sweep_keys: tuple[str, ...]
-    points: tuple[Point, ...]
-
-    @property
-    def n_runs(self) -> int:
-        """Number of runs: points times replicates."""
-        return len(self.points) * len(self.replicates)
-
-    @property
-    def base_dir(self) -> Path | None:
-        """The config's folder (relative topology paths are resolved against it)."""
-        return self.path.parent.resolve() if self.path is not None else None
-
-    def runs(self) -> Iterator[RunSpec]:
-        """The runs, point by point, replicate by replicate."""
-        base = str(self.base_dir) if self.base_dir is not None else None
-        for point in self.points:
-            for rep in self.replicates:
-                yield RunSpec(
-                    run_id=run_id(self.config_hash, point.values, rep),
-                    replicate=rep,
-                    seed=run_seed(self.root_seed, point.values, rep),
-                    config_hash=self.config_hash,
-                    point=point.values,
-                    config=point.config,
-                    columns=point.columns,
-                    base_dir=base,
-                )
-
-    def manifest(self) -> dict[str, Any]:
-        """The ``manifest.json`` content: name, config_hash, version, sweep_keys, n_runs."""
-        from wospp_des.version import __version__
-
-        return {
-            "name": self.name,
-            "config_hash": self.config_hash,
-            "version": __version__,
-            "sweep_keys": list(self.sweep_keys),
-            "n_runs": self.n_runs,
-            "n_points": len(self.points),
-            "replicates": list(self.replicates),
-            "root_seed": self.root_seed,
-        }
 
 
 def load_config(path: str | Path) -> Experiment:
@@ -236,7 +85,7 @@ def load_config(path: str | Path) -> Experiment:
 
     Returns
     -------
-    Experiment
+    wospp_des.experiment.spec.Experiment
         With every sweep point expanded and validated.
 
     Raises
@@ -267,10 +116,6 @@ def _is_int(value: Any) -> bool:
     return isinstance(value, int) and not isinstance(value, bool)
 
 
-def _is_number(value: Any) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool)
-
-
 def _kind(value: Any) -> str:
     return {
         bool: "a boolean",
@@ -293,6 +138,7 @@ class _Validator:
         self.base_dir = path.parent.resolve() if path is not None else None
         self.grid: dict[str, list[Any]] = {}
         self.entries: list[dict[str, Any]] = []
+        self.checker = PointChecker(self.base_dir)
 
     # errors
     def fail(self, message: str, line: int | None) -> ConfigError:
@@ -510,29 +356,19 @@ class _Validator:
         grid: dict[str, list[Any]],
         entries: list[dict[str, Any]],
     ) -> list[Point]:
-        graphs: dict[str, nx.Graph] = {}
-        return [
-            self.point(base, values, graphs, index) for index, values in sweep_values(grid, entries)
-        ]
+        return [self.point(base, values, index) for index, values in sweep_values(grid, entries)]
 
     def point(
-        self,
-        base: dict[str, dict[str, Any]],
-        values: dict[str, Any],
-        graphs: dict[str, nx.Graph],
-        entry: int | None,
+        self, base: dict[str, dict[str, Any]], values: dict[str, Any], entry: int | None
     ) -> Point:
         config = copy.deepcopy(base)
         for key, value in values.items():
             self.apply(config, key, copy.deepcopy(value), entry)
         try:
-            self.check_point(config, values, graphs)
+            self.checker.check(config)
         except ConfigError as exc:
             raise self.point_error(exc, values, entry) from None
-        except (TypeError, ValueError) as exc:  # a constructor rejecting a value
-            bad = ConfigError(f"invalid value: {type(exc).__name__}: {exc}")
-            raise self.point_error(bad, values, entry) from None
-        return Point(values=dict(values), config=config, columns=self.columns(config))
+        return Point(values=dict(values), config=config, columns=columns(config))
 
     def apply(self, config: dict[str, Any], key: str, value: Any, entry: int | None) -> None:
         parts = key.split(".")
@@ -564,87 +400,21 @@ class _Validator:
     def sweep_error(self, key: str, message: str, entry: int | None) -> ConfigError:
         return self.fail(f"sweep: {key!r} {message}", self.sweep_line(key, entry))
 
+    def key_line(self, key: str, values: dict[str, Any], entry: int | None) -> int | None:
+        """Line of a dotted config key: where the sweep sets it, else where the file does."""
+        swept = [k for k in values if key == k or key.startswith(k + ".")]
+        if swept:
+            return self.sweep_line(swept[0], entry)
+        section, _, rest = key.partition(".")
+        return self.lines.find(section, rest or None)
+
     def point_error(
         self, exc: ConfigError, values: dict[str, Any], entry: int | None
     ) -> ConfigError:
-        """Re-raise a point's error with the file, the line and the point."""
+        """Re-raise a point's error with the file, the line of its key and the point."""
         message = str(exc)
-        m = _KEY_IN_MESSAGE.search(message)
-        line = None
-        if m:
-            dotted = m.group(0)
-            swept = [k for k in values if dotted == k or dotted.startswith(k + ".")]
-            if swept:
-                line = self.sweep_line(swept[0], entry)
-            else:
-                line = self.lines.find(m.group(1), m.group(2))
+        line = self.key_line(exc.key, values, entry) if exc.key else None
         if not values:
             return self.fail(message, line)
         shown = ", ".join(f"{k} = {canonical_json(v)}" for k, v in values.items())
         return self.fail(f"{message} (in sweep point {shown})", line)
-
-    def check_point(
-        self, config: dict[str, dict[str, Any]], values: dict[str, Any], graphs: dict[str, nx.Graph]
-    ) -> None:
-        """Validate one resolved point by building its simulation (graphs are cached)."""
-        # Required keys may come from the sweep, so they are checked per point.
-        if "name" not in config["primitive"]:
-            raise ConfigError("primitive.name is missing (for instance 'synchronization')")
-        if "kind" not in config["topology"]:
-            raise ConfigError("topology.kind is missing (for instance 'random_disc')")
-        if "horizon" not in config["experiment"]:
-            raise ConfigError("experiment.horizon is missing: a number of steps or '<k> tp_max'")
-        prim = config["primitive"].get("name")
-        cls = primitive_class(prim)
-        allowed = (*PARAM_FIELDS, *cls.options)
-        for key in config["params"]:
-            if key not in allowed:
-                raise ConfigError(
-                    f"params.{key}: unknown key{did_you_mean(key, allowed)}; [params] holds "
-                    f"{', '.join(PARAM_FIELDS)} and the options of primitive {prim!r}"
-                    + (f" ({', '.join(cls.options)})" if cls.options else " (none)")
-                )
-        for key in config["channel"]:
-            if key not in CHANNEL_KEYS:
-                raise ConfigError(
-                    f"channel.{key}: unknown key{did_you_mean(key, tuple(CHANNEL_KEYS))}"
-                )
-        exp = config["experiment"]
-        horizon = exp["horizon"]
-        if not isinstance(horizon, str) and not _is_number(horizon):
-            raise ConfigError(
-                f"experiment.horizon must be a number of steps or '<k> tp_max', got {horizon!r}"
-            )
-        every = exp.get("sample_every")
-        if every is not None and not (_is_number(every) and every > 0 and math.isfinite(every)):
-            raise ConfigError(
-                f"experiment.sample_every must be a number of steps > 0, got {every!r}"
-            )
-        seed = run_seed(exp.get("seed", 0), values, 0)
-        key = canonical_json(config["topology"])
-        if key not in graphs:
-            graphs[key] = build_graph(
-                config["topology"], rng=topology_rng(seed), base_dir=self.base_dir
-            )
-        build_simulation(config, seed, base_dir=self.base_dir, graph=graphs[key])
-
-    @staticmethod
-    def columns(config: dict[str, dict[str, Any]]) -> dict[str, Any]:
-        """Every parameter leaf of a resolved point, effective defaults included."""
-        cls = primitive_class(config["primitive"]["name"])
-        timing, given_options = split_params(config["params"])
-        params = timing.to_dict()
-        options = {**cls.options, **given_options}
-        exp = config["experiment"]
-        every = exp.get("sample_every")
-        if every is None:
-            every = max(1, params["tp_max"] // 10)
-        cols: dict[str, Any] = {"primitive": config["primitive"]["name"]}
-        cols.update(flatten({"params": {**params, **options}}))
-        cols.update(flatten({"topology": config["topology"]}))
-        cols.update(flatten({"channel": {**CHANNEL_KEYS, **config["channel"]}}))
-        cols["experiment.horizon"] = exp["horizon"]
-        cols["experiment.sample_every"] = every
-        cols["experiment.seed"] = exp.get("seed", 0)
-        cols["output.traces"] = bool(config["output"].get("traces", False))
-        return cols

@@ -117,11 +117,16 @@ class Aggregation(Locomotion):
                 for v in obj
             )
         if not ok:
-            raise ConfigError(f"primitive.object must be [x, y] or 'edge', got {obj!r}")
+            raise ConfigError(
+                f"primitive.object must be [x, y] or 'edge', got {obj!r}", key="params.object"
+            )
         positive_or_none("sense_range", self.opts["sense_range"])
         f = self.opts["aggregate_fraction"]
         if isinstance(f, bool) or not isinstance(f, int | float) or not 0 < f <= 1:
-            raise ConfigError(f"primitive.aggregate_fraction must be in (0, 1], got {f!r}")
+            raise ConfigError(
+                f"primitive.aggregate_fraction must be in (0, 1], got {f!r}",
+                key="params.aggregate_fraction",
+            )
 
     def begin(self, sim) -> None:
         super().begin(sim)
@@ -206,4 +211,7 @@ class AggregationObject(Aggregation):
     def validate(self) -> None:
         super().validate()
         if self.opts["object"] is None:
-            raise ConfigError("primitive.object must be [x, y] or 'edge' for aggregation_object")
+            raise ConfigError(
+                "primitive.object must be [x, y] or 'edge' for aggregation_object",
+                key="params.object",
+            )

@@ -154,19 +154,26 @@ def parse_parts(option: str, value: Any, *, timed: bool) -> list[Part]:
         Naming ``primitive.<option>[i]`` and the offending key.
     """
     if not isinstance(value, list | tuple) or not value:
-        raise ConfigError(f"primitive.{option} must be a non-empty list of tables, got {value!r}")
+        raise ConfigError(
+            f"primitive.{option} must be a non-empty list of tables, got {value!r}",
+            key=f"params.{option}",
+        )
     parts: list[Part] = []
     seen: dict[str, int] = {}
     for i, spec in enumerate(value):
         where = f"primitive.{option}[{i}]"
         if not isinstance(spec, Mapping):
-            raise ConfigError(f"{where} must be a table, got {spec!r}")
+            raise ConfigError(f"{where} must be a table, got {spec!r}", key=f"params.{option}")
         spec = dict(spec)
         name = spec.pop("primitive", None)
         if not isinstance(name, str):
-            raise ConfigError(f"{where}.primitive must name a primitive, got {name!r}")
+            raise ConfigError(
+                f"{where}.primitive must name a primitive, got {name!r}", key=f"params.{option}"
+            )
         if name in COMPOSITIONS and (timed or name == "interleaved"):
-            raise ConfigError(f"{where}.primitive: {name!r} cannot be nested here")
+            raise ConfigError(
+                f"{where}.primitive: {name!r} cannot be nested here", key=f"params.{option}"
+            )
         duration = spec.pop("duration", None)
         if timed:
             if (
@@ -175,32 +182,40 @@ def parse_parts(option: str, value: Any, *, timed: bool) -> list[Part]:
                 or not (duration > 0 and math.isfinite(duration))
             ):
                 raise ConfigError(
-                    f"{where}.duration must be a number of steps > 0, got {duration!r}"
+                    f"{where}.duration must be a number of steps > 0, got {duration!r}",
+                    key=f"params.{option}",
                 )
         elif duration is not None:
-            raise ConfigError(f"{where}.duration: layers run for the whole run; remove it")
+            raise ConfigError(
+                f"{where}.duration: layers run for the whole run; remove it", key=f"params.{option}"
+            )
         label = spec.pop("label", None)
         if timed and label is not None:
-            raise ConfigError(f"{where}.label is for layers only")
+            raise ConfigError(f"{where}.label is for layers only", key=f"params.{option}")
         timing = {k: spec.pop(k) for k in TIMING_KEYS if k in spec}
         try:
             Params(**timing)  # checks each given value
         except ConfigError as exc:
-            raise ConfigError(f"{where}: {exc}") from None
+            raise ConfigError(f"{where}: {exc}", key=f"params.{option}") from None
         try:
             proto = registry.get(name, **spec)
         except ConfigError as exc:
-            raise ConfigError(f"{where}: {exc}") from None
+            raise ConfigError(f"{where}: {exc}", key=f"params.{option}") from None
         if label is None:
             seen[name] = seen.get(name, 0) + 1
             label = name if seen[name] == 1 else f"{name}_{seen[name]}"
         elif not isinstance(label, str) or not label.isidentifier():
-            raise ConfigError(f"{where}.label must be a snake_case name, got {label!r}")
+            raise ConfigError(
+                f"{where}.label must be a snake_case name, got {label!r}", key=f"params.{option}"
+            )
         parts.append(Part(proto, timing, duration, label))
     if not timed:
         labels = [p.label for p in parts]
         if len(set(labels)) != len(labels):
-            raise ConfigError(f"primitive.{option}: layer labels must differ, got {labels}")
+            raise ConfigError(
+                f"primitive.{option}: layer labels must differ, got {labels}",
+                key=f"params.{option}",
+            )
     return parts
 
 
@@ -258,9 +273,16 @@ class Sequential(Primitive):
     def validate(self) -> None:
         self.parts = parse_parts("phases", self.opts["phases"], timed=True)
         if not isinstance(self.opts["loop"], bool):
-            raise ConfigError(f"primitive.loop must be true or false, got {self.opts['loop']!r}")
+            raise ConfigError(
+                f"primitive.loop must be true or false, got {self.opts['loop']!r}",
+                key="params.loop",
+            )
         self.needs_direction = any(p.proto.needs_direction for p in self.parts)
         self.mobile = any(p.proto.mobile for p in self.parts)
+
+    def check_params(self, params: Params) -> None:
+        for part in self.parts:
+            part.proto.check_params(part.params(params))
 
     def begin(self, sim: Simulation) -> None:
         self.sim = sim
@@ -348,6 +370,10 @@ class Interleaved(Primitive):
         self.parts = parse_parts("layers", self.opts["layers"], timed=False)
         self.needs_direction = any(p.proto.needs_direction for p in self.parts)
         self.mobile = any(p.proto.mobile for p in self.parts)
+
+    def check_params(self, params: Params) -> None:
+        for part in self.parts:
+            part.proto.check_params(part.params(params))
 
     def begin(self, sim: Simulation) -> None:
         self.sim = sim

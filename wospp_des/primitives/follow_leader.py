@@ -107,15 +107,21 @@ class FollowLeader(Locomotion):
         if h != "random" and (
             isinstance(h, bool) or not isinstance(h, int | float) or not math.isfinite(h)
         ):
-            raise ConfigError(f"primitive.heading must be radians or 'random', got {h!r}")
+            raise ConfigError(
+                f"primitive.heading must be radians or 'random', got {h!r}", key="params.heading"
+            )
         sp = self.opts["speed"]
         if sp is not None and (
             isinstance(sp, bool) or not isinstance(sp, int | float) or not 0 <= sp < math.inf
         ):
-            raise ConfigError(f"primitive.speed must be a finite number >= 0, got {sp!r}")
+            raise ConfigError(
+                f"primitive.speed must be a finite number >= 0, got {sp!r}", key="params.speed"
+            )
         st = self.opts["start"]
         if isinstance(st, bool) or not isinstance(st, int | float) or not 0 <= st < math.inf:
-            raise ConfigError(f"primitive.start must be a number of steps >= 0, got {st!r}")
+            raise ConfigError(
+                f"primitive.start must be a number of steps >= 0, got {st!r}", key="params.start"
+            )
         positive_or_none("follow_range", self.opts["follow_range"])
 
     def begin(self, sim) -> None:
@@ -141,7 +147,9 @@ class FollowLeader(Locomotion):
             self.fixed = None
         else:
             if choice not in labels:
-                raise ConfigError(f"primitive.leader: no agent {choice!r} in the topology")
+                raise ConfigError(
+                    f"primitive.leader: no agent {choice!r} in the topology", key="params.leader"
+                )
             self.fixed = labels.index(choice)
         self.leaders: set[int] = set()
         self.inherited = choice == "elect" and any(

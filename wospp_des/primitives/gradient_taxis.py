@@ -98,7 +98,8 @@ class GradientTaxis(Locomotion):
         super().validate()
         if self.opts["field"] not in FIELDS:
             raise ConfigError(
-                f"primitive.field must be one of {', '.join(FIELDS)}, got {self.opts['field']!r}"
+                f"primitive.field must be one of {', '.join(FIELDS)}, got {self.opts['field']!r}",
+                key="params.field",
             )
         opt = self.opts["optimum"]
         if not (
@@ -109,19 +110,24 @@ class GradientTaxis(Locomotion):
                 for v in opt
             )
         ):
-            raise ConfigError(f"primitive.optimum must be [x, y], got {opt!r}")
+            raise ConfigError(
+                f"primitive.optimum must be [x, y], got {opt!r}", key="params.optimum"
+            )
         positive_or_none("width", self.opts["width"])
         positive_or_none("reach", self.opts["reach"])
         if self.opts["width"] is None or self.opts["reach"] is None:
-            raise ConfigError("primitive.width and primitive.reach must be numbers > 0")
+            raise ConfigError(
+                "primitive.width and primitive.reach must be numbers > 0", key="params.width"
+            )
         if self.opts["relay_timer"] not in ("field", "tp_max"):
             raise ConfigError(
                 "primitive.relay_timer must be 'field' or 'tp_max', "
-                f"got {self.opts['relay_timer']!r}"
+                f"got {self.opts['relay_timer']!r}",
+                key="params.relay_timer",
             )
         j = self.opts["jitter"]
         if isinstance(j, bool) or not isinstance(j, int | float) or not 0 <= j < 1:
-            raise ConfigError(f"primitive.jitter must be in [0, 1), got {j!r}")
+            raise ConfigError(f"primitive.jitter must be in [0, 1), got {j!r}", key="params.jitter")
 
     def begin(self, sim) -> None:
         super().begin(sim)

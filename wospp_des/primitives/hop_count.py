@@ -91,7 +91,10 @@ class HopCount(Primitive):
     def validate(self) -> None:
         lim = self.opts["limit"]
         if lim is not None and (not isinstance(lim, int) or isinstance(lim, bool) or lim < 1):
-            raise ConfigError(f"primitive.limit must be an integer >= 1 or absent, got {lim!r}")
+            raise ConfigError(
+                f"primitive.limit must be an integer >= 1 or absent, got {lim!r}",
+                key="params.limit",
+            )
 
     def begin(self, sim: Simulation) -> None:
         src = self.opts["source"]
@@ -99,7 +102,9 @@ class HopCount(Primitive):
         if src is not None:
             labels = list(sim.graph.nodes)
             if src not in labels:
-                raise ConfigError(f"primitive.source: {src!r} is not a node of the topology")
+                raise ConfigError(
+                    f"primitive.source: {src!r} is not a node of the topology", key="params.source"
+                )
             self._source = labels.index(src)
         self._truth_key: tuple | None = None
         self._truth: dict = {}

@@ -84,11 +84,15 @@ class LocalizeObject(DirectionPrimitive):
                 and all(isinstance(v, int | float) and not isinstance(v, bool) for v in obj)
             )
             if not ok:
-                raise ConfigError(f"primitive.object must be [x, y] numbers, got {obj!r}")
+                raise ConfigError(
+                    f"primitive.object must be [x, y] numbers, got {obj!r}", key="params.object"
+                )
         for key in ("object_offset", "sense_radius"):
             v = self.opts[key]
             if not isinstance(v, int | float) or isinstance(v, bool) or not v >= 0:
-                raise ConfigError(f"primitive.{key} must be a number >= 0, got {v!r}")
+                raise ConfigError(
+                    f"primitive.{key} must be a number >= 0, got {v!r}", key=f"params.{key}"
+                )
 
     def begin(self, sim: Simulation) -> None:
         super().begin(sim)

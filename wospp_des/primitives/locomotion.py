@@ -52,7 +52,9 @@ def positive_or_none(name: str, value: Any) -> None:
         or not isinstance(value, int | float)
         or not (value > 0 and math.isfinite(value))
     ):
-        raise ConfigError(f"primitive.{name} must be a finite number > 0, got {value!r}")
+        raise ConfigError(
+            f"primitive.{name} must be a finite number > 0, got {value!r}", key=f"params.{name}"
+        )
 
 
 def positions(sim: Simulation, alive_only: bool = True) -> tuple[np.ndarray, np.ndarray]:
@@ -100,7 +102,8 @@ class Locomotion(Primitive):
         positive_or_none("perception_range", self.opts["perception_range"])
         if self.opts["move_at"] not in ("broadcast", "relay"):
             raise ConfigError(
-                f"primitive.move_at must be 'broadcast' or 'relay', got {self.opts['move_at']!r}"
+                f"primitive.move_at must be 'broadcast' or 'relay', got {self.opts['move_at']!r}",
+                key="params.move_at",
             )
 
     def begin(self, sim: Simulation) -> None:

@@ -114,19 +114,29 @@ class Periphery(Primitive):
         o = self.opts
         b = o["bins"]
         if not isinstance(b, int) or isinstance(b, bool) or b < 2 or b % 2:
-            raise ConfigError(f"primitive.bins must be an even integer >= 2, got {b!r}")
+            raise ConfigError(
+                f"primitive.bins must be an even integer >= 2, got {b!r}", key="params.bins"
+            )
         if o["orientation"] not in ("fixed", "random"):
             raise ConfigError(
-                f"primitive.orientation must be 'fixed' or 'random', got {o['orientation']!r}"
+                f"primitive.orientation must be 'fixed' or 'random', got {o['orientation']!r}",
+                key="params.orientation",
             )
         if o["truth"] not in ("hull", "empty_disc"):
-            raise ConfigError(f"primitive.truth must be 'hull' or 'empty_disc', got {o['truth']!r}")
+            raise ConfigError(
+                f"primitive.truth must be 'hull' or 'empty_disc', got {o['truth']!r}",
+                key="params.truth",
+            )
         for key in ("bin_offset", "truth_depth", "truth_alpha"):
             v = o[key]
             if not isinstance(v, int | float) or isinstance(v, bool) or not math.isfinite(v):
-                raise ConfigError(f"primitive.{key} must be a finite number, got {v!r}")
+                raise ConfigError(
+                    f"primitive.{key} must be a finite number, got {v!r}", key=f"params.{key}"
+                )
         if o["truth_depth"] < 0 or o["truth_alpha"] <= 0:
-            raise ConfigError("primitive.truth_depth must be >= 0 and truth_alpha > 0")
+            raise ConfigError(
+                "primitive.truth_depth must be >= 0 and truth_alpha > 0", key="params.truth_depth"
+            )
 
     def begin(self, sim: Simulation) -> None:
         self._key = sim.keys.primitive

@@ -42,6 +42,7 @@ from typing import Any
 
 import numpy as np
 
+from wospp_des.engine.params import Params
 from wospp_des.engine.primitive import Primitive
 from wospp_des.errors import ConfigError
 from wospp_des.primitives.size_correction import (
@@ -163,28 +164,42 @@ class SizeEstimation(Primitive):
     def validate(self) -> None:
         w = self.opts["window"]
         if w is not None and (not isinstance(w, int) or isinstance(w, bool) or w < 1):
-            raise ConfigError(f"primitive.window must be an integer >= 1 or absent, got {w!r}")
+            raise ConfigError(
+                f"primitive.window must be an integer >= 1 or absent, got {w!r}",
+                key="params.window",
+            )
         if not isinstance(self.opts["correct"], bool):
             raise ConfigError(
-                f"primitive.correct must be true or false, got {self.opts['correct']!r}"
+                f"primitive.correct must be true or false, got {self.opts['correct']!r}",
+                key="params.correct",
             )
         m = self.opts["quiet_margin"]
         if isinstance(m, bool) or not isinstance(m, int | float) or not m >= 0:
-            raise ConfigError(f"primitive.quiet_margin must be a number >= 0, got {m!r}")
+            raise ConfigError(
+                f"primitive.quiet_margin must be a number >= 0, got {m!r}",
+                key="params.quiet_margin",
+            )
         k = self.opts["min_quiet"]
         if isinstance(k, bool) or not isinstance(k, int) or k < 1:
-            raise ConfigError(f"primitive.min_quiet must be an integer >= 1, got {k!r}")
+            raise ConfigError(
+                f"primitive.min_quiet must be an integer >= 1, got {k!r}", key="params.min_quiet"
+            )
+
+    def check_params(self, params: Params) -> None:
+        threshold = float(params.t_activate + params.t_ref + self.opts["quiet_margin"])
+        if self.opts["correct"] and threshold >= params.tp_max - 1:
+            raise ConfigError(
+                f"primitive.correct needs tp_max > t_activate + t_ref + quiet_margin + 1 = "
+                f"{threshold + 1:g}, got tp_max = {params.tp_max}",
+                key="params.correct",
+            )
 
     def begin(self, sim) -> None:
         p = sim.params
         self._correct = bool(self.opts["correct"])
         self._threshold = float(p.t_activate + p.t_ref + self.opts["quiet_margin"])
         self._discrete = _whole_steps(sim, self._threshold)
-        if self._correct and self._threshold >= p.tp_max - 1:
-            raise ConfigError(
-                f"primitive.correct needs tp_max > t_activate + t_ref + quiet_margin + 1 = "
-                f"{self._threshold + 1:g}, got tp_max = {p.tp_max}"
-            )
+        self.check_params(p)
 
     def setup(self, agent) -> None:
         agent.mem = (CorrectedSizeState if self._correct else SizeState)(self.opts["window"])

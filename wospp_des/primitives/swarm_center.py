@@ -193,7 +193,8 @@ class SwarmCenter(DirectionPrimitive):
     def validate(self) -> None:
         if not isinstance(self.opts["per_cycle"], bool):
             raise ConfigError(
-                f"primitive.per_cycle must be true or false, got {self.opts['per_cycle']!r}"
+                f"primitive.per_cycle must be true or false, got {self.opts['per_cycle']!r}",
+                key="params.per_cycle",
             )
 
     def setup(self, agent: Agent) -> None:

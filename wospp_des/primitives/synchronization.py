@@ -39,7 +39,9 @@ class Synchronization(Primitive):
     def validate(self) -> None:
         th = self.opts["threshold"]
         if th is not None and not (isinstance(th, int | float) and 0 < th <= 2 * math.pi):
-            raise ConfigError(f"primitive.threshold must be in (0, 2*pi], got {th!r}")
+            raise ConfigError(
+                f"primitive.threshold must be in (0, 2*pi], got {th!r}", key="params.threshold"
+            )
 
     def begin(self, sim) -> None:
         th = self.opts["threshold"]

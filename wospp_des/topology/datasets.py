@@ -223,12 +223,15 @@ def _m3_site(
 ) -> nx.DiGraph:
     if missing_positions not in ("drop", "keep"):
         raise TopologyError(
-            f"topology.missing_positions must be 'drop' or 'keep', got {missing_positions!r}"
+            f"topology.missing_positions must be 'drop' or 'keep', got {missing_positions!r}",
+            key="topology.missing_positions",
         )
     if min_rssi is not None and (
         isinstance(min_rssi, bool) or not isinstance(min_rssi, int | float)
     ):
-        raise TopologyError(f"topology.min_rssi must be a number (dBm), got {min_rssi!r}")
+        raise TopologyError(
+            f"topology.min_rssi must be a number (dBm), got {min_rssi!r}", key="topology.min_rssi"
+        )
     hostnames, placed = _read_m3_nodes(name, eui_file)
     with _data_file(name, "pdr_links.csv") as links:
         g = read_link_table(links, threshold=threshold, prob_column=prob_column, clip=True)
@@ -260,7 +263,9 @@ def _check_channel(channel: int | None) -> str:
     if channel is None:
         return "pdr_mean"
     if isinstance(channel, bool) or not isinstance(channel, int) or not 11 <= channel <= 26:
-        raise TopologyError(f"topology.channel must be an integer 11..26, got {channel!r}")
+        raise TopologyError(
+            f"topology.channel must be an integer 11..26, got {channel!r}", key="topology.channel"
+        )
     return f"pdr_ch{channel}"
 
 
@@ -356,7 +361,9 @@ def _positions_site(name: str, r: float | None, use_z: bool, title: str) -> nx.G
     if r is None:
         r = POSITION_RANGES[name]
     if isinstance(r, bool) or not isinstance(r, int | float) or not r > 0:
-        raise TopologyError(f"topology.r must be a positive number (metres), got {r!r}")
+        raise TopologyError(
+            f"topology.r must be a positive number (metres), got {r!r}", key="topology.r"
+        )
     with _data_file(name, _POSITION_FILES[name]) as path:
         ids, coords, _ = read_positions(path)
     g = geometric_with_ids(ids, coords, float(r), use_z=use_z)

@@ -31,7 +31,10 @@ __all__ = [
 def _check_count(name: str, value: object, minimum: int = 1) -> int:
     """Return ``value`` as an int, or raise naming ``topology.<name>``."""
     if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
-        raise TopologyError(f"topology.{name} must be an integer >= {minimum}, got {value!r}")
+        raise TopologyError(
+            f"topology.{name} must be an integer >= {minimum}, got {value!r}",
+            key=f"topology.{name}",
+        )
     return int(value)
 
 
@@ -43,7 +46,9 @@ def _check_positive(name: str, value: object, *, allow_zero: bool = False) -> fl
         ok = math.isfinite(value) and (value > 0 or (allow_zero and value == 0))
     if not ok:
         what = "a non-negative" if allow_zero else "a positive"
-        raise TopologyError(f"topology.{name} must be {what} number, got {value!r}")
+        raise TopologyError(
+            f"topology.{name} must be {what} number, got {value!r}", key=f"topology.{name}"
+        )
     return float(value)  # type: ignore[arg-type]
 
 
@@ -227,7 +232,8 @@ def random_geometric(
     if len(given) != 1:
         raise TopologyError(
             "random_geometric: give exactly one of topology.side, topology.density, "
-            f"topology.mean_degree (got {sorted(given) or 'none'})"
+            f"topology.mean_degree (got {sorted(given) or 'none'})",
+            key="topology.side",
         )
     key, value = next(iter(given.items()))
     value = _check_positive(key, value)
@@ -378,7 +384,8 @@ def two_clusters(
     r = _check_positive("r", r)
     if require not in (None, "joined", "split"):
         raise TopologyError(
-            f"topology.require must be 'joined', 'split' or absent, got {require!r}"
+            f"topology.require must be 'joined', 'split' or absent, got {require!r}",
+            key="topology.require",
         )
     if require == "split" and distance <= r:
         raise TopologyError(

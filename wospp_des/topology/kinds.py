@@ -5,13 +5,16 @@ from __future__ import annotations
 import difflib
 import inspect
 import os
-from collections.abc import Callable, Mapping
+import types
+import typing
+from collections.abc import Callable, Mapping, Sequence
+from functools import cache
 from pathlib import Path
 
 import networkx as nx
 import numpy as np
 
-from wospp_des.errors import ConfigError, TopologyError
+from wospp_des.errors import TopologyError
 from wospp_des.topology.datasets import DATASETS
 from wospp_des.topology.generators import (
     grid,
@@ -28,13 +31,15 @@ from wospp_des.topology.io import (
     read_link_table,
     read_positions_csv,
 )
-from wospp_des.topology.validate import validate_graph
+from wospp_des.topology.validate import check_on_disconnected, validate_graph
 
 __all__ = [
     "COMMON_KEYS",
     "FILE_KINDS",
+    "GENERATOR_KINDS",
     "KINDS",
     "build_topology",
+    "check_spec",
     "kind_parameters",
     "parse_source",
 ]
@@ -60,6 +65,10 @@ KINDS: Mapping[str, Callable[..., nx.Graph]] = {
 
 #: Kinds read from a file (their spec needs ``path``).
 FILE_KINDS = ("graphml", "gml", "edgelist", "positions_csv", "link_table")
+
+#: Kinds drawn by a generator (neither a file nor a shipped dataset): their graphs can be
+#: large and random, so config validation checks their specs without building them.
+GENERATOR_KINDS = tuple(k for k in KINDS if k not in FILE_KINDS and k not in DATASETS)
 
 #: Keys every spec may have besides the kind's own parameters: ``kind``;
 #: ``on_disconnected`` (``"fail"`` (default), ``"largest"`` or ``"keep"``); ``seed``
@@ -98,6 +107,119 @@ def kind_parameters(kind: str) -> tuple[dict[str, object], list[str]]:
     return optional, required
 
 
+@cache
+def _annotations(kind: str) -> dict[str, object]:
+    """Parameter name -> evaluated type annotation of a kind's function."""
+    sig = inspect.signature(KINDS[kind], eval_str=True)
+    return {name: p.annotation for name, p in sig.parameters.items()}
+
+
+def _matches(value: object, hint: object) -> bool | None:
+    """Whether ``value`` fits the annotation ``hint`` (``None``: the hint says nothing)."""
+    if hint is int:
+        return isinstance(value, int | np.integer) and not isinstance(value, bool)
+    if hint is float:
+        return isinstance(value, int | float | np.integer | np.floating) and not isinstance(
+            value, bool
+        )
+    if hint is bool:
+        return isinstance(value, bool | np.bool_)
+    if hint is str:
+        return isinstance(value, str)
+    if hint is type(None):
+        return value is None
+    origin = typing.get_origin(hint)
+    if origin is types.UnionType or origin is typing.Union:
+        fits = [_matches(value, h) for h in typing.get_args(hint)]
+        return None if None in fits and not any(fits) else any(fits)
+    if origin is os.PathLike or hint is os.PathLike:
+        return isinstance(value, os.PathLike)
+    if origin in (Sequence, list, tuple):
+        return isinstance(value, list | tuple)
+    if origin is Mapping:
+        return isinstance(value, Mapping)
+    return None
+
+
+_HINT_WORDS = {int: "an integer", float: "a number", bool: "true or false", str: "a string"}
+
+
+def _describe(hint: object) -> list[str]:
+    if hint in _HINT_WORDS:
+        return [_HINT_WORDS[hint]]
+    origin = typing.get_origin(hint)
+    if origin is types.UnionType or origin is typing.Union:
+        return [w for h in typing.get_args(hint) for w in _describe(h)]
+    if origin is os.PathLike or hint is os.PathLike:
+        return ["a file path"]
+    if origin in (Sequence, list, tuple):
+        return ["a list"]
+    if origin is Mapping:
+        return ["a table"]
+    return []
+
+
+def check_spec(spec: Mapping[str, object]) -> str:
+    """Check a ``[topology]`` table without building its graph; return its kind.
+
+    Checks what the spec says on its face: the kind, that every key is a parameter of
+    the kind or one of :data:`COMMON_KEYS`, that the required parameters are given,
+    ``seed`` and ``on_disconnected``, and the type of every parameter against the
+    annotation of the kind's function (an ``int`` parameter takes an integer, a
+    ``float`` one any number, ...). Value ranges, files and the graph itself are
+    checked by :func:`build_topology`, which calls this first.
+
+    Raises
+    ------
+    TopologyError
+        Naming ``topology.<key>`` (also as the error's ``key``).
+    """
+    if not isinstance(spec, Mapping):
+        raise TopologyError(
+            f"topology must be a table of keys, got {type(spec).__name__}", key="topology"
+        )
+    if "kind" not in spec:
+        raise TopologyError(
+            f"topology.kind is missing (one of: {', '.join(KINDS)})", key="topology.kind"
+        )
+    kind = spec["kind"]
+    if not isinstance(kind, str) or kind not in KINDS:
+        hint = _suggest(kind, list(KINDS)) if isinstance(kind, str) else ""
+        raise TopologyError(
+            f"topology.kind: unknown kind {kind!r}{hint} (known: {', '.join(KINDS)})",
+            key="topology.kind",
+        )
+    optional, required = kind_parameters(kind)
+    allowed = [*required, *optional, *COMMON_KEYS]
+    for key in spec:
+        if key not in allowed:
+            raise TopologyError(
+                f"topology.{key}: unknown parameter for kind {kind!r}{_suggest(str(key), allowed)} "
+                f"(parameters: {', '.join(k for k in allowed if k != 'kind')})",
+                key=f"topology.{key}",
+            )
+    for key in required:
+        if key not in spec:
+            raise TopologyError(
+                f"topology.{key} is required for kind {kind!r}", key=f"topology.{key}"
+            )
+    if "seed" in spec:
+        seed = spec["seed"]
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise TopologyError(
+                f"topology.seed must be a non-negative integer, got {seed!r}", key="topology.seed"
+            )
+    if "path" not in spec:  # a file's spec is checked with the file's name as source
+        check_on_disconnected(spec.get("on_disconnected", "fail"), f"topology (kind {kind!r})")
+    hints = _annotations(kind)
+    for key, value in spec.items():
+        if key in (*COMMON_KEYS, *_PATH_PARAMS) or _matches(value, hints.get(key)) is not False:
+            continue
+        words = " or ".join(dict.fromkeys(_describe(hints[key])))
+        raise TopologyError(f"topology.{key} must be {words}, got {value!r}", key=f"topology.{key}")
+    return kind
+
+
 def _suggest(word: str, choices: list[str]) -> str:
     close = difflib.get_close_matches(word, choices, n=1, cutoff=0.6)
     return f"; did you mean {close[0]!r}?" if close else ""
@@ -105,12 +227,14 @@ def _suggest(word: str, choices: list[str]) -> str:
 
 def _resolve(value: object, key: str, base_dir: Path | None) -> Path:
     if not isinstance(value, str | os.PathLike) or not str(value):
-        raise TopologyError(f"topology.{key} must be a file path, got {value!r}")
+        raise TopologyError(
+            f"topology.{key} must be a file path, got {value!r}", key=f"topology.{key}"
+        )
     path = Path(value).expanduser()
     if not path.is_absolute() and base_dir is not None:
         path = Path(base_dir) / path
     if not path.is_file():
-        raise TopologyError(f"topology.{key}: file not found: {path}")
+        raise TopologyError(f"topology.{key}: file not found: {path}", key=f"topology.{key}")
     return path
 
 
@@ -153,33 +277,9 @@ def build_topology(
         Unknown kind or key (naming ``topology.<key>`` with a suggestion), missing
         parameter, bad value, or invalid graph.
     """
-    if not isinstance(spec, Mapping):
-        raise TopologyError(f"topology must be a table of keys, got {type(spec).__name__}")
-    if "kind" not in spec:
-        raise TopologyError(f"topology.kind is missing (one of: {', '.join(KINDS)})")
-    kind = spec["kind"]
-    if not isinstance(kind, str) or kind not in KINDS:
-        hint = _suggest(kind, list(KINDS)) if isinstance(kind, str) else ""
-        raise TopologyError(
-            f"topology.kind: unknown kind {kind!r}{hint} (known: {', '.join(KINDS)})"
-        )
-    optional, required = kind_parameters(kind)
-    allowed = [*required, *optional, *COMMON_KEYS]
-    for key in spec:
-        if key not in allowed:
-            raise TopologyError(
-                f"topology.{key}: unknown parameter for kind {kind!r}{_suggest(str(key), allowed)} "
-                f"(parameters: {', '.join(k for k in allowed if k != 'kind')})"
-            )
-    for key in required:
-        if key not in spec:
-            raise TopologyError(f"topology.{key} is required for kind {kind!r}")
-    on_disconnected = spec.get("on_disconnected", "fail")
+    kind = check_spec(spec)
     if "seed" in spec:
-        seed = spec["seed"]
-        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            raise TopologyError(f"topology.seed must be a non-negative integer, got {seed!r}")
-        rng = np.random.default_rng(seed)
+        rng = np.random.default_rng(spec["seed"])
     params = {k: v for k, v in spec.items() if k not in COMMON_KEYS}
     for key in _PATH_PARAMS:
         if key in params and isinstance(params[key], str | os.PathLike):
@@ -187,14 +287,9 @@ def build_topology(
     func = KINDS[kind]
     if "rng" in inspect.signature(func).parameters:
         params["rng"] = rng
-    try:
-        g = func(**params)
-    except ConfigError:
-        raise
-    except TypeError as exc:
-        raise TopologyError(f"topology (kind {kind!r}): bad parameter: {exc}") from None
+    g = func(**params)
     source = str(params["path"]) if "path" in params else f"topology (kind {kind!r})"
-    g = validate_graph(g, on_disconnected=str(on_disconnected), source=source)
+    g = validate_graph(g, on_disconnected=spec.get("on_disconnected", "fail"), source=source)
     g.graph["kind"] = kind
     return g
 

@@ -189,7 +189,9 @@ def read_positions_csv(
     """
     source = str(path)
     if isinstance(r, bool) or not isinstance(r, int | float) or not r > 0 or not math.isfinite(r):
-        raise TopologyError(f"topology.r must be a positive number, got {r!r}", source=source)
+        raise TopologyError(
+            f"topology.r must be a positive number, got {r!r}", source=source, key="topology.r"
+        )
     ids, coords, _ = read_positions(path, delimiter=delimiter)
     g = geometric_with_ids(ids, coords, float(r), use_z=use_z)
     g.graph["name"] = f"{Path(source).stem} (r={r:g})"
@@ -272,10 +274,14 @@ def read_link_table(
         or not (0.0 <= threshold <= 1.0)
     ):
         raise TopologyError(
-            f"topology.threshold must be a number in [0, 1], got {threshold!r}", source=source
+            f"topology.threshold must be a number in [0, 1], got {threshold!r}",
+            source=source,
+            key="topology.threshold",
         )
     if unplaced not in ("fail", "drop"):
-        raise TopologyError(f"topology.unplaced must be 'fail' or 'drop', got {unplaced!r}")
+        raise TopologyError(
+            f"topology.unplaced must be 'fail' or 'drop', got {unplaced!r}", key="topology.unplaced"
+        )
     isrc, idst, iprob, is_loss = 0, 1, 2, False
     extra: list[tuple[int, str]] = []
     skipped: list[int] = []

@@ -10,7 +10,7 @@ import numpy as np
 
 from wospp_des.errors import TopologyError
 
-__all__ = ["ON_DISCONNECTED", "components", "parse_pos", "validate_graph"]
+__all__ = ["ON_DISCONNECTED", "check_on_disconnected", "components", "parse_pos", "validate_graph"]
 
 #: Accepted values of ``on_disconnected``.
 ON_DISCONNECTED = ("fail", "largest", "keep")
@@ -88,6 +88,16 @@ def _listing(items: Iterable[object]) -> str:
     return shown + (f", ... ({len(items)} in all)" if len(items) > _MAX_LISTED else "")
 
 
+def check_on_disconnected(value: object, source: str | None = None) -> None:
+    """Raise a :class:`TopologyError` unless ``value`` is one of :data:`ON_DISCONNECTED`."""
+    if not isinstance(value, str) or value not in ON_DISCONNECTED:
+        raise TopologyError(
+            f"topology.on_disconnected must be one of {', '.join(ON_DISCONNECTED)}, got {value!r}",
+            source=source,
+            key="topology.on_disconnected",
+        )
+
+
 def validate_graph(
     g: nx.Graph,
     *,
@@ -127,12 +137,7 @@ def validate_graph(
     TopologyError
         On any violation.
     """
-    if on_disconnected not in ON_DISCONNECTED:
-        raise TopologyError(
-            f"topology.on_disconnected must be one of {', '.join(ON_DISCONNECTED)}, "
-            f"got {on_disconnected!r}",
-            source=source,
-        )
+    check_on_disconnected(on_disconnected, source)
     if not isinstance(g, nx.Graph):
         raise TopologyError(f"expected a networkx graph, got {type(g).__name__}", source=source)
     if g.is_multigraph():
@@ -191,6 +196,7 @@ def validate_graph(
             f"(nodes outside the largest: {_listing(small)}); set "
             "topology.on_disconnected = 'largest' to keep the largest one, or 'keep'",
             source=source,
+            key="topology.on_disconnected",
         )
     keep = comps[0]
     h = g.subgraph([v for v in g.nodes if v in keep]).copy()

@@ -1,0 +1,153 @@
+"""The checks of one sweep point: its data, without building its simulation.
+
+:class:`PointChecker` checks the resolved sections of one point (as
+:attr:`wospp_des.experiment.spec.RunSpec.config`) with the engine's value objects --
+:class:`~wospp_des.engine.params.Params`, :class:`~wospp_des.engine.channel.ChannelSpec`,
+the primitive's class with the point's options,
+:meth:`~wospp_des.engine.faults.Faults.from_dict` and
+:func:`~wospp_des.engine.simulation.parse_horizon` -- which check themselves, and the
+topology spec against its kind (:func:`~wospp_des.topology.kinds.check_spec`). Every
+error is a :class:`~wospp_des.errors.ConfigError` whose ``key`` is the offending dotted
+key, from which :mod:`wospp_des.experiment.validate` finds its line.
+:func:`columns` gives a point's ``runs`` columns.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import networkx as nx
+
+from wospp_des.engine.channel import ChannelSpec
+from wospp_des.engine.faults import Faults
+from wospp_des.engine.primitive import Primitive, did_you_mean
+from wospp_des.engine.rng import topology_rng
+from wospp_des.engine.simulation import check_graph, parse_horizon
+from wospp_des.errors import ConfigError
+from wospp_des.experiment.build import PARAM_FIELDS, primitive_class, split_params
+from wospp_des.experiment.sweep import canonical_json, flatten
+from wospp_des.topology.kinds import GENERATOR_KINDS, build_topology, check_spec
+
+__all__ = ["CHANNEL_KEYS", "PointChecker", "columns"]
+
+#: Keys of ``[channel]`` and their defaults.
+CHANNEL_KEYS: Mapping[str, Any] = {
+    f.name: f.default for f in dataclasses.fields(ChannelSpec) if f.init
+}
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+class PointChecker:
+    """Checks the points of one config (topology files are parsed once for all of them).
+
+    Parameters
+    ----------
+    base_dir
+        Folder relative topology paths are resolved against.
+    """
+
+    def __init__(self, base_dir: Path | None) -> None:
+        self.base_dir = base_dir
+        #: Topologies read from files or datasets, by canonical spec.
+        self.graphs: dict[str, nx.Graph] = {}
+
+    def check(self, config: Mapping[str, Mapping[str, Any]]) -> None:
+        """Check one resolved point (sections as :attr:`RunSpec.config`); raise if invalid."""
+        # Required keys may come from the sweep, so they are checked per point.
+        if "name" not in config["primitive"]:
+            raise ConfigError(
+                "primitive.name is missing (for instance 'synchronization')", key="primitive.name"
+            )
+        if "kind" not in config["topology"]:
+            raise ConfigError(
+                "topology.kind is missing (for instance 'random_disc')", key="topology.kind"
+            )
+        if "horizon" not in config["experiment"]:
+            raise ConfigError(
+                "experiment.horizon is missing: a number of steps or '<k> tp_max'",
+                key="experiment.horizon",
+            )
+        prim = config["primitive"].get("name")
+        cls = primitive_class(prim)
+        allowed = (*PARAM_FIELDS, *cls.options)
+        for key in config["params"]:
+            if key not in allowed:
+                raise ConfigError(
+                    f"params.{key}: unknown key{did_you_mean(key, allowed)}; [params] holds "
+                    f"{', '.join(PARAM_FIELDS)} and the options of primitive {prim!r}"
+                    + (f" ({', '.join(cls.options)})" if cls.options else " (none)"),
+                    key=f"params.{key}",
+                )
+        for key in config["channel"]:
+            if key not in CHANNEL_KEYS:
+                raise ConfigError(
+                    f"channel.{key}: unknown key{did_you_mean(key, tuple(CHANNEL_KEYS))}",
+                    key=f"channel.{key}",
+                )
+        exp = config["experiment"]
+        horizon = exp["horizon"]
+        if not isinstance(horizon, str) and not _is_number(horizon):
+            raise ConfigError(
+                f"experiment.horizon must be a number of steps or '<k> tp_max', got {horizon!r}",
+                key="experiment.horizon",
+            )
+        every = exp.get("sample_every")
+        if every is not None and not (_is_number(every) and every > 0 and math.isfinite(every)):
+            raise ConfigError(
+                f"experiment.sample_every must be a number of steps > 0, got {every!r}",
+                key="experiment.sample_every",
+            )
+        graph = self.topology(config["topology"])
+        params, options = split_params(config["params"])
+        ChannelSpec(**config["channel"])
+        parse_horizon(horizon, params.tp_max)
+        proto: Primitive = cls(**options)
+        proto.check_params(params)
+        if graph is not None:
+            check_graph(graph, proto)
+        if config.get("faults"):
+            Faults.from_dict(config["faults"])
+
+    def topology(self, spec: Mapping[str, Any]) -> nx.Graph | None:
+        """Check a point's ``[topology]``; the graph if it is read from a file, else None.
+
+        A generator's spec is checked against its kind without drawing the graph (that
+        happens when a run is built: its size can be millions of agents). Files and
+        shipped datasets are parsed and validated, once per distinct spec; they take
+        no randomness, so the graph is the one every run will get.
+        """
+        kind = check_spec(spec)
+        if kind in GENERATOR_KINDS:
+            return None
+        key = canonical_json(spec)
+        if key not in self.graphs:
+            self.graphs[key] = build_topology(spec, rng=topology_rng(0), base_dir=self.base_dir)
+        return self.graphs[key]
+
+
+def columns(config: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
+    """Every parameter leaf of a resolved point, effective defaults included."""
+    cls = primitive_class(config["primitive"]["name"])
+    timing, given_options = split_params(config["params"])
+    params = timing.to_dict()
+    options = {**cls.options, **given_options}
+    exp = config["experiment"]
+    every = exp.get("sample_every")
+    if every is None:
+        every = max(1, params["tp_max"] // 10)
+    cols: dict[str, Any] = {"primitive": config["primitive"]["name"]}
+    cols.update(flatten({"params": {**params, **options}}))
+    cols.update(flatten({"topology": config["topology"]}))
+    cols.update(flatten({"channel": {**CHANNEL_KEYS, **config["channel"]}}))
+    cols["experiment.horizon"] = exp["horizon"]
+    cols["experiment.sample_every"] = every
+    cols["experiment.seed"] = exp.get("seed", 0)
+    cols["output.traces"] = bool(config["output"].get("traces", False))
+    return cols
