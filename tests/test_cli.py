@@ -212,6 +212,29 @@ def test_internal_errors_exit_1_without_traceback(tmp_path, monkeypatch, capsys)
     assert "Traceback" in capsys.readouterr().err
 
 
+def test_internal_type_error_exits_1_not_2(tmp_path, monkeypatch, capsys):
+    from wospp_des.primitives.leader_election import LeaderElection
+
+    def broken(self):
+        raise TypeError("a bug, not the user's input")
+
+    monkeypatch.setattr(LeaderElection, "validate", broken)
+    config = write(tmp_path, SINGLE, "a.toml")
+    assert main(["run", str(config), "--dry-run"]) == 1
+    assert "internal error: TypeError: a bug" in capsys.readouterr().err
+
+
+def test_missing_topology_file_fails_the_dry_run(tmp_path, capsys):
+    text = SINGLE.replace(
+        'kind = "random_disc"\nn = 10\nradius = 1.5', 'kind = "graphml"\npath = "gone.graphml"'
+    )
+    config = write(tmp_path, text, "a.toml")
+    assert main(["run", str(config), "--dry-run"]) == 2
+    err = capsys.readouterr().err
+    line = next(i for i, s in enumerate(text.splitlines(), 1) if "gone.graphml" in s)
+    assert f"a.toml:{line}: topology.path: file not found" in err and "gone.graphml" in err
+
+
 def test_extension_verbs_are_wired_in(capsys):
     assert main(["run", "--help"]) == 0
     for module, verb in (

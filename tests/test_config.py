@@ -271,6 +271,119 @@ def test_unknown_option_of_swept_primitive(tmp_path):
     assert "params.threshold: unknown key" in msg and "size_estimation" in msg
 
 
+def test_line_comes_from_the_error_key_in_a_sweep_point(tmp_path):
+    # The second point's value is bad: the line is that point's, found from the key the
+    # error carries ("channel.p_loss"), not from the text of the message.
+    text = BASE + (
+        '\n[sweep]\npoints = [\n  { "channel.p_loss" = 0.1 },\n  { "channel.p_loss" = 2.5 },\n]\n'
+    )
+    msg = error_of(tmp_path, text)
+    assert f"exp.toml:{line_of(text, '2.5')}: channel.p_loss must be a probability" in msg
+    assert "(in sweep point channel.p_loss = 2.5)" in msg
+
+
+def test_line_of_a_primitive_option_is_its_params_line(tmp_path):
+    # The message says primitive.threshold, the key is params.threshold: its line is found.
+    text = BASE.replace("t_ref = 5", "t_ref = 5\nthreshold = 10.0")
+    msg = error_of(tmp_path, text)
+    assert f"exp.toml:{line_of(text, 'threshold = 10.0')}: primitive.threshold" in msg
+
+
+def test_line_of_a_faults_key(tmp_path):
+    text = BASE + "\n[faults]\nfail_rate = 2.0\n"
+    msg = error_of(tmp_path, text)
+    assert f"exp.toml:{line_of(text, 'fail_rate')}: faults.fail_rate must be a probability" in msg
+
+
+def test_faults_selector_must_be_a_table(tmp_path):
+    text = BASE + "\n[faults]\nabsent = 5\n"
+    msg = error_of(tmp_path, text)
+    assert f"exp.toml:{line_of(text, 'absent')}: faults.absent must be a table" in msg
+    text = BASE + "\n[faults]\nabsent = { agents = [[1, 2]] }\n"
+    msg = error_of(tmp_path, text)
+    assert (
+        f"exp.toml:{line_of(text, 'absent')}: faults.absent.agents must be a list of node ids"
+        in msg
+    )
+
+
+def test_wrong_type_of_topology_parameter(tmp_path):
+    text = BASE.replace("n = 8", 'n = "eight"')
+    msg = error_of(tmp_path, text)
+    assert f"exp.toml:{line_of(text, 'eight')}: topology.n must be an integer" in msg
+
+
+def test_option_clashing_with_the_timing_is_caught_before_running(tmp_path):
+    # size_estimation's correction needs tp_max > t_activate + t_ref + quiet_margin + 1;
+    # only one point of the sweep breaks it.
+    text = (
+        BASE.replace('"synchronization"', '"size_estimation"').replace(
+            "tp_max = 20", "tp_max = 20\ncorrect = true"
+        )
+        + '\n[sweep]\n"params.quiet_margin" = [2, 30]\n'
+    )
+    msg = error_of(tmp_path, text)
+    assert f"exp.toml:{line_of(text, 'correct = true')}: primitive.correct needs tp_max" in msg
+    assert "params.quiet_margin = 30" in msg
+
+
+def test_missing_topology_file_is_named(tmp_path):
+    text = BASE.replace(
+        'kind = "random_disc"\nn = 8\nradius = 1.0', 'kind = "graphml"\npath = "nowhere.graphml"'
+    )
+    msg = error_of(tmp_path, text)
+    assert f"exp.toml:{line_of(text, 'nowhere')}: topology.path: file not found" in msg
+    assert str(tmp_path / "nowhere.graphml") in msg
+
+
+def test_topology_file_is_parsed_once_and_checked_for_positions(tmp_path, monkeypatch):
+    import wospp_des.experiment.checks as checks
+
+    (tmp_path / "g.edgelist").write_text("0 1\n1 2\n2 0\n", encoding="utf-8")
+    text = BASE.replace(
+        'kind = "random_disc"\nn = 8\nradius = 1.0', 'kind = "edgelist"\npath = "g.edgelist"'
+    )
+    calls = []
+    real = checks.build_topology
+    monkeypatch.setattr(checks, "build_topology", lambda *a, **k: calls.append(1) or real(*a, **k))
+    swept = text + '\n[sweep]\n"channel.p_loss" = [0.0, 0.1, 0.2]\n'
+    assert load_config(write(tmp_path, swept)).n_runs == 6
+    assert len(calls) == 1
+    # swarm_center uses the direction of arrival: the file has no positions
+    msg = error_of(tmp_path, text.replace('"synchronization"', '"swarm_center"'))
+    assert f"exp.toml:{line_of(text, '[topology]')}:" in msg
+    assert "needs direction of arrival" in msg
+
+
+def test_large_generated_topology_validates_without_drawing_it(tmp_path, monkeypatch):
+    import time
+
+    import wospp_des.topology.generators as generators
+
+    def never(*args, **kwargs):
+        raise AssertionError("validation drew the topology")
+
+    monkeypatch.setattr(generators, "_disc_points", never)
+    monkeypatch.setattr(generators, "geometric_graph", never)
+    text = BASE.replace("n = 8", "n = 1_000_000").replace("radius = 1.0", "radius = 300.0")
+    text += '\n[sweep]\n"params.t_ref" = [1, 2, 3, 4, 5]\n'
+    t0 = time.perf_counter()
+    exp = load_config(write(tmp_path, text))
+    assert time.perf_counter() - t0 < 1.0
+    assert exp.n_runs == 10 and exp.points[0].columns["topology.n"] == 1_000_000
+
+
+def test_type_error_inside_the_code_is_not_invalid_input(tmp_path, monkeypatch):
+    from wospp_des.primitives.synchronization import Synchronization
+
+    def broken(self):
+        raise TypeError("a bug, not the user's input")
+
+    monkeypatch.setattr(Synchronization, "validate", broken)
+    with pytest.raises(TypeError, match="a bug"):
+        load_config(write(tmp_path, BASE))
+
+
 # -- expansion ---------------------------------------------------------------------------
 def test_grid_expands_as_full_product_in_order(tmp_path):
     text = BASE + '\n[sweep]\n"channel.p_loss" = [0.0, 0.5]\n"topology.n" = [5, 6, 7]\n'

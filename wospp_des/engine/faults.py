@@ -142,7 +142,11 @@ class Selector:
             raise _error(where, f"{where}: give fraction or count, not both")
         agents = d.get("agents")
         if agents is not None:
-            if isinstance(agents, str) or not isinstance(agents, Sequence):
+            if (
+                isinstance(agents, str)
+                or not isinstance(agents, Sequence)
+                or not all(isinstance(a, int | str) for a in agents)
+            ):
                 raise _error(where, f"{where}.agents must be a list of node ids, got {agents!r}")
             agents = tuple(agents)
         attr = d.get("attr")

@@ -3,9 +3,9 @@
 :func:`build_simulation` turns the resolved sections of one sweep point (as
 :attr:`wospp_des.experiment.spec.RunSpec.config`) and a seed into a
 :class:`~wospp_des.engine.simulation.Simulation` and its horizon when the run runs;
-:func:`primitive_class` (also used while validating a config) and :func:`build_graph`
-are its two lookups. Invalid values raise :class:`~wospp_des.errors.ConfigError` naming
-the key.
+:func:`primitive_class` (also used while validating a config) resolves the primitive and
+:func:`wospp_des.topology.build_topology` draws or reads the topology. Invalid values
+raise :class:`~wospp_des.errors.ConfigError` naming the key.
 """
 
 from __future__ import annotations
@@ -15,9 +15,6 @@ import importlib
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
-
-import networkx as nx
-import numpy as np
 
 from wospp_des.engine.channel import ChannelSpec
 from wospp_des.engine.faults import apply_faults
@@ -31,7 +28,6 @@ from wospp_des.topology import build_topology
 
 __all__ = [
     "PARAM_FIELDS",
-    "build_graph",
     "build_simulation",
     "primitive_class",
     "split_params",
@@ -86,32 +82,11 @@ def primitive_class(name: str) -> type[Primitive]:
     return cls
 
 
-def build_graph(
-    spec: Mapping[str, Any], *, rng: np.random.Generator, base_dir: Path | None
-) -> nx.Graph:
-    """Build a run's topology from its ``[topology]`` table.
-
-    Uses :func:`wospp_des.topology.build_topology` (every kind of
-    :data:`wospp_des.topology.KINDS`).
-
-    Parameters
-    ----------
-    spec
-        The ``[topology]`` table (``kind`` plus the kind's parameters).
-    rng
-        The run's topology generator (:func:`wospp_des.api.topology_rng` of its seed).
-    base_dir
-        Folder relative ``path`` values are resolved against (the config's folder).
-    """
-    return build_topology(spec, rng=rng, base_dir=base_dir)
-
-
 def build_simulation(
     config: Mapping[str, Mapping[str, Any]],
     seed: int,
     *,
     base_dir: Path | None,
-    graph: nx.Graph | None = None,
 ) -> tuple[Simulation, float]:
     """The simulation of one resolved config (one sweep point) and its horizon in steps.
 
@@ -124,8 +99,6 @@ def build_simulation(
         The run's seed; the topology is built with ``topology_rng(seed)``.
     base_dir
         Folder relative topology paths are resolved against.
-    graph
-        A graph to use instead of building the topology.
 
     Raises
     ------
@@ -137,8 +110,7 @@ def build_simulation(
     channel = ChannelSpec(**config["channel"])
     experiment = config["experiment"]
     horizon = parse_horizon(experiment["horizon"], params.tp_max)
-    if graph is None:
-        graph = build_graph(config["topology"], rng=topology_rng(seed), base_dir=base_dir)
+    graph = build_topology(config["topology"], rng=topology_rng(seed), base_dir=base_dir)
     sim = Simulation(
         graph,
         cls,

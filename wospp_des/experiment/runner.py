@@ -30,8 +30,8 @@ import pandas as pd
 
 from wospp_des.errors import ConfigError
 from wospp_des.experiment.build import build_simulation
-from wospp_des.experiment.store import BOOKKEEPING_TYPES, ResultStore, column_types
 from wospp_des.experiment.spec import Experiment, RunSpec
+from wospp_des.experiment.store import BOOKKEEPING_TYPES, ResultStore, column_types
 
 __all__ = [
     "EXECUTORS",

@@ -2,24 +2,21 @@
 
 A config (documented field by field in ``experiments/README.md``) has the sections
 ``[experiment]``, ``[primitive]``, ``[params]``, ``[topology]``, ``[channel]``,
-``[faults]``, ``[sweep]`` and ``[output]``. :func:`load_config` reads one, checks every
-key, type and value of every point of the sweep, and returns an
+``[faults]``, ``[sweep]`` and ``[output]``. :func:`load_config` reads one, checks its
+sections, keys and sweep, expands the sweep and checks every point
+(:class:`~wospp_des.experiment.checks.PointChecker`), and returns an
 :class:`~wospp_des.experiment.spec.Experiment`, whose ``runs()`` lists the runs to do.
 
-Validation checks data, it builds no simulation: each point's timing
-(:class:`~wospp_des.engine.params.Params`), channel
-(:class:`~wospp_des.engine.channel.ChannelSpec`), primitive (its class with the
-point's options), ``[faults]`` (:meth:`~wospp_des.engine.faults.Faults.from_dict`) and
-horizon are the engine's own value objects, which check themselves; a topology's spec
-is checked against its kind (:func:`~wospp_des.topology.kinds.check_spec`), and a
-topology read from a file (or a shipped dataset) is parsed, once per distinct spec.
-Generated topologies are drawn when a run is built (:mod:`wospp_des.experiment.build`),
-so what only the drawn graph can tell (a connected placement, a node a primitive
-names) is reported by that run.
+Validation checks data and builds no simulation: the engine's value objects check a
+point's values, a topology spec is checked against its kind, and topology files are
+parsed (once per distinct spec). Generated topologies are drawn when a run is built
+(:mod:`wospp_des.experiment.build`), so what only the drawn graph tells (whether a
+connected placement exists, whether a node a primitive names is in it) is reported by
+that run.
 
 Problems raise :class:`~wospp_des.errors.ConfigError` naming the file, the line and the
-key: the line of the error's ``key`` in the TOML text
-(:mod:`wospp_des.experiment.toml_lines`), or of the sweep entry that set it.
+key. The line is that of the error's ``key`` in the TOML text
+(:mod:`wospp_des.experiment.toml_lines`), or of the sweep entry that sets it.
 """
 
 from __future__ import annotations
