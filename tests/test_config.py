@@ -311,6 +311,12 @@ def test_wrong_type_of_topology_parameter(tmp_path):
     text = BASE.replace("n = 8", 'n = "eight"')
     msg = error_of(tmp_path, text)
     assert f"exp.toml:{line_of(text, 'eight')}: topology.n must be an integer" in msg
+    text = BASE.replace('kind = "random_disc"\nn = 8\nradius = 1.0', 'kind = "edgelist"\npath = 1')
+    msg = error_of(tmp_path, text)  # not a file descriptor
+    assert f"exp.toml:{line_of(text, 'path = 1')}: topology.path must be a file path" in msg
+    text = BASE.replace("n = 8", "n = 0")
+    msg = error_of(tmp_path, text)  # the generator's own check, made without drawing
+    assert f"exp.toml:{line_of(text, 'n = 0')}: topology.n must be an integer >= 1, got 0" in msg
 
 
 def test_option_clashing_with_the_timing_is_caught_before_running(tmp_path):

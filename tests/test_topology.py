@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import inspect
 import math
 import random
 import sys
@@ -380,3 +381,34 @@ def test_cli_info_and_plot(tmp_path, capsys):
     out = tmp_path / "t.png"
     args = parser.parse_args(["topology", "plot", "grid:rows=3,cols=3", "-o", str(out)])
     assert args.func(args) == 0 and out.stat().st_size > 1000
+
+
+def test_generator_checks_match_what_the_generators_check():
+    """check_spec rejects a generator's bad value with the generator's own message."""
+    from wospp_des.topology.kinds import GENERATOR_CHECKS, GENERATOR_KINDS, check_spec
+
+    valid = {
+        "random_disc": {"n": 5, "radius": 1.0},
+        "geometric": {"n": 5, "side": 3.0},
+        "random_geometric": {"n": 5, "side": 3.0},
+        "grid": {"rows": 2, "cols": 2},
+        "line": {"n": 3},
+        "ring": {"n": 4},
+        "two_clusters": {"n1": 3, "n2": 3, "radius": 1.0, "distance": 1.0},
+    }
+    assert set(GENERATOR_CHECKS) == set(GENERATOR_KINDS) == set(valid)
+    for kind, checks in GENERATOR_CHECKS.items():
+        optional, required = kind_parameters(kind)
+        assert set(checks) <= {*optional, *required}, kind
+        for key in checks:
+            params = {**valid[kind], key: -1}
+            if key in ("density", "mean_degree"):
+                params.pop("side")
+            with pytest.raises(TopologyError) as declared:
+                check_spec({"kind": kind, **params})
+            func = KINDS[kind]
+            extra = {"rng": rng()} if "rng" in inspect.signature(func).parameters else {}
+            with pytest.raises(TopologyError) as drawn:
+                func(**params, **extra)
+            assert str(declared.value) == str(drawn.value), (kind, key)
+            assert declared.value.key == f"topology.{key}"

@@ -17,6 +17,8 @@ import numpy as np
 from wospp_des.errors import TopologyError
 from wospp_des.topology.datasets import DATASETS
 from wospp_des.topology.generators import (
+    _check_count,
+    _check_positive,
     grid,
     line,
     random_disc,
@@ -36,6 +38,7 @@ from wospp_des.topology.validate import check_on_disconnected, validate_graph
 __all__ = [
     "COMMON_KEYS",
     "FILE_KINDS",
+    "GENERATOR_CHECKS",
     "GENERATOR_KINDS",
     "KINDS",
     "build_topology",
@@ -69,6 +72,44 @@ FILE_KINDS = ("graphml", "gml", "edgelist", "positions_csv", "link_table")
 #: Kinds drawn by a generator (neither a file nor a shipped dataset): their graphs can be
 #: large and random, so config validation checks their specs without building them.
 GENERATOR_KINDS = tuple(k for k in KINDS if k not in FILE_KINDS and k not in DATASETS)
+
+
+def _count(minimum: int = 1) -> Callable[[str, object], object]:
+    return lambda name, value: _check_count(name, value, minimum)
+
+
+def _positive(*, allow_zero: bool = False) -> Callable[[str, object], object]:
+    return lambda name, value: _check_positive(name, value, allow_zero=allow_zero)
+
+
+_GEOMETRIC = {
+    "n": _count(),
+    "r": _positive(),
+    "side": _positive(),
+    "density": _positive(),
+    "mean_degree": _positive(),
+}
+
+#: Per generator kind, the checks its function makes of single parameters before it
+#: draws anything (the same functions, hence the same messages), so that a spec's values
+#: can be checked without drawing the graph. What relates parameters (random_geometric's
+#: one of side, density, mean_degree) or needs the draw (a connected placement) is
+#: checked when the graph is drawn.
+GENERATOR_CHECKS: Mapping[str, Mapping[str, Callable[[str, object], object]]] = {
+    "random_disc": {"n": _count(), "radius": _positive(), "r": _positive()},
+    "geometric": _GEOMETRIC,
+    "random_geometric": _GEOMETRIC,
+    "grid": {"rows": _count(), "cols": _count()},
+    "line": {"n": _count()},
+    "ring": {"n": _count(3)},
+    "two_clusters": {
+        "n1": _count(),
+        "n2": _count(),
+        "radius": _positive(),
+        "distance": _positive(allow_zero=True),
+        "r": _positive(),
+    },
+}
 
 #: Keys every spec may have besides the kind's own parameters: ``kind``;
 #: ``on_disconnected`` (``"fail"`` (default), ``"largest"`` or ``"keep"``); ``seed``
@@ -135,7 +176,10 @@ def _matches(value: object, hint: object) -> bool | None:
     if origin is os.PathLike or hint is os.PathLike:
         return isinstance(value, os.PathLike)
     if origin in (Sequence, list, tuple):
-        return isinstance(value, list | tuple)
+        args = typing.get_args(hint)
+        return isinstance(value, list | tuple) and all(
+            _matches(v, args[0]) is not False for v in value if args
+        )
     if origin is Mapping:
         return isinstance(value, Mapping)
     return None
@@ -153,7 +197,9 @@ def _describe(hint: object) -> list[str]:
     if origin is os.PathLike or hint is os.PathLike:
         return ["a file path"]
     if origin in (Sequence, list, tuple):
-        return ["a list"]
+        items = _describe(typing.get_args(hint)[0]) if typing.get_args(hint) else []
+        plural = {"an integer": "integers", "a number": "numbers", "a string": "strings"}
+        return ["a list" + (f" of {plural[items[0]]}" if items and items[0] in plural else "")]
     if origin is Mapping:
         return ["a table"]
     return []
@@ -164,9 +210,10 @@ def check_spec(spec: Mapping[str, object]) -> str:
 
     Checks what the spec says on its face: the kind, that every key is a parameter of
     the kind or one of :data:`COMMON_KEYS`, that the required parameters are given,
-    ``seed`` and ``on_disconnected``, and the type of every parameter against the
-    annotation of the kind's function (an ``int`` parameter takes an integer, a
-    ``float`` one any number, ...). Value ranges, files and the graph itself are
+    ``seed`` and ``on_disconnected``, the values of a generator's parameters its
+    function checks one by one (:data:`GENERATOR_CHECKS`), and the type of every other
+    parameter against the annotation of the kind's function (an ``int`` parameter takes
+    an integer, a ``float`` one any number, ...). Files and the graph itself are
     checked by :func:`build_topology`, which calls this first.
 
     Raises
@@ -212,8 +259,19 @@ def check_spec(spec: Mapping[str, object]) -> str:
     if "path" not in spec:  # a file's spec is checked with the file's name as source
         check_on_disconnected(spec.get("on_disconnected", "fail"), f"topology (kind {kind!r})")
     hints = _annotations(kind)
+    checks = GENERATOR_CHECKS.get(kind, {})
     for key, value in spec.items():
-        if key in (*COMMON_KEYS, *_PATH_PARAMS) or _matches(value, hints.get(key)) is not False:
+        if key in checks:
+            checks[key](key, value)
+            continue
+        if key in _PATH_PARAMS:  # a file name (positions may also be a mapping, from Python)
+            mapping = key == "positions" and isinstance(value, Mapping)
+            if not (isinstance(value, str | os.PathLike) or mapping):
+                raise TopologyError(
+                    f"topology.{key} must be a file path, got {value!r}", key=f"topology.{key}"
+                )
+            continue
+        if key in COMMON_KEYS or _matches(value, hints.get(key)) is not False:
             continue
         words = " or ".join(dict.fromkeys(_describe(hints[key])))
         raise TopologyError(f"topology.{key} must be {words}, got {value!r}", key=f"topology.{key}")

@@ -74,6 +74,10 @@ def read_rows(
 
     With ``dict_tail``, a ``{...}`` at the end of a line stays one field.
     """
+    if delimiter == "":
+        raise TopologyError(
+            "topology.delimiter must be a non-empty string, got ''", key="topology.delimiter"
+        )
     for lineno, raw in enumerate(open_lines(path), start=1):
         text = raw.strip()
         if not text or text.startswith("#"):
