@@ -280,6 +280,9 @@ def test_line_comes_from_the_error_key_in_a_sweep_point(tmp_path):
     msg = error_of(tmp_path, text)
     assert f"exp.toml:{line_of(text, '2.5')}: channel.p_loss must be a probability" in msg
     assert "(in sweep point channel.p_loss = 2.5)" in msg
+    with pytest.raises(ConfigError) as info:
+        load_config(write(tmp_path, text))
+    assert info.value.key == "channel.p_loss"  # the key stays data for the caller
 
 
 def test_line_of_a_primitive_option_is_its_params_line(tmp_path):

@@ -138,13 +138,13 @@ class _Validator:
         self.checker = PointChecker(self.base_dir)
 
     # errors
-    def fail(self, message: str, line: int | None) -> ConfigError:
+    def fail(self, message: str, line: int | None, key: str | None = None) -> ConfigError:
         where = f"{self.source}:{line}" if line is not None else self.source
-        return ConfigError(message, source=where)
+        return ConfigError(message, source=where, key=key)
 
     def at(self, section: str, key: str | None, message: str) -> ConfigError:
         dotted = f"{section}.{key}" if key else section
-        return self.fail(f"{dotted}: {message}", self.lines.find(section, key))
+        return self.fail(f"{dotted}: {message}", self.lines.find(section, key), dotted)
 
     # entry point
     def experiment(self) -> Experiment:
@@ -345,7 +345,7 @@ class _Validator:
         elif section == "params" and len(rest) != 1:
             raise self.fail(f"{prefix} names nothing: params keys are not tables", line)
         # Option names depend on the point's primitive, and topology parameters on the
-        # point's kind: both are checked per point (check_point).
+        # point's kind: both are checked per point (PointChecker.check).
 
     def expand(
         self,
@@ -412,6 +412,6 @@ class _Validator:
         message = str(exc)
         line = self.key_line(exc.key, values, entry) if exc.key else None
         if not values:
-            return self.fail(message, line)
+            return self.fail(message, line, exc.key)
         shown = ", ".join(f"{k} = {canonical_json(v)}" for k, v in values.items())
-        return self.fail(f"{message} (in sweep point {shown})", line)
+        return self.fail(f"{message} (in sweep point {shown})", line, exc.key)
