@@ -1,10 +1,11 @@
 """Building one run: the primitive class, the topology and the simulation of a point.
 
 :func:`build_simulation` turns the resolved sections of one sweep point (as
-:attr:`wospp_des.experiment.validate.RunSpec.config`) and a seed into a
-:class:`~wospp_des.engine.simulation.Simulation` and its horizon; :func:`primitive_class`
-and :func:`build_graph` are its two lookups, also used while validating a config.
-Invalid values raise :class:`~wospp_des.errors.ConfigError` naming the key.
+:attr:`wospp_des.experiment.spec.RunSpec.config`) and a seed into a
+:class:`~wospp_des.engine.simulation.Simulation` and its horizon when the run runs;
+:func:`primitive_class` (also used while validating a config) resolves the primitive and
+:func:`wospp_des.topology.build_topology` draws or reads the topology. Invalid values
+raise :class:`~wospp_des.errors.ConfigError` naming the key.
 """
 
 from __future__ import annotations
@@ -14,9 +15,6 @@ import importlib
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
-
-import networkx as nx
-import numpy as np
 
 from wospp_des.engine.channel import ChannelSpec
 from wospp_des.engine.faults import apply_faults
@@ -30,7 +28,6 @@ from wospp_des.topology import build_topology
 
 __all__ = [
     "PARAM_FIELDS",
-    "build_graph",
     "build_simulation",
     "primitive_class",
     "split_params",
@@ -63,41 +60,26 @@ def primitive_class(name: str) -> type[Primitive]:
         Unknown name (with a suggestion), module not importable, or not a Primitive.
     """
     if not isinstance(name, str) or not name:
-        raise ConfigError(f"primitive.name must be a non-empty string, got {name!r}")
+        raise ConfigError(
+            f"primitive.name must be a non-empty string, got {name!r}", key="primitive.name"
+        )
     if ":" not in name:
         return registered_class(name)
     module_name, _, attr = name.partition(":")
     try:
         module = importlib.import_module(module_name)
     except ImportError as exc:
-        raise ConfigError(f"primitive.name: cannot import module {module_name!r}: {exc}") from None
+        raise ConfigError(
+            f"primitive.name: cannot import module {module_name!r}: {exc}", key="primitive.name"
+        ) from None
     cls = getattr(module, attr, None)
     if not (isinstance(cls, type) and issubclass(cls, Primitive)):
         raise ConfigError(
             f"primitive.name: {name!r} is not a Primitive subclass "
-            f"(module {module_name!r} has no such class)"
+            f"(module {module_name!r} has no such class)",
+            key="primitive.name",
         )
     return cls
-
-
-def build_graph(
-    spec: Mapping[str, Any], *, rng: np.random.Generator, base_dir: Path | None
-) -> nx.Graph:
-    """Build a run's topology from its ``[topology]`` table.
-
-    Uses :func:`wospp_des.topology.build_topology` (every kind of
-    :data:`wospp_des.topology.KINDS`).
-
-    Parameters
-    ----------
-    spec
-        The ``[topology]`` table (``kind`` plus the kind's parameters).
-    rng
-        The run's topology generator (:func:`wospp_des.api.topology_rng` of its seed).
-    base_dir
-        Folder relative ``path`` values are resolved against (the config's folder).
-    """
-    return build_topology(spec, rng=rng, base_dir=base_dir)
 
 
 def build_simulation(
@@ -105,7 +87,6 @@ def build_simulation(
     seed: int,
     *,
     base_dir: Path | None,
-    graph: nx.Graph | None = None,
 ) -> tuple[Simulation, float]:
     """The simulation of one resolved config (one sweep point) and its horizon in steps.
 
@@ -118,8 +99,6 @@ def build_simulation(
         The run's seed; the topology is built with ``topology_rng(seed)``.
     base_dir
         Folder relative topology paths are resolved against.
-    graph
-        A graph to use instead of building the topology (validation reuses one).
 
     Raises
     ------
@@ -131,8 +110,7 @@ def build_simulation(
     channel = ChannelSpec(**config["channel"])
     experiment = config["experiment"]
     horizon = parse_horizon(experiment["horizon"], params.tp_max)
-    if graph is None:
-        graph = build_graph(config["topology"], rng=topology_rng(seed), base_dir=base_dir)
+    graph = build_topology(config["topology"], rng=topology_rng(seed), base_dir=base_dir)
     sim = Simulation(
         graph,
         cls,
