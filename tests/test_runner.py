@@ -289,6 +289,8 @@ def test_another_config_is_refused_unless_forced(tmp_path):
 def test_tables_without_manifest_are_refused(tmp_path):
     out = tmp_path / "out"
     (out / "runs.parquet").mkdir(parents=True)
+    foreign = {"run_id": ["r"], "status": ["ok"], "config_hash": ["0123456789abcdef"]}
+    pd.DataFrame(foreign).to_parquet(out / "runs.parquet" / "part-r.parquet")
     with pytest.raises(ConfigError, match="no manifest"):
         run_experiment(load_config(small_config(tmp_path)), out, workers=1, progress=False)
 

@@ -20,6 +20,7 @@ Each table may be a single Parquet file or a Parquet dataset folder of that name
 from __future__ import annotations
 
 import tomllib
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,7 +33,12 @@ from wospp_des.errors import ConfigError
 from wospp_des.experiment.columns import METRICS_COLUMNS
 from wospp_des.experiment.store import read_manifest
 
-__all__ = ["Results", "fixed_parameters", "infer_sweep_keys", "load_results"]
+__all__ = ["Results", "ResultsWarning", "fixed_parameters", "infer_sweep_keys", "load_results"]
+
+
+class ResultsWarning(UserWarning):
+    """A results directory was read in part: an unreadable part file was skipped."""
+
 
 #: Columns a ``runs`` table must have to be read (the rest of the contract is optional here).
 RUNS_COLUMNS: tuple[str, ...] = ("run_id", "status")
@@ -96,13 +102,21 @@ class Results:
         return str(name) if name else self.path.name
 
 
-def load_results(path: str | Path) -> Results:
+def load_results(
+    path: str | Path, *, tables: Sequence[str] = ("runs", "metrics", "traces")
+) -> Results:
     """Load a results directory into a :class:`Results`.
+
+    A dataset folder that cannot be read whole (a truncated or garbled part) is read
+    part by part: the bad parts are skipped and named in a :class:`ResultsWarning`.
 
     Parameters
     ----------
     path
         The directory given to ``wospp run ... --out``.
+    tables
+        The tables to read (``runs`` always is); the others are left empty (``traces``
+        None), e.g. ``("runs",)`` for a quick overview of a sweep with large traces.
 
     Returns
     -------
@@ -121,8 +135,13 @@ def load_results(path: str | Path) -> Results:
     if not folder.is_dir():
         raise ConfigError("not a results directory (no such folder)", source=str(folder))
     runs = _read_table(folder, "runs", required=True, columns=RUNS_COLUMNS)
-    metrics = _read_table(folder, "metrics", required=True, columns=METRICS_COLUMNS)
-    traces = _read_table(folder, "traces", required=False, columns=("run_id",))
+    if "metrics" in tables:
+        metrics = _read_table(folder, "metrics", required=True, columns=METRICS_COLUMNS)
+    else:
+        metrics = pd.DataFrame({name: [] for name in METRICS_COLUMNS})
+    traces = None
+    if "traces" in tables:
+        traces = _read_table(folder, "traces", required=False, columns=("run_id",))
     assert runs is not None and metrics is not None
     manifest = read_manifest(folder) or {}
     config = _read_config(folder)
@@ -200,7 +219,9 @@ def _read_table(
     try:
         table = pd.read_parquet(path)
     except Exception as exc:  # pyarrow raises several unrelated types
-        raise ConfigError(f"cannot read Parquet table: {exc}", source=str(path)) from exc
+        if not path.is_dir():
+            raise ConfigError(f"cannot read Parquet table: {exc}", source=str(path)) from exc
+        table = _read_parts(path)
     missing = [name for name in columns if name not in table.columns]
     if missing:
         raise ConfigError(
@@ -208,6 +229,38 @@ def _read_table(
             source=str(path),
         )
     return _decategorize(table)
+
+
+def _read_parts(folder: Path) -> pd.DataFrame:
+    """Read a dataset folder part by part, skipping (with a warning) the unreadable ones.
+
+    Used when the folder cannot be read as one dataset, which one truncated or garbled
+    part is enough for; the readable parts are cast to the union of their schemas (the
+    schema part's first, when it is readable).
+    """
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    tables, bad = [], []
+    for part in sorted(folder.glob("*.parquet")):
+        try:
+            tables.append(pq.read_table(part))
+        except Exception as exc:  # pyarrow raises several unrelated types
+            bad.append(f"{part.name} ({type(exc).__name__}: {' '.join(str(exc).split())})")
+    for name in bad:
+        warnings.warn(
+            f"{folder}: skipped unreadable part {name}; `wospp check "
+            f"{folder.parent} --repair` moves it aside",
+            ResultsWarning,
+            stacklevel=4,
+        )
+    if not tables:
+        raise ConfigError("no readable part", source=str(folder))
+    try:
+        table = pa.concat_tables(tables, promote_options="permissive")
+    except (pa.ArrowInvalid, pa.ArrowTypeError) as exc:
+        raise ConfigError(f"parts do not fit together: {exc}", source=str(folder)) from exc
+    return table.to_pandas()
 
 
 def _decategorize(table: pd.DataFrame) -> pd.DataFrame:

@@ -19,6 +19,7 @@ import argparse
 import importlib
 import sys
 import traceback
+import warnings
 from collections.abc import Sequence
 
 from wospp_des.errors import ConfigError
@@ -31,6 +32,7 @@ VERBS = (
     "wospp_des.cli.topology",
     "wospp_des.cli.report",
     "wospp_des.cli.pictures",
+    "wospp_des.cli.check",
 )
 
 
@@ -46,6 +48,11 @@ def build_parser() -> argparse.ArgumentParser:
     for name in VERBS:
         importlib.import_module(name).register_cli(subparsers)
     return parser
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """Print a warning as ``wospp: warning: ...`` (no source line)."""
+    print(f"wospp: warning: {message}", file=sys.stderr)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -72,7 +79,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     debug = bool(getattr(args, "debug", False))
     try:
-        return int(handler(args))
+        with warnings.catch_warnings():
+            warnings.showwarning = _show_warning
+            return int(handler(args))
     except ConfigError as exc:
         print(f"wospp: error: {exc}", file=sys.stderr)
         return 2

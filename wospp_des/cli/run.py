@@ -136,7 +136,7 @@ def format_overview(out: Path, max_metrics: int = 3) -> str:
 
     from wospp_des.analysis import load_results
 
-    res = load_results(out)
+    res = load_results(out, tables=("runs",))
     runs = res.runs[res.runs["status"] == "ok"]
     if runs.empty:
         return ""

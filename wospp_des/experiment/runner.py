@@ -15,13 +15,18 @@ holds more than a few runs' results.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import gc
+import hashlib
 import multiprocessing
 import os
+import signal
 import sys
 import threading
 import time
 import traceback
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections import deque
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -30,7 +35,13 @@ import pandas as pd
 
 from wospp_des.errors import ConfigError
 from wospp_des.experiment.build import build_simulation
-from wospp_des.experiment.store import BOOKKEEPING_TYPES, ResultStore, column_types
+from wospp_des.experiment.store import (
+    BOOKKEEPING_TYPES,
+    ResultStore,
+    column_types,
+    frame_table,
+    stage_part,
+)
 from wospp_des.experiment.validate import Experiment, RunSpec
 
 __all__ = [
@@ -38,6 +49,7 @@ __all__ = [
     "RunOutput",
     "SweepReport",
     "default_workers",
+    "input_files",
     "run_experiment",
     "run_one",
 ]
@@ -57,15 +69,17 @@ class RunOutput:
     row
         Its ``runs`` row: bookkeeping, parameters and summary metrics.
     metrics
-        ``run_id, time, metric, value`` (None for a failed run).
+        ``run_id, time, metric, value`` (None for a failed run); from a pool worker, the
+        path of the part it staged instead (see :func:`_staged_run`).
     trace
-        The trace with a leading ``run_id`` column (None if off or failed).
+        The trace with a leading ``run_id`` column (None if off or failed); from a pool
+        worker, the path of the staged part.
     """
 
     run_id: str
     row: dict[str, Any]
-    metrics: pd.DataFrame | None
-    trace: pd.DataFrame | None
+    metrics: pd.DataFrame | str | None
+    trace: pd.DataFrame | str | None
 
     @property
     def ok(self) -> bool:
@@ -112,6 +126,23 @@ def _describe(exc: BaseException) -> str:
     return text
 
 
+def _row(spec: RunSpec) -> dict[str, Any]:
+    """The bookkeeping and parameter columns of a run's ``runs`` row (status ``ok``)."""
+    from wospp_des.version import __version__
+
+    return {
+        "run_id": spec.run_id,
+        "replicate": spec.replicate,
+        "seed": spec.seed,
+        "status": "ok",
+        "error": None,
+        "wall_s": 0.0,
+        "version": __version__,
+        "config_hash": spec.config_hash,
+        **spec.columns,
+    }
+
+
 def run_one(spec: RunSpec) -> RunOutput:
     """Do one run: build its topology and simulation, run to the horizon, tabulate.
 
@@ -127,20 +158,8 @@ def run_one(spec: RunSpec) -> RunOutput:
         anything raised inside the run. ``wall_s`` is the run's wall time (topology
         included); everything else is a pure function of ``spec``.
     """
-    from wospp_des.version import __version__
-
     t0 = time.perf_counter()
-    row: dict[str, Any] = {
-        "run_id": spec.run_id,
-        "replicate": spec.replicate,
-        "seed": spec.seed,
-        "status": "ok",
-        "error": None,
-        "wall_s": 0.0,
-        "version": __version__,
-        "config_hash": spec.config_hash,
-        **spec.columns,
-    }
+    row = _row(spec)
     base_dir = Path(spec.base_dir) if spec.base_dir is not None else None
     try:
         sim, horizon = build_simulation(spec.config, spec.seed, base_dir=base_dir)
@@ -160,6 +179,35 @@ def run_one(spec: RunSpec) -> RunOutput:
     return RunOutput(spec.run_id, row, metrics, trace)
 
 
+#: Topology keys that name a file (as :func:`wospp_des.topology.build_topology` reads them).
+INPUT_KEYS = ("path", "positions")
+
+
+def input_files(experiment: Experiment) -> dict[str, str]:
+    """The files ``experiment`` reads, as written in the config, and their sha256.
+
+    They are part of a results directory's identity without being part of
+    ``config_hash``: the manifest records them (``inputs``) and a resumed sweep refuses
+    a directory whose inputs changed (:meth:`ResultStore.open`). Relative paths are
+    resolved against the config's folder, as the topology builder does; a file that
+    does not exist is left out (validation has already said so where it matters).
+    """
+    found: dict[str, str] = {}
+    base = experiment.base_dir
+    for point in experiment.points:
+        topology = point.config.get("topology") or {}
+        for key in INPUT_KEYS:
+            value = topology.get(key)
+            if not isinstance(value, str) or value in found:
+                continue
+            path = Path(value).expanduser()
+            if not path.is_absolute() and base is not None:
+                path = base / path
+            if path.is_file():
+                found[value] = hashlib.sha256(path.read_bytes()).hexdigest()
+    return found
+
+
 def default_workers() -> int:
     """Number of cores this process may use."""
     try:
@@ -169,23 +217,20 @@ def default_workers() -> int:
 
 
 # -- executors ---------------------------------------------------------------------------
-def _windowed_local(
-    pool: cf.Executor, specs: Iterable[RunSpec], window: int
-) -> Iterator[RunOutput]:
-    """Outputs as they finish, with at most ``window`` runs submitted at a time."""
-    todo = iter(specs)
-    pending: set[cf.Future] = set()
-    for spec in todo:
-        pending.add(pool.submit(run_one, spec))
-        if len(pending) >= window:
-            break
-    while pending:
-        done, pending = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
-        for fut in done:
-            yield fut.result()
-            nxt = next(todo, None)
-            if nxt is not None:
-                pending.add(pool.submit(run_one, nxt))
+def _staged_run(spec: RunSpec, folders: Mapping[str, str]) -> RunOutput:
+    """Pool task: do one run, write its metrics and trace parts, return the small row.
+
+    The parts are staged under hidden names in the table folders (``folders``: table ->
+    folder) and the driver moves them into place; only the ``runs`` row and two paths
+    travel back through the pool's result pipe.
+    """
+    out = run_one(spec)
+    metrics = trace = None
+    if out.metrics is not None:
+        metrics = stage_part(folders["metrics"], spec.run_id, frame_table(out.metrics))
+    if out.trace is not None and "traces" in folders:
+        trace = stage_part(folders["traces"], spec.run_id, frame_table(out.trace))
+    return RunOutput(out.run_id, out.row, metrics, trace)
 
 
 def _exit_with_parent(parent: int) -> None:
@@ -204,22 +249,117 @@ def _exit_with_parent(parent: int) -> None:
     threading.Thread(target=watch, name="wospp-parent-watch", daemon=True).start()
 
 
-def _local(specs: Sequence[RunSpec], workers: int) -> Iterator[RunOutput]:
-    if workers == 1:
-        for spec in specs:
-            yield run_one(spec)
-        return
-    ctx = multiprocessing.get_context("spawn")
-    pool = cf.ProcessPoolExecutor(
+def _new_pool(workers: int) -> cf.ProcessPoolExecutor:
+    return cf.ProcessPoolExecutor(
         max_workers=workers,
-        mp_context=ctx,
+        mp_context=multiprocessing.get_context("spawn"),
         initializer=_exit_with_parent,
         initargs=(os.getpid(),),
     )
+
+
+def _death_cause(processes: Mapping[int, Any]) -> str:
+    """How a broken pool's worker died, from the exit codes of its (joined) processes.
+
+    The pool terminates its other workers (SIGTERM) once one has died, so the first exit
+    code that is not SIGTERM's is the dead worker's.
+    """
+    codes = [p.exitcode for p in processes.values() if p.exitcode not in (None, 0)]
+    codes.sort(key=lambda c: c == -signal.SIGTERM)
+    if not codes:
+        return "worker process died"
+    code = codes[0]
+    return f"worker process died: {f'signal {-code}' if code < 0 else f'exit status {code}'}"
+
+
+def _pooled(
+    specs: Sequence[RunSpec], workers: int, folders: Mapping[str, str]
+) -> Iterator[RunOutput]:
+    """Outputs of a process pool as they finish; survives workers that die.
+
+    At most ``2 * workers`` runs are in flight. When a worker dies (killed, out of
+    memory, a crash in native code) the pool breaks and every run in flight fails with
+    :class:`~concurrent.futures.process.BrokenProcessPool`: the pool is replaced and
+    those runs are retried, each alone in the pool, so that a second death is surely
+    the run's own; a run whose worker died twice is recorded ``failed`` with the cause
+    (``worker process died: signal 9``). The other runs go on.
+
+    Workers write their metrics and trace parts themselves (:func:`_staged_run`) and
+    send back only the ``runs`` row. Large results pickled through the pool's shared
+    result pipe could hang the driver: a worker killed in the middle of sending one
+    leaves the pool's reader waiting forever for the rest of the message (and holding
+    the pipe's lock from every other worker); a message of a few kilobytes is written
+    at once.
+    """
+    todo = deque(specs)
+    suspects: deque[RunSpec] = deque()
+    deaths: dict[str, int] = {}
+    window = 2 * workers
+    pool = _new_pool(workers)
+    pending: dict[cf.Future, tuple[RunSpec, float]] = {}
+    processes: dict[int, Any] = {}
+
+    def submit(spec: RunSpec) -> None:
+        pending[pool.submit(_staged_run, spec, folders)] = (spec, time.perf_counter())
+        processes.update(getattr(pool, "_processes", None) or {})
+
     try:
-        yield from _windowed_local(pool, specs, 2 * workers)
+        while todo or suspects or pending:
+            if suspects:
+                if not pending:
+                    submit(suspects.popleft())
+            else:
+                while todo and len(pending) < window:
+                    submit(todo.popleft())
+            done, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
+            broken: list[tuple[RunSpec, float]] = []
+            for fut in done:
+                entry = pending.pop(fut)
+                try:
+                    output = fut.result()
+                except BrokenProcessPool:
+                    broken.append(entry)
+                    continue
+                yield output
+            if not broken:
+                continue
+            cf.wait(pending)
+            for fut, entry in list(pending.items()):
+                try:
+                    output = fut.result()
+                except BrokenProcessPool:
+                    broken.append(entry)
+                else:
+                    yield output
+            pending.clear()
+            pool.shutdown(wait=True, cancel_futures=True)
+            cause = _death_cause(processes)
+            processes.clear()
+            pool = _new_pool(workers)
+            for spec, started in broken:
+                deaths[spec.run_id] = deaths.get(spec.run_id, 0) + 1
+                if deaths[spec.run_id] < 2:
+                    suspects.append(spec)
+                    continue
+                row = _row(spec)
+                row.update(status="failed", error=cause, wall_s=time.perf_counter() - started)
+                yield RunOutput(spec.run_id, row, None, None)
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _local(
+    specs: Sequence[RunSpec], workers: int, folders: Mapping[str, str]
+) -> Iterator[RunOutput]:
+    if workers > 1:
+        yield from _pooled(specs, workers, folders)
+        return
+    for spec in specs:
+        yield run_one(spec)
+        # a finished simulation is a web of reference cycles (agents, processes, the
+        # SimPy environment) that the cyclic collector's oldest generation reaches only
+        # rarely; collect it now so the driver's memory stays flat over long sweeps
+        gc.collect()
 
 
 def _dask(specs: Sequence[RunSpec], workers: int, scheduler: str | None) -> Iterator[RunOutput]:
@@ -339,21 +479,57 @@ def run_experiment(
     ordered.update({k: v for k, v in types.items() if k not in ordered})
     for key in BOOKKEEPING_TYPES:
         ordered.pop(key, None)
+    manifest = experiment.manifest()
+    inputs = input_files(experiment)
+    if inputs:
+        manifest["inputs"] = inputs
     store = ResultStore.open(
         out,
-        manifest=experiment.manifest(),
+        manifest=manifest,
         config_text=experiment.text,
         run_types=ordered,
         traces=any(p.config["output"].get("traces", False) for p in experiment.points),
         force=force,
     )
+    with store:
+        return _sweep(
+            experiment,
+            store,
+            Path(out),
+            workers,
+            executor,
+            scheduler,
+            retry_failed,
+            progress,
+            on_output,
+        )
+
+
+def _sweep(
+    experiment: Experiment,
+    store: ResultStore,
+    out: Path,
+    workers: int,
+    executor: str,
+    scheduler: str | None,
+    retry_failed: bool,
+    progress: bool,
+    on_output: Callable[[RunOutput], None] | None,
+) -> SweepReport:
+    """The body of :func:`run_experiment`, with the results directory open and locked."""
     done_ids = store.completed(retry_failed=retry_failed)
     specs = [s for s in experiment.runs() if s.run_id not in done_ids]
-    report = SweepReport(out=Path(out), total=experiment.n_runs)
+    report = SweepReport(out=out, total=experiment.n_runs)
     report.skipped = report.total - len(specs)
     if specs:
         n = min(workers, len(specs))
-        outputs = _dask(specs, n, scheduler) if executor == "dask" else _local(specs, n)
+        if executor == "dask":
+            outputs = _dask(specs, n, scheduler)
+        else:
+            folders = {"metrics": str(store.metrics.folder)}
+            if store.traces is not None:
+                folders["traces"] = str(store.traces.folder)
+            outputs = _local(specs, n, folders)
         bar = _progress(report.total, report.skipped, experiment.name, progress)
         try:
             for output in outputs:
