@@ -814,13 +814,17 @@ _BASE_TYPES: Mapping[str, Mapping[str, pa.DataType]] = {
 }
 
 
-def check_results(root: str | Path) -> list[Problem]:
+def check_results(root: str | Path, *, locked: bool = False) -> list[Problem]:
     """Everything wrong with results directory ``root``, without changing anything.
 
     Checks the manifest, each table's schema part, that every part is readable and
     holds only its own run, that every ``ok`` run has its metrics (and trace) part and
     every metrics or trace part its run, that the runs belong to the manifest's config,
     and that no entry is a symlink and no temporary file is left over.
+
+    While another process holds the directory's lock (a sweep is writing), temporary
+    files and parts without their run are expected and not reported; ``locked`` says
+    that the caller holds the lock itself.
 
     Raises
     ------
@@ -848,7 +852,7 @@ def check_results(root: str | Path) -> list[Problem]:
         problems.append(Problem(root / _MANIFEST, f"unreadable ({exc})", "move"))
         problems.append(Problem(root / _MANIFEST, "missing", "manifest"))
     scans = {t: scan_table(root / f"{t}.parquet", t) for t in TABLES}
-    writing = lock_holder(root) is not None
+    writing = not locked and lock_holder(root) is not None
     for t, scan in scans.items():
         folder = root / f"{t}.parquet"
         if not folder.exists():
@@ -928,16 +932,19 @@ def repair_results(root: str | Path, warn: Callable[[str], None] = _warn) -> lis
         return problems
     lock = lock_results(root)
     try:
-        problems = check_results(root)
-        moved: set[Path] = set()
-        for p in problems:
-            if p.fix == "move" and p.path not in moved and p.path.exists():
-                dest = move_aside(root, p.path)
-                moved.add(p.path)
-                warn(f"{p.path}: {p.message}; moved to {dest.relative_to(root)}")
-            elif p.fix == "remove":
-                p.path.unlink(missing_ok=True)
-                warn(f"{p.path}: {p.message}; removed")
+        for _ in range(len(TABLES) + 1):  # moving a runs part aside orphans its other parts
+            todo = [p for p in check_results(root, locked=True) if p.fix in ("move", "remove")]
+            if not todo:
+                break
+            for p in todo:
+                if not (p.path.exists() or p.path.is_symlink()):
+                    continue
+                if p.fix == "remove":
+                    p.path.unlink()
+                    warn(f"{p.path}: {p.message}; removed")
+                else:
+                    dest = move_aside(root, p.path)
+                    warn(f"{p.path}: {p.message}; moved to {dest.relative_to(root)}")
         for t in TABLES:
             folder = root / f"{t}.parquet"
             if t == "traces" and not folder.is_dir():

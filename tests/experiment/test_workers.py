@@ -1,0 +1,180 @@
+"""Pool workers that die (SIGKILL) do not stop or hang a sweep; the driver's memory stays flat."""
+
+from __future__ import annotations
+
+import gc
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from wospp_results_testing import HELPERS, assert_same_results, read, subprocess_env, write_small
+
+from wospp_des.experiment.runner import run_experiment, run_one
+from wospp_des.experiment.validate import load_config
+
+MORTAL = """\
+[experiment]
+name = "mortal"
+seeds = 3
+horizon = 60
+
+[primitive]
+name = "wospp_mortal_primitive:Mortal"
+
+[params]
+tp_max = 10
+once = "{once}"
+
+[topology]
+kind = "random_disc"
+n = 6
+radius = 1.0
+
+[sweep]
+"params.die" = [false, true]
+"""
+
+
+def mortal_config(tmp_path: Path, once: str) -> Path:
+    path = tmp_path / "mortal.toml"
+    path.write_text(MORTAL.format(once=once), encoding="utf-8")
+    return path
+
+
+def test_a_run_whose_worker_dies_once_is_retried_and_the_sweep_goes_on(tmp_path, monkeypatch):
+    monkeypatch.syspath_prepend(str(HELPERS))
+    marker = tmp_path / "died-once"
+    exp = load_config(mortal_config(tmp_path, str(marker)))
+    report = run_experiment(exp, tmp_path / "out", workers=2, progress=False)
+    assert marker.exists(), "no worker was killed"
+    assert (report.done, report.failed) == (6, 0)
+    # undisturbed: the marker exists, so no run dies (and one worker runs in-process)
+    run_experiment(exp, tmp_path / "whole", workers=1, progress=False)
+    assert_same_results(tmp_path / "out", tmp_path / "whole")
+
+
+def test_a_run_whose_worker_dies_twice_is_recorded_failed_with_the_cause(tmp_path):
+    config = mortal_config(tmp_path, "")
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "wospp_des", "run", str(config), "--out", str(out)]
+    proc = subprocess.run(
+        [*cmd, "--workers", "2", "--no-progress"],
+        capture_output=True,
+        text=True,
+        env=subprocess_env(),
+        timeout=300,
+    )
+    assert proc.returncode == 1, proc.stderr
+    assert "Traceback" not in proc.stderr and "3 of 6 run(s) failed" in proc.stderr
+    runs = read(out, "runs")
+    failed = runs[runs["status"] == "failed"]
+    assert failed["params.die"].all() and len(failed) == 3
+    assert (failed["error"] == "worker process died: signal 9").all()
+    # the runs that did not die are the runs an undisturbed worker gives
+    sys.path.insert(0, str(HELPERS))
+    try:
+        exp = load_config(config)
+        for spec in exp.runs():
+            if spec.point["params.die"]:
+                continue
+            alone = run_one(spec)
+            row = runs[runs["run_id"] == spec.run_id].iloc[0]
+            for key, value in alone.row.items():
+                if key not in ("wall_s", "sim_wall_s"):
+                    assert row[key] == value or (pd.isna(row[key]) and value is None), key
+            metrics = read(out, "metrics")
+            mine = metrics[metrics["run_id"] == spec.run_id].reset_index(drop=True)
+            expected = alone.metrics.sort_values(["time", "metric"]).reset_index(drop=True)
+            pd.testing.assert_frame_equal(mine, expected, check_dtype=False)
+    finally:
+        sys.path.remove(str(HELPERS))
+    # a rerun with --retry-failed tries them again (and they die again)
+    again = subprocess.run(
+        [*cmd, "--workers", "2", "--no-progress", "--retry-failed"],
+        capture_output=True,
+        text=True,
+        env=subprocess_env(),
+        timeout=300,
+    )
+    assert again.returncode == 1 and "3 done now, 3 already there" in again.stdout
+
+
+def pool_workers(driver: int) -> list[int]:
+    """Pids of the spawned pool workers of ``driver`` (not its resource tracker)."""
+    found = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            ppid = int(stat.read_text().rsplit(")", 1)[1].split()[1])
+            cmdline = (stat.parent / "cmdline").read_bytes()
+        except (OSError, ValueError, IndexError):
+            continue
+        if ppid == driver and b"spawn_main" in cmdline:
+            found.append(int(stat.parent.name))
+    return found
+
+
+@pytest.mark.slow
+def test_killing_a_pool_worker_from_outside_neither_hangs_nor_loses_runs(tmp_path):
+    config = write_small(tmp_path, seeds=8, traces=True)
+    out = tmp_path / "out"
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            *(
+                "wospp_des",
+                "run",
+                str(config),
+                "--out",
+                str(out),
+                "--workers",
+                "2",
+                "--no-progress",
+            ),
+        ],
+        env=subprocess_env(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    killed = None
+    deadline = time.monotonic() + 120
+    try:
+        while time.monotonic() < deadline and proc.poll() is None:
+            parts = list((out / "runs.parquet").glob("part-*.parquet"))
+            workers = pool_workers(proc.pid)
+            if len(parts) >= 3 and workers:
+                killed = workers[0]
+                os.kill(killed, signal.SIGKILL)
+                break
+            time.sleep(0.01)
+        stdout, stderr = proc.communicate(timeout=300)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert killed is not None, "the sweep finished before a worker could be killed"
+    assert proc.returncode == 0, stderr
+    assert "Traceback" not in stderr and "16 done now" in stdout
+    run_experiment(load_config(config), tmp_path / "whole", workers=1, progress=False)
+    assert_same_results(out, tmp_path / "whole", tables=("runs", "metrics", "traces"))
+
+
+def test_in_process_runs_leave_no_simulation_behind(tmp_path):
+    from wospp_des.engine.simulation import Simulation
+
+    alive = []
+
+    def count(_output) -> None:
+        alive.append(sum(isinstance(o, Simulation) for o in gc.get_objects()))
+
+    exp = load_config(write_small(tmp_path, seeds=10))
+    gc.collect()
+    run_experiment(exp, tmp_path / "out", workers=1, progress=False, on_output=count)
+    # the output just stored may still be referenced; earlier simulations must be gone
+    assert max(alive) <= 1, alive

@@ -1,0 +1,47 @@
+"""A primitive for tests whose worker process kills itself (SIGKILL) when told to.
+
+Configs name it as ``primitive.name = "wospp_mortal_primitive:Mortal"``. With
+``die = true`` the first initiation of a run sends SIGKILL to its own process; with
+``once`` set to a file path it does so only if that file does not exist yet (creating
+it), so the run dies on its first attempt and lives on the second.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+from typing import Any
+
+from wospp_des.primitives import Primitive
+
+__all__ = ["Mortal"]
+
+
+class Mortal(Primitive):
+    """Counts initiations; kills its own process at the first one if ``die``."""
+
+    name = "mortal"
+    options = {"die": False, "once": ""}
+
+    def setup(self, agent: Any) -> None:
+        agent.mem = 0
+        agent.random_timer()
+
+    def initiate(self, agent: Any) -> None:
+        if self.opts["die"]:
+            once = self.opts["once"]
+            try:
+                if once:
+                    os.close(os.open(once, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+            except FileExistsError:
+                pass
+            else:
+                os.kill(os.getpid(), signal.SIGKILL)
+        agent.mem += 1
+        agent.random_timer()
+
+    def sample(self, sim: Any) -> dict[str, float]:
+        return {"initiated": sum(a.mem for a in sim.agents)}
+
+    def summarize(self, sim: Any, metrics: Any) -> dict[str, Any]:
+        return {"initiated_total": sum(a.mem for a in sim.agents)}
