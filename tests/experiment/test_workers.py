@@ -165,16 +165,27 @@ def test_killing_a_pool_worker_from_outside_neither_hangs_nor_loses_runs(tmp_pat
     assert_same_results(out, tmp_path / "whole", tables=("runs", "metrics", "traces"))
 
 
-def test_in_process_runs_leave_no_simulation_behind(tmp_path):
+def test_in_process_runs_leave_no_simulation_behind(tmp_path, monkeypatch):
+    import wospp_des.experiment.runner as runner
     from wospp_des.engine.simulation import Simulation
 
+    def simulations() -> int:
+        return sum(isinstance(o, Simulation) for o in gc.get_objects())
+
     alive = []
-
-    def count(_output) -> None:
-        alive.append(sum(isinstance(o, Simulation) for o in gc.get_objects()))
-
     exp = load_config(write_small(tmp_path, seeds=10))
     gc.collect()
-    run_experiment(exp, tmp_path / "out", workers=1, progress=False, on_output=count)
-    # the output just stored may still be referenced; earlier simulations must be gone
+    # every collection is affordable: the finished runs' simulations never pile up
+    monkeypatch.setattr(runner, "GC_SHARE", 1e9)
+    run_experiment(
+        exp,
+        tmp_path / "a",
+        workers=1,
+        progress=False,
+        on_output=lambda _: alive.append(simulations()),
+    )
     assert max(alive) <= 1, alive
+    # none is collectable: they are collected at the end of the sweep at the latest
+    monkeypatch.setattr(runner, "GC_SHARE", 1e-9)
+    run_experiment(exp, tmp_path / "b", workers=1, progress=False)
+    assert simulations() == 0

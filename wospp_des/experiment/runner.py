@@ -9,7 +9,8 @@ inside the run becomes a ``failed`` row with the error text; it never stops a sw
 to an executor -- in-process (one worker), a :class:`~concurrent.futures.ProcessPoolExecutor`
 (spawned processes) or a Dask distributed cluster -- with a bounded number of runs in
 flight, and writes each output as soon as it arrives, then drops it: the driver never
-holds more than a few runs' results.
+holds more than a few runs' results. Pool workers write their runs' metrics and trace
+parts themselves and a pool whose worker died is replaced (see :func:`_pooled`).
 """
 
 from __future__ import annotations
@@ -354,12 +355,44 @@ def _local(
     if workers > 1:
         yield from _pooled(specs, workers, folders)
         return
-    for spec in specs:
-        yield run_one(spec)
-        # a finished simulation is a web of reference cycles (agents, processes, the
-        # SimPy environment) that the cyclic collector's oldest generation reaches only
-        # rarely; collect it now so the driver's memory stays flat over long sweeps
+    collect = _Collector()
+    try:
+        for spec in specs:
+            yield run_one(spec)
+            collect()
+    finally:
         gc.collect()
+
+
+#: Largest share of an in-process sweep's wall time spent in full garbage collections.
+GC_SHARE = 0.1
+
+
+class _Collector:
+    """Full cyclic garbage collections between in-process runs, at a bounded cost.
+
+    A finished simulation is a web of reference cycles (agents, their SimPy processes,
+    the environment). The engine freezes the collector's objects for the duration of
+    :meth:`Simulation.run`, and a simulation built before ``run`` is frozen with them;
+    unfrozen afterwards, it lands in the oldest generation, which only a full
+    collection reaches, and those are rare: the driver grew by some 20-60 KB per run.
+    A full collection traverses every object of the process (about 0.2 s with pandas
+    and the engine loaded, ten times a tiny run), so one is made after a run only once
+    the time since the previous one is at least ``1 / GC_SHARE`` times what that one
+    took: memory stays bounded (by the runs of a few seconds), the cost below
+    ``GC_SHARE``. ``benchmarks/memory.py`` measures both.
+    """
+
+    def __init__(self) -> None:
+        self.cost = 0.0
+        self.last = time.perf_counter()
+
+    def __call__(self) -> None:
+        start = time.perf_counter()
+        if (start - self.last) * GC_SHARE >= self.cost:
+            gc.collect()
+            self.last = time.perf_counter()
+            self.cost = self.last - start
 
 
 def _dask(specs: Sequence[RunSpec], workers: int, scheduler: str | None) -> Iterator[RunOutput]:

@@ -12,7 +12,7 @@ Each ``*.parquet`` is a dataset folder readable with ``pandas.read_parquet``. A 
 run adds one part file per table, ``part-<run_id>.parquet``, written under a hidden
 temporary name and renamed into place (:func:`os.replace`), so readers and a resumed
 sweep only ever see complete parts. The runs part is written last: a run is finished
-when its ``runs`` part exists. Rewriting a run (a resumed sweep redoing an unfinished
+when its ``runs`` part (and, if ``ok``, its ``metrics`` part) is there and readable. Rewriting a run (a resumed sweep redoing an unfinished
 run) replaces its parts, never duplicates them.
 
 Readers such as :mod:`pyarrow.dataset` take a folder's schema from its first file, so
@@ -21,6 +21,13 @@ run part) holding the union of the columns of all parts, each with the widest ty
 (null < bool < int64 < float64 < string). It is rewritten, before the run part that
 needs it, whenever a new column or a wider type appears. Failed runs therefore need no
 placeholder columns, and a column's type never depends on which run finished first.
+
+A directory also survives what a kill does not do. :meth:`ResultStore.open` takes the
+directory's lock (one writer; ``DIR/.lock``), reads every part already there and
+moves unreadable ones to ``DIR/corrupt/`` (their runs are redone), rebuilds a lost
+manifest or schema part from the parts, and refuses input files that changed
+(the manifest's ``inputs``). :func:`check_results` and :func:`repair_results` do the
+same for ``wospp check``.
 """
 
 from __future__ import annotations
