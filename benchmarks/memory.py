@@ -6,7 +6,8 @@ resident memory grows with every run. This runs a tiny config for 50, 200 and 50
 each count in a fresh process, and prints the resident set size (``VmRSS``) after the
 sweep minus before it, with the collection between runs (``after``, the runner as it
 is) and without it (``before``, ``gc.collect`` in the runner replaced by a no-op), and
-the wall time of both, to show what the collections cost.
+the ratio of the sweep's CPU time with and without, to show what the collections cost
+(CPU time, not wall time, so that other work on the machine does not blur it).
 
 Usage::
 
@@ -65,9 +66,9 @@ def case(runs: int, collect: bool, queue: mp.Queue) -> None:
         warm.write_text(CONFIG.format(seeds=5).replace('"tiny"', '"warm"'), encoding="utf-8")
         runner.run_experiment(load_config(warm), Path(tmp) / "w", workers=1, progress=False)
         start = rss_kb()
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         runner.run_experiment(exp, Path(tmp) / "out", workers=1, progress=False)
-        queue.put((rss_kb() - start, time.perf_counter() - t0))
+        queue.put((rss_kb() - start, time.process_time() - t0))
 
 
 def measure(runs: int, collect: bool) -> tuple[int, float]:
@@ -87,15 +88,15 @@ def main() -> None:
     counts = (20, 60) if args.quick else (50, 200, 500)
     print(
         f"{'runs':>5}  {'before: RSS growth':>19}  {'after: RSS growth':>18}  "
-        f"{'KiB/run before':>14}  {'after':>6}  {'wall after/before':>17}"
+        f"{'KiB/run before':>14}  {'after':>6}  {'CPU after/before':>16}"
     )
     for runs in counts:
-        grow_before, wall_before = measure(runs, collect=False)
-        grow_after, wall_after = measure(runs, collect=True)
+        grow_before, cpu_before = measure(runs, collect=False)
+        grow_after, cpu_after = measure(runs, collect=True)
         print(
             f"{runs:>5}  {grow_before:>15} KiB  {grow_after:>14} KiB  "
             f"{grow_before / runs:>14.1f}  {grow_after / runs:>6.1f}  "
-            f"{wall_after / wall_before:>17.2f}"
+            f"{cpu_after / cpu_before:>16.2f}"
         )
 
 

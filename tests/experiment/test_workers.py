@@ -189,3 +189,17 @@ def test_in_process_runs_leave_no_simulation_behind(tmp_path, monkeypatch):
     monkeypatch.setattr(runner, "GC_SHARE", 1e-9)
     run_experiment(exp, tmp_path / "b", workers=1, progress=False)
     assert simulations() == 0
+
+
+def test_parts_staged_by_pool_workers_equal_the_in_process_ones(tmp_path):
+    exp = load_config(write_small(tmp_path, seeds=2, traces=True))
+    run_experiment(exp, tmp_path / "w1", workers=1, progress=False)
+    run_experiment(exp, tmp_path / "w2", workers=2, progress=False)
+    assert_same_results(tmp_path / "w1", tmp_path / "w2", tables=("runs", "metrics", "traces"))
+    for table in ("metrics", "traces"):
+        staged = sorted((tmp_path / "w2" / f"{table}.parquet").iterdir())
+        assert not [p for p in staged if p.name.startswith(".")], "a staged file was left"
+        pd.testing.assert_frame_equal(
+            pd.read_parquet(staged[1]),
+            pd.read_parquet(tmp_path / "w1" / f"{table}.parquet" / staged[1].name),
+        )

@@ -288,9 +288,12 @@ def _pooled(
     Workers write their metrics and trace parts themselves (:func:`_staged_run`) and
     send back only the ``runs`` row. Large results pickled through the pool's shared
     result pipe could hang the driver: a worker killed in the middle of sending one
-    leaves the pool's reader waiting forever for the rest of the message (and holding
-    the pipe's lock from every other worker); a message of a few kilobytes is written
-    at once.
+    leaves the pool's reader waiting forever for the rest of the message (and the
+    pipe's write lock taken from every other worker). A row of a few kilobytes fits in
+    the pipe's buffer and goes in one write, so a worker is all but never killed in the
+    middle of one; the pool then sees the dead worker and breaks instead of hanging.
+    (A timeout on collecting results was the alternative; it cannot tell a long run
+    from a stuck pool, and the stuck pool's reader thread would still block the exit.)
     """
     todo = deque(specs)
     suspects: deque[RunSpec] = deque()
