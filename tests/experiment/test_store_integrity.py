@@ -98,9 +98,12 @@ def test_load_results_and_the_overview_skip_a_bad_part_with_a_warning(reference,
     _, out = damaged_copy(reference, tmp_path)
     victim = parts(out, "runs")[1]
     truncate(victim)
-    garble(parts(out, "metrics")[3])
-    with pytest.warns(ResultsWarning, match=victim.name):
+    garbled = parts(out, "metrics")[3]
+    garble(garbled)
+    with pytest.warns(ResultsWarning) as record:
         res = load_results(out)
+    messages = " ".join(str(w.message) for w in record)
+    assert victim.name in messages and garbled.name in messages
     whole = load_results(reference[1])
     assert len(res.runs) == len(whole.runs) - 1
     assert victim.name[5:-8] not in set(res.runs["run_id"])
