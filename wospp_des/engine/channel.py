@@ -11,6 +11,12 @@ Loss and random delays are keyed draws (:mod:`wospp_des.engine.rng`) of
 ``(sender, receiver, broadcast time)``, so they do not depend on the order in which
 simultaneous broadcasts are processed. A per-edge ``delay`` overrides the global
 delay; a per-edge ``p_loss`` combines with the global loss (``ChannelSpec.edge_loss``).
+
+With ``loss_model = "gilbert_elliott"`` every directed link also carries a two-state
+(good/bad) Markov chain advanced once per step (:class:`GilbertElliott`): bursty loss,
+independent of the Bernoulli losses above. A link's chain is advanced lazily, when a
+ping uses it, by the closed-form k-step transition and one keyed draw, so idle links
+cost nothing and the cost of a ping does not grow with the time since the last one.
 """
 
 from __future__ import annotations
@@ -30,15 +36,22 @@ __all__ = [
     "BLANK_PING",
     "DELAY_DISTRIBUTIONS",
     "EDGE_LOSS_RULES",
+    "GE_KEYS",
+    "LOSS_MODELS",
     "Channel",
     "ChannelSpec",
     "DelayDistribution",
+    "GilbertElliott",
     "Ping",
 ]
 
 DELAY_DISTRIBUTIONS = ("uniform", "uniform_int", "exponential")
 #: How a link's own ``p_loss`` attribute and the global ``p_loss`` combine.
 EDGE_LOSS_RULES = ("combine", "override", "ignore")
+#: Values of ``channel.loss_model``.
+LOSS_MODELS = ("bernoulli", "gilbert_elliott")
+#: Keys of a ``[channel.gilbert_elliott]`` table (the first two are required).
+GE_KEYS = ("p_good_bad", "p_bad_good", "loss_good", "loss_bad")
 
 
 @dataclass(frozen=True)
@@ -110,6 +123,84 @@ def _parse_delay(delay: Any) -> float | DelayDistribution:
     return delay
 
 
+@dataclass(frozen=True)
+class GilbertElliott:
+    """Bursty loss: a two-state (good/bad) Markov chain per directed link.
+
+    The chain moves once per step: good -> bad with probability ``p_good_bad``, bad ->
+    good with ``p_bad_good``. A ping is lost with ``loss_good`` in the good state and
+    ``loss_bad`` in the bad state. The stationary share of bad steps is
+    ``pi_bad = p_good_bad / (p_good_bad + p_bad_good)``, so the long-run loss is
+    ``pi_bad * loss_bad + (1 - pi_bad) * loss_good`` and a bad spell lasts
+    ``1 / p_bad_good`` steps on average.
+
+    Parameters
+    ----------
+    p_good_bad, p_bad_good
+        Transition probabilities per step, in [0, 1]; ``p_bad_good > 0`` (otherwise the
+        bad state never ends).
+    loss_good, loss_bad
+        Loss probability of a ping in each state, in [0, 1] (default 0 and 1).
+    """
+
+    p_good_bad: float
+    p_bad_good: float
+    loss_good: float = 0.0
+    loss_bad: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in GE_KEYS:
+            v = getattr(self, name)
+            if not isinstance(v, int | float) or isinstance(v, bool) or not (0.0 <= v <= 1.0):
+                raise ConfigError(
+                    f"channel.gilbert_elliott.{name} must be a probability in [0, 1], got {v!r}"
+                )
+        if self.p_bad_good == 0:
+            raise ConfigError(
+                "channel.gilbert_elliott.p_bad_good must be > 0: with 0 the bad state never ends"
+            )
+
+    @property
+    def pi_bad(self) -> float:
+        """Stationary probability of the bad state."""
+        return self.p_good_bad / (self.p_good_bad + self.p_bad_good)
+
+    @property
+    def mean_loss(self) -> float:
+        """Long-run loss probability of a ping."""
+        pb = self.pi_bad
+        return pb * self.loss_bad + (1.0 - pb) * self.loss_good
+
+    def p_bad_after(self, bad: bool, k: int) -> float:
+        """Probability that the chain is bad ``k`` steps after being bad (or good).
+
+        The closed form of a two-state chain: ``pi_bad + (1 - pi_bad) * lam**k`` from
+        bad and ``pi_bad * (1 - lam**k)`` from good, with ``lam = 1 - p_good_bad -
+        p_bad_good``.
+        """
+        pb = self.pi_bad
+        lk = (1.0 - self.p_good_bad - self.p_bad_good) ** k
+        return pb + (1.0 - pb) * lk if bad else pb * (1.0 - lk)
+
+
+def _parse_gilbert_elliott(table: Any) -> GilbertElliott:
+    if isinstance(table, GilbertElliott):
+        return table
+    if not isinstance(table, Mapping):
+        raise ConfigError(
+            f"channel.gilbert_elliott must be a table with {', '.join(GE_KEYS)}, got {table!r}"
+        )
+    for key in table:
+        if key not in GE_KEYS:
+            raise ConfigError(
+                f"channel.gilbert_elliott.{key}: unknown key (keys: {', '.join(GE_KEYS)})"
+            )
+    for key in GE_KEYS[:2]:
+        if key not in table:
+            raise ConfigError(f"channel.gilbert_elliott.{key} is required")
+    return GilbertElliott(**dict(table))
+
+
 @dataclass(frozen=True, kw_only=True)
 class ChannelSpec:
     """How pings travel: loss, delay and direction sensing.
@@ -135,6 +226,15 @@ class ChannelSpec:
     sectors
         If > 0, the perceived bearing is quantised to the centre of one of ``sectors``
         equal sectors (sector 0 is centred on bearing 0, i.e. the +x axis).
+    loss_model
+        ``"bernoulli"`` (default): the independent losses above only.
+        ``"gilbert_elliott"``: also bursty loss from a good/bad chain per directed link,
+        described by ``gilbert_elliott``; independent of the Bernoulli losses (a ping
+        gets through if neither loses it).
+    gilbert_elliott
+        A :class:`GilbertElliott` or a mapping of its parameters (``p_good_bad``,
+        ``p_bad_good``, ``loss_good``, ``loss_bad``); only with
+        ``loss_model = "gilbert_elliott"``.
     """
 
     p_loss: float = 0.0
@@ -142,7 +242,10 @@ class ChannelSpec:
     noise: float = 0.0
     sectors: int = 0
     edge_loss: str = "combine"
+    loss_model: str = "bernoulli"
+    gilbert_elliott: Any = None
     _delay: Any = field(init=False, repr=False, compare=False)
+    _ge: Any = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         p = self.p_loss
@@ -164,6 +267,32 @@ class ChannelSpec:
                 f"channel.edge_loss must be one of {', '.join(EDGE_LOSS_RULES)}, "
                 f"got {self.edge_loss!r}"
             )
+        object.__setattr__(self, "_ge", self._check_loss_model())
+
+    def _check_loss_model(self) -> GilbertElliott | None:
+        if self.loss_model not in LOSS_MODELS:
+            raise ConfigError(
+                f"channel.loss_model must be one of {', '.join(LOSS_MODELS)}, "
+                f"got {self.loss_model!r}"
+            )
+        if self.loss_model == "bernoulli":
+            if self.gilbert_elliott is not None:
+                raise ConfigError(
+                    "channel.gilbert_elliott is given but channel.loss_model is 'bernoulli'; "
+                    "set loss_model = 'gilbert_elliott'"
+                )
+            return None
+        if self.gilbert_elliott is None:
+            raise ConfigError(
+                "channel.gilbert_elliott is missing: loss_model 'gilbert_elliott' needs a "
+                "[channel.gilbert_elliott] table with p_good_bad and p_bad_good"
+            )
+        return _parse_gilbert_elliott(self.gilbert_elliott)
+
+    @property
+    def burst_model(self) -> GilbertElliott | None:
+        """The parsed Gilbert-Elliott chain, or ``None`` under the Bernoulli model."""
+        return self._ge
 
     @property
     def delay_model(self) -> float | DelayDistribution:
@@ -261,6 +390,14 @@ class Channel:
         self._dl: dict[int, list[tuple]] = {}
         self._payloads = False
         self._sector = 2.0 * math.pi / spec.sectors if spec.sectors else 0.0
+        self._init_bursts(spec)
+
+    def _init_bursts(self, spec: ChannelSpec) -> None:
+        """Gilbert-Elliott state: link -> (bad, step of that state); empty until used."""
+        self._ge: GilbertElliott | None = spec.burst_model
+        self._ge_state: dict[int, tuple[bool, int]] = {}
+        if self._ge is not None:
+            self._fast = False
 
     @classmethod
     def _link_loss(cls, graph: nx.Graph, nodes: list, adj: Any, spec: ChannelSpec) -> Any:
@@ -347,6 +484,8 @@ class Channel:
             lost = (keyed.uniform_array(keys.loss, (sender, tkey), arr) < ploss).tolist()
         else:
             lost = None
+        if self._ge is not None:
+            lost = self._burst_losses(sender, now, targets, lost)
         if self._dist is not None:
             delays = self._dist.sample(
                 keyed.uniform_array(keys.delay, (sender, tkey), arr)
@@ -383,6 +522,44 @@ class Channel:
                 dl[r] = [ping]
             else:
                 lst.append(ping)
+
+    def _burst_losses(
+        self, sender: int, now: float, targets: list[int], lost: list[bool] | None
+    ) -> list[bool]:
+        """Gilbert-Elliott losses of one broadcast, OR-ed with the Bernoulli ``lost``.
+
+        Each link's chain is brought from the step it was last seen at to the step of
+        ``now`` with one keyed draw on the k-step transition probability (keyed by the
+        link and the step it arrives at), then the ping is lost with the state's loss
+        probability (keyed by the link and the broadcast time). A link seen for the
+        first time starts from the stationary distribution. Draws come from the
+        ``burst`` stream, so they are independent of the Bernoulli ones.
+        """
+        ge = self._ge
+        key = self.keys.burst
+        state = self._ge_state
+        uniform = keyed.uniform
+        step = math.floor(now)
+        tkey = keyed.time_key(now)
+        n = self.n
+        lg, lb = ge.loss_good, ge.loss_bad
+        pi_bad = ge.pi_bad
+        out = []
+        for j, r in enumerate(targets):
+            link = sender * n + r
+            seen = state.get(link)
+            if seen is None:
+                bad = uniform(key, sender, r) < pi_bad
+                state[link] = (bad, step)
+            else:
+                bad, k0 = seen
+                if step != k0:
+                    bad = uniform(key, sender, r, step, 0) < ge.p_bad_after(bad, step - k0)
+                    state[link] = (bad, step)
+            p = lb if bad else lg
+            hit = p >= 1.0 or (p > 0.0 and uniform(key, sender, r, tkey, 1) < p)
+            out.append(hit or (lost is not None and lost[j]))
+        return out
 
     # -- direction of arrival -----------------------------------------------------
     def bearing(self, receiver: int, ping: tuple, now: float) -> float | None:

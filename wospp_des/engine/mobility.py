@@ -205,7 +205,7 @@ class MobileChannel(Channel):
         self._out_arr = None
         self._ploss = None
         self._delay = None
-        self._fast = spec.p_loss == 0.0 and self._dist is None
+        self._fast = spec.p_loss == 0.0 and self._dist is None and self._ge is None
         self.space = Space(self.x, self.y)
         self._hash = self.space.hash_for(self.range)
 

@@ -46,6 +46,7 @@ PURPOSES = (
     "noise",  # angular noise of direction of arrival: (receiver, sender, time)
     "primitive",  # primitive-specific draws: (agent, draw counter)
     "fault",  # agent faults and joins
+    "burst",  # Gilbert-Elliott link states and their losses: (sender, receiver, step, tag)
 )
 
 

@@ -27,7 +27,7 @@ from typing import Any
 
 import networkx as nx
 
-from wospp_des.engine.channel import ChannelSpec
+from wospp_des.engine.channel import GE_KEYS, ChannelSpec
 from wospp_des.engine.primitive import did_you_mean
 from wospp_des.engine.rng import topology_rng
 from wospp_des.errors import ConfigError
@@ -94,6 +94,9 @@ CHANNEL_KEYS: Mapping[str, Any] = {
 }
 #: Keys of a ``channel.delay`` table.
 DELAY_KEYS = ("dist", "low", "high", "mean")
+#: Channel keys that become ``runs`` columns only when a config sets them (the link
+#: model's keys, so that configs without them keep their columns).
+_CHANNEL_KEYS_IF_SET = ("loss_model", "gilbert_elliott")
 
 _KEY_IN_MESSAGE = re.compile(
     r"\b(experiment|primitive|params|topology|channel|output)\.([A-Za-z_][A-Za-z0-9_]*)"
@@ -487,12 +490,13 @@ class _Validator:
         elif section == "output":
             raise self.fail(f"{prefix}: [output] cannot be swept", line)
         elif section == "channel" and rest:
+            tables = {"delay": DELAY_KEYS, "gilbert_elliott": GE_KEYS}
             ok = rest[0] in CHANNEL_KEYS and (
-                len(rest) == 1 or (rest[0] == "delay" and len(rest) == 2 and rest[1] in DELAY_KEYS)
+                len(rest) == 1 or (len(rest) == 2 and rest[1] in tables.get(rest[0], ()))
             )
             if not ok:
                 choices = [f"channel.{k}" for k in CHANNEL_KEYS] + [
-                    f"channel.delay.{k}" for k in DELAY_KEYS
+                    f"channel.{t}.{k}" for t, keys in tables.items() for k in keys
                 ]
                 raise self.fail(
                     f"{prefix} names nothing{did_you_mean(key, choices)}; channel keys: "
@@ -642,7 +646,8 @@ class _Validator:
         cols: dict[str, Any] = {"primitive": config["primitive"]["name"]}
         cols.update(flatten({"params": {**params, **options}}))
         cols.update(flatten({"topology": config["topology"]}))
-        cols.update(flatten({"channel": {**CHANNEL_KEYS, **config["channel"]}}))
+        defaults = {k: v for k, v in CHANNEL_KEYS.items() if k not in _CHANNEL_KEYS_IF_SET}
+        cols.update(flatten({"channel": {**defaults, **config["channel"]}}))
         cols["experiment.horizon"] = exp["horizon"]
         cols["experiment.sample_every"] = every
         cols["experiment.seed"] = exp.get("seed", 0)
