@@ -104,7 +104,9 @@ def test_positions_csv_geometric(tmp_path):
     assert read_positions_csv(path, r=2.0).has_edge(11, 12)
     bare = tmp_path / "bare.txt"
     bare.write_text("a 0 0\nb 0 0.5\n")  # no header, whitespace
-    assert list(read_positions_csv(bare).edges) == [("a", "b")]
+    assert list(read_positions_csv(bare, r=1.0).edges) == [("a", "b")]
+    with pytest.raises(TopologyError, match=r"bare\.txt: topology\.r is required"):
+        read_positions_csv(bare)  # a position file has no unit: no default range
     z = tmp_path / "z.csv"
     z.write_text("mac,x,y,z\nm1,0,0,0\nm2,0,0,1.5\n")
     assert read_positions_csv(z, r=1.0).has_edge("m1", "m2")  # plane distance 0
@@ -262,7 +264,7 @@ def test_build_file_kinds_relative_to_base_dir(tmp_path):
     write(tmp_path, "pos.csv", "id,x,y\n1,0,0\n2,5,0\n")
     with pytest.raises(TopologyError, match=r"pos\.csv: graph is disconnected: 2 connected"):
         build_topology(
-            {"kind": "positions_csv", "path": "pos.csv"},
+            {"kind": "positions_csv", "path": "pos.csv", "r": 1.0},
             rng=np.random.default_rng(),
             base_dir=tmp_path,
         )

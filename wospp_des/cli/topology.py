@@ -1,8 +1,10 @@
-"""``wospp topology info|plot SOURCE``: inspect a topology from the command line.
+"""``wospp topology info|plot|export SOURCE``: inspect or write a topology.
 
 SOURCE is a topology file (kind guessed from the extension), a shipped dataset name
-(``intel_lab``), or a generator spec ``kind:key=value,...`` such as
-``random_disc:n=50,radius=3.34,seed=1``. Handlers return an exit code and raise
+(``intel_lab``), a generator spec ``kind:key=value,...`` such as
+``random_disc:n=50,radius=3.34,seed=1`` (every key a config's ``[topology]`` accepts;
+``wospp topology --help`` lists them), or, for ``export``, an experiment config
+(``.toml``: the topology of its first run). Handlers return an exit code and raise
 :class:`~wospp_des.errors.TopologyError` on bad input. The topology package is
 imported when a verb runs, so that ``wospp --help`` stays fast.
 """
@@ -17,11 +19,12 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     import networkx as nx
 
-__all__ = ["cmd_info", "cmd_plot", "load_source", "register_cli"]
+__all__ = ["cmd_export", "cmd_info", "cmd_plot", "load_source", "register_cli"]
 
 _SOURCE_HELP = (
     "topology file (.graphml, .gml, .csv, .edgelist/.txt), shipped dataset name "
-    "(e.g. intel_lab), or generator spec like random_disc:n=50,radius=3.34,seed=1"
+    "(e.g. intel_lab), or generator spec like random_disc:n=50,radius=3.34,seed=1 "
+    "(kinds and keys: wospp topology --help)"
 )
 
 
@@ -49,6 +52,42 @@ def load_source(source: str, *, seed: int = 0, on_disconnected: str | None = Non
     if on_disconnected is not None:
         spec["on_disconnected"] = on_disconnected
     return build_topology(spec, rng=np.random.default_rng(seed))
+
+
+def load_config_topology(path: str, *, on_disconnected: str | None = None) -> nx.Graph:
+    """The topology of a config's first run (first sweep point, replicate 0).
+
+    Built as the runner builds it: the ``[topology]`` table with the run's topology
+    generator. A random topology without ``topology.seed`` is drawn anew by every run;
+    this is the first run's draw.
+    """
+    from wospp_des.engine.rng import topology_rng
+    from wospp_des.experiment.build import build_graph
+    from wospp_des.experiment.validate import load_config
+
+    exp = load_config(path)
+    run = next(iter(exp.runs()))
+    spec = dict(run.config["topology"])
+    if on_disconnected is not None:
+        spec["on_disconnected"] = on_disconnected
+    return build_graph(spec, rng=topology_rng(run.seed), base_dir=exp.base_dir)
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    """Write SOURCE (or a config's topology) to ``args.output`` as GraphML; return 0."""
+    from wospp_des.topology.export import export_graphml
+
+    if args.source.endswith(".toml"):
+        g = load_config_topology(args.source, on_disconnected=args.on_disconnected)
+    else:
+        g = load_source(args.source, seed=args.seed, on_disconnected=args.on_disconnected)
+    out = Path(args.output)
+    written = export_graphml(g, out)
+    kind = "directed " if written.is_directed() else ""
+    print(
+        f"wrote {out} ({written.number_of_nodes()} nodes, {written.number_of_edges()} {kind}edges)"
+    )
+    return 0
 
 
 def cmd_info(args: argparse.Namespace) -> int:
@@ -101,9 +140,22 @@ def register_cli(subparsers: argparse._SubParsersAction) -> argparse.ArgumentPar
         namespace and returning an exit code.
     """
     top = subparsers.add_parser(
-        "topology", help="inspect topologies", description="Inspect or draw a topology."
+        "topology",
+        help="inspect topologies",
+        description="Inspect, draw or export a topology.",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    verbs = top.add_subparsers(dest="topology_command", metavar="{info,plot}", required=True)
+    plain_help = top.format_help
+
+    def format_help() -> str:
+        # The kinds' keys come from the topology package, imported only for --help.
+        from wospp_des.topology.kinds import kinds_help
+
+        top.epilog = kinds_help()
+        return plain_help()
+
+    top.format_help = format_help  # type: ignore[method-assign]
+    verbs = top.add_subparsers(dest="topology_command", metavar="{info,plot,export}", required=True)
     info = verbs.add_parser("info", help="print size, degrees, components, diameter, loss")
     _common(info)
     info.add_argument("--json", action="store_true", help="print JSON instead of text")
@@ -112,4 +164,15 @@ def register_cli(subparsers: argparse._SubParsersAction) -> argparse.ArgumentPar
     _common(plot)
     plot.add_argument("-o", "--output", required=True, metavar="FILE", help="image file (.png...)")
     plot.set_defaults(func=cmd_plot)
+    export = verbs.add_parser(
+        "export",
+        help="write the topology as GraphML (node x, y; edge prr, p_loss, delay)",
+        description="Write SOURCE, or the [topology] of a config (.toml: its first run), "
+        "as GraphML that `wospp topology info FILE` and configs (kind = 'graphml') read back.",
+    )
+    _common(export)
+    export.add_argument(
+        "-o", "--output", required=True, metavar="FILE", help="GraphML file to write"
+    )
+    export.set_defaults(func=cmd_export)
     return top

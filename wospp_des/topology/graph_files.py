@@ -8,14 +8,17 @@ and :mod:`wospp_des.topology.io`); problems raise
 from __future__ import annotations
 
 import ast
+import math
 import re
 import xml.etree.ElementTree as ET
 from collections.abc import Hashable, Mapping, Sequence
 from pathlib import Path
 
 import networkx as nx
+import numpy as np
 
 from wospp_des.errors import TopologyError
+from wospp_des.topology.generators import geometric_pairs
 from wospp_des.topology.parsing import (
     RECEIVER_NAMES,
     SENDER_NAMES,
@@ -87,7 +90,7 @@ def _duplicate_xml_ids(lines: Sequence[str], source: str) -> None:
             seen[node] = lineno
 
 
-def read_graphml(path: PathLike) -> nx.Graph:
+def read_graphml(path: PathLike, *, r: float | None = None) -> nx.Graph:
     """Read a GraphML file.
 
     Parameters
@@ -97,6 +100,11 @@ def read_graphml(path: PathLike) -> nx.Graph:
         Positions come from a node attribute ``pos`` (``"x,y"``) or ``x``/``y``; edge
         attributes ``p_loss``, ``prr`` (or another name in :data:`PRR_NAMES`) and
         ``delay`` are read; other attributes are kept as they are.
+    r
+        Range in the file's units: ``G.graph["range"]`` (the perception range of
+        direction and locomotion). A file with positions but no edges needs it (or a
+        config's ``link_model = "log_normal"`` with ``d50``): its links are then the
+        pairs within ``r``.
 
     Returns
     -------
@@ -121,7 +129,31 @@ def read_graphml(path: PathLike) -> nx.Graph:
     except (nx.NetworkXError, KeyError, ValueError) as exc:
         raise TopologyError(f"not valid GraphML: {exc}", source=source) from None
     g = _normalise(g, source)
+    g = _with_range(g, r, source)
     return validate_graph(g, on_disconnected="keep", source=source)
+
+
+def _with_range(g: nx.Graph, r: float | None, source: str) -> nx.Graph:
+    """Apply a given range ``r``; position-only graphs get their links from it."""
+    placed = g.number_of_nodes() > 1 and all("pos" in d for _, d in g.nodes(data=True))
+    if r is None:
+        if placed and g.number_of_edges() == 0:
+            raise TopologyError(
+                "the file has node positions but no edges: give topology.r, the range in "
+                "the file's units (e.g. r = 5.0 for 5 m), or link_model = 'log_normal' "
+                "with d50",
+                source=source,
+            )
+        return g
+    if isinstance(r, bool) or not isinstance(r, int | float) or not r > 0 or not math.isfinite(r):
+        raise TopologyError(f"topology.r must be a positive number, got {r!r}", source=source)
+    if placed and g.number_of_edges() == 0:
+        nodes = list(g.nodes)
+        pts = np.array([g.nodes[v]["pos"] for v in nodes], dtype=float)
+        pairs = geometric_pairs(pts, float(r)).tolist()
+        g.add_edges_from((nodes[i], nodes[j]) for i, j in pairs)
+    g.graph["range"] = float(r)
+    return g
 
 
 def read_gml(path: PathLike) -> nx.Graph:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import difflib
 import inspect
 import os
+import textwrap
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
@@ -28,14 +29,17 @@ from wospp_des.topology.io import (
     read_link_table,
     read_positions_csv,
 )
+from wospp_des.topology.link_models import LOG_NORMAL_KEYS, apply_link_model
 from wospp_des.topology.validate import validate_graph
 
 __all__ = [
     "COMMON_KEYS",
     "FILE_KINDS",
     "KINDS",
+    "LINK_KEYS",
     "build_topology",
     "kind_parameters",
+    "kinds_help",
     "parse_source",
 ]
 
@@ -67,6 +71,13 @@ FILE_KINDS = ("graphml", "gml", "edgelist", "positions_csv", "link_table")
 #: gets the same graph, instead of from the run's ``rng``).
 COMMON_KEYS = ("kind", "on_disconnected", "seed")
 
+#: Keys of the link model any kind with positions may have: ``link_model``
+#: (``"unit_disc"``, the default, or ``"log_normal"``) and the log-normal model's
+#: parameters (see :mod:`wospp_des.topology.link_models`). With ``"log_normal"`` a
+#: kind that takes a range ``r`` is built with ``r = d50`` unless ``r`` is given, and
+#: ``G.graph["range"]`` (the perception range of direction and locomotion) is that ``r``.
+LINK_KEYS = ("link_model", *LOG_NORMAL_KEYS)
+
 _PATH_PARAMS = ("path", "positions")
 
 
@@ -96,6 +107,53 @@ def kind_parameters(kind: str) -> tuple[dict[str, object], list[str]]:
         else:
             optional[name] = param.default
     return optional, required
+
+
+def kinds_help() -> str:
+    """The kinds and their keys, as listed by ``wospp topology --help``.
+
+    Generated from :data:`KINDS` (each builder's signature), :data:`COMMON_KEYS` and
+    :data:`LINK_KEYS`, so it cannot fall behind them. Keys without a default are
+    required; ``key=value`` shows a default.
+    """
+
+    def show(value: object) -> str:
+        return (
+            "none"
+            if value is None
+            else str(value).lower()
+            if isinstance(value, bool)
+            else str(value)
+        )
+
+    width = max(map(len, KINDS))
+    lines = [
+        "kinds and their keys (the same keys as a config's [topology] table; a SOURCE",
+        "spec is kind:key=value,key=value):",
+    ]
+    for kind in KINDS:
+        optional, required = kind_parameters(kind)
+        keys = [*required, *(f"{k}={show(v)}" for k, v in optional.items())]
+        lines += textwrap.wrap(
+            ", ".join(keys) or "(no keys)",
+            width=88,
+            initial_indent=f"  {kind:<{width}}  ",
+            subsequent_indent=" " * (width + 4),
+        )
+    link = ", ".join(f"{k}={show(v)}" if v is not None else k for k, v in LOG_NORMAL_KEYS.items())
+    lines += [
+        "every kind: on_disconnected=fail|largest|keep (keep for info/plot/export), seed",
+        "kinds with positions: link_model=unit_disc|log_normal; log_normal takes",
+        *textwrap.wrap(
+            f"{link} (d50 required; r defaults to d50)",
+            86,
+            initial_indent="  ",
+            subsequent_indent="  ",
+        ),
+        "a position-only input (positions_csv, graphml without edges) needs r or d50,",
+        "in the file's units",
+    ]
+    return "\n".join(lines)
 
 
 def _suggest(word: str, choices: list[str]) -> str:
@@ -164,7 +222,7 @@ def build_topology(
             f"topology.kind: unknown kind {kind!r}{hint} (known: {', '.join(KINDS)})"
         )
     optional, required = kind_parameters(kind)
-    allowed = [*required, *optional, *COMMON_KEYS]
+    allowed = [*required, *optional, *COMMON_KEYS, *LINK_KEYS]
     for key in spec:
         if key not in allowed:
             raise TopologyError(
@@ -180,7 +238,13 @@ def build_topology(
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
             raise TopologyError(f"topology.seed must be a non-negative integer, got {seed!r}")
         rng = np.random.default_rng(seed)
-    params = {k: v for k, v in spec.items() if k not in COMMON_KEYS}
+    params = {k: v for k, v in spec.items() if k not in COMMON_KEYS and k not in LINK_KEYS}
+    link_model = spec.get("link_model", "unit_disc")
+    link_params = {k: spec[k] for k in LOG_NORMAL_KEYS if k in spec}
+    if link_model == "log_normal" and "r" in optional and "r" not in params:
+        d50 = link_params.get("d50")
+        if isinstance(d50, int | float) and not isinstance(d50, bool) and d50 > 0:
+            params["r"] = d50
     for key in _PATH_PARAMS:
         if key in params and isinstance(params[key], str | os.PathLike):
             params[key] = _resolve(params[key], key, base_dir)
@@ -194,6 +258,10 @@ def build_topology(
     except TypeError as exc:
         raise TopologyError(f"topology (kind {kind!r}): bad parameter: {exc}") from None
     source = str(params["path"]) if "path" in params else f"topology (kind {kind!r})"
+    if "link_model" in spec or link_params:
+        g = apply_link_model(g, link_model, link_params, rng)
+        if link_model == "log_normal":
+            g.graph["range"] = float(params.get("r", link_params["d50"]))
     g = validate_graph(g, on_disconnected=str(on_disconnected), source=source)
     g.graph["kind"] = kind
     return g

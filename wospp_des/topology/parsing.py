@@ -109,9 +109,24 @@ def pick_column(header: Sequence[str], names: Sequence[str]) -> int | None:
 
 
 def edge_attrs(attrs: Mapping[str, object], where: str, source: str) -> dict[str, object]:
-    """Normalise edge attributes: reception probability -> p_loss, numeric delay."""
+    """Normalise edge attributes: reception probability -> p_loss, numeric delay.
+
+    An edge with both ``p_loss`` and a reception probability (as written by ``wospp
+    topology export``) keeps both when they agree (``prr = 1 - p_loss``).
+    """
     out = dict(attrs)
     prr_keys = [k for k in out if k.lower() in PRR_NAMES]
+    if len(prr_keys) == 1 and "p_loss" in out:
+        key = prr_keys[0]
+        prr, p_loss = as_number(out[key]), as_number(out["p_loss"])
+        if prr is None or p_loss is None or abs(1.0 - prr - p_loss) > 1e-9:
+            raise TopologyError(
+                f"{where}: {key} and p_loss disagree ({attrs[key]!r} and {attrs['p_loss']!r}); "
+                "give one of them, or prr = 1 - p_loss",
+                source=source,
+            )
+        out[key] = prr
+        prr_keys = []
     if prr_keys and "p_loss" in out:
         raise TopologyError(
             f"{where}: give either p_loss or {prr_keys[0]}, not both", source=source

@@ -175,7 +175,8 @@ def plot_topology(g: nx.Graph, path: str | os.PathLike[str], *, title: str | Non
 
     Nodes are drawn at their ``pos`` (a spring layout, seed 0, when some node has
     none); edges are shaded by reception probability ``1 - p_loss`` (grey when no edge
-    sets ``p_loss``), with arrows on a DiGraph.
+    sets ``p_loss``), with arrows on a DiGraph; there, one-way links (no reverse edge)
+    are drawn as red arrows, so asymmetry shows at a glance.
 
     Parameters
     ----------
@@ -211,10 +212,34 @@ def plot_topology(g: nx.Graph, path: str | os.PathLike[str], *, title: str | Non
             vec = (xy[dst] - xy[src]) * 0.92  # stop short of the head node
             style = {"angles": "xy", "scale_units": "xy", "scale": 1, "width": 0.002}
             x0, y0, du, dv = xy[src, 0], xy[src, 1], vec[:, 0], vec[:, 1]
+            one = np.array([not g.has_edge(v, u) for u, v, _ in edges], dtype=bool)
+            two = ~one
             if shaded:
-                art = ax.quiver(x0, y0, du, dv, prr, cmap=cmap, clim=(0, 1), alpha=0.7, **style)
+                art = ax.quiver(
+                    x0[two],
+                    y0[two],
+                    du[two],
+                    dv[two],
+                    prr[two],
+                    cmap=cmap,
+                    clim=(0, 1),
+                    alpha=0.7,
+                    **style,
+                )
             else:
-                art = ax.quiver(x0, y0, du, dv, color="0.6", alpha=0.7, **style)
+                art = ax.quiver(x0[two], y0[two], du[two], dv[two], color="0.6", alpha=0.7, **style)
+            if one.any():
+                ax.quiver(
+                    x0[one],
+                    y0[one],
+                    du[one],
+                    dv[one],
+                    color="tab:red",
+                    alpha=0.9,
+                    label=f"one-way links ({int(one.sum())})",
+                    **style,
+                )
+                ax.legend(loc="lower right", fontsize="small")
         else:
             segs = np.stack([xy[src], xy[dst]], axis=1)
             art = LineCollection(segs, linewidths=0.8, alpha=0.8)

@@ -164,7 +164,7 @@ def positions_mapping(
 def read_positions_csv(
     path: PathLike,
     *,
-    r: float = 1.0,
+    r: float | None = None,
     use_z: bool = False,
     delimiter: str | None = None,
 ) -> nx.Graph:
@@ -175,7 +175,9 @@ def read_positions_csv(
     path
         Position table, read with :func:`read_positions`.
     r
-        Range, in the file's units (metres for the shipped deployments).
+        Range, in the file's units (metres for the shipped deployments). Required: a
+        position file has no unit of its own, so no default range fits it (in a
+        config, ``link_model = "log_normal"`` with ``d50`` supplies it instead).
     use_z
         Measure distances in 3-D when the file has a z column (``pos`` stays 2-D and z
         is kept as node attribute ``z``).
@@ -188,9 +190,15 @@ def read_positions_csv(
         ``G.graph["range"] = r``.
     """
     source = str(path)
+    ids, coords, _ = read_positions(path, delimiter=delimiter)
+    if r is None:
+        raise TopologyError(
+            "topology.r is required: a position file has positions only, so give the range "
+            "in the file's units (e.g. r = 5.0 for 5 m), or link_model = 'log_normal' with d50",
+            source=source,
+        )
     if isinstance(r, bool) or not isinstance(r, int | float) or not r > 0 or not math.isfinite(r):
         raise TopologyError(f"topology.r must be a positive number, got {r!r}", source=source)
-    ids, coords, _ = read_positions(path, delimiter=delimiter)
     g = geometric_with_ids(ids, coords, float(r), use_z=use_z)
     g.graph["name"] = f"{Path(source).stem} (r={r:g})"
     g.graph["source"] = source

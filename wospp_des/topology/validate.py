@@ -10,7 +10,7 @@ import numpy as np
 
 from wospp_des.errors import TopologyError
 
-__all__ = ["ON_DISCONNECTED", "components", "parse_pos", "validate_graph"]
+__all__ = ["ON_DISCONNECTED", "components", "connecting_range", "parse_pos", "validate_graph"]
 
 #: Accepted values of ``on_disconnected``.
 ON_DISCONNECTED = ("fail", "largest", "keep")
@@ -86,6 +86,43 @@ def _listing(items: Iterable[object]) -> str:
     items = list(items)
     shown = ", ".join(repr(x) for x in items[:_MAX_LISTED])
     return shown + (f", ... ({len(items)} in all)" if len(items) > _MAX_LISTED else "")
+
+
+def connecting_range(g: nx.Graph) -> float | None:
+    """Smallest unit-disc range that connects the graph's positions, if it has them.
+
+    The longest edge of the Euclidean minimum spanning tree (found on the Delaunay
+    triangulation, which contains it); ``None`` without positions on every node.
+    """
+    n = g.number_of_nodes()
+    pos = [d.get("pos") for _, d in g.nodes(data=True)]
+    if n < 2 or any(p is None for p in pos):
+        return None
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import minimum_spanning_tree
+    from scipy.spatial import Delaunay, QhullError
+
+    pts = np.asarray(pos, dtype=float)[:, :2]
+    try:
+        tri = Delaunay(pts).simplices
+        ij = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [0, 2]]])
+    except (QhullError, ValueError):  # collinear or too few distinct points
+        if n > 2000:
+            return None
+        ij = np.array(np.triu_indices(n, 1)).T
+    w = np.hypot(*(pts[ij[:, 0]] - pts[ij[:, 1]]).T) + 1e-300
+    tree = minimum_spanning_tree(coo_matrix((w, (ij[:, 0], ij[:, 1])), shape=(n, n)))
+    return float(tree.max()) if tree.nnz else 0.0
+
+
+def _range_hint(g: nx.Graph) -> str:
+    r = connecting_range(g)
+    if r is None:
+        return ""
+    return (
+        f"; the node positions are connected by links of range r >= {r:.4g} (in their own "
+        "unit): for a position-only input, set topology.r (or a log-normal d50) to about that"
+    )
 
 
 def validate_graph(
@@ -189,7 +226,8 @@ def validate_graph(
         raise TopologyError(
             f"graph is disconnected: {len(comps)} {kind} of sizes {shown} "
             f"(nodes outside the largest: {_listing(small)}); set "
-            "topology.on_disconnected = 'largest' to keep the largest one, or 'keep'",
+            "topology.on_disconnected = 'largest' to keep the largest one, or 'keep'"
+            + _range_hint(g),
             source=source,
         )
     keep = comps[0]
