@@ -253,3 +253,23 @@ def test_bad_gilbert_elliott_key_in_a_config_exits_2(tmp_path, capsys):
     path.write_text(GE_CONFIG + '\n[sweep]\n"channel.gilbert_elliott.p_bad" = [0.1]\n')
     assert main(["run", str(path), "--dry-run"]) == 2
     assert "'channel.gilbert_elliott.p_bad' names nothing" in capsys.readouterr().err
+
+
+def test_moving_agents_get_bursty_loss_too():
+    """The mobile channel keeps the chains (keyed by the pair in range) and stays
+    deterministic; pi_bad = 0.5 with loss_bad = 1 loses about half the pings."""
+    from wospp_des.primitives import get
+
+    g = random_disc(30, 2.0, rng=np.random.default_rng(1))
+    spec = ge(p_good_bad=0.1, p_bad_good=0.1)
+
+    def run():
+        sim = Simulation(
+            g, get("aggregation"), params=Params(t_ref=10, tp_max=100), channel=spec, seed=1
+        )
+        assert type(sim.channel).__name__ == "MobileChannel"
+        return sim.run(600).summary
+
+    first = run()
+    assert run() == first
+    assert 0.3 < first["pings_lost"] / first["pings_sent"] < 0.7
