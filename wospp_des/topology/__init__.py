@@ -15,10 +15,13 @@ Graph conventions used throughout the package:
 
 Entry points: :func:`build_topology` (from a config's ``[topology]`` table; the kinds
 are the keys of :data:`KINDS`), :func:`load_dataset` (shipped deployments, see
-:data:`DATASETS`), :func:`describe` / :func:`plot_topology` (inspection).
+:data:`DATASETS`), :func:`describe` / :func:`plot_topology` (inspection),
+:func:`export_graphml` (write a topology so others can rerun it) and
+:func:`log_normal_links` (log-normal shadowing links, ``link_model = "log_normal"``).
 """
 
 from wospp_des.topology.datasets import DATASETS, load_dataset
+from wospp_des.topology.export import export_graphml
 from wospp_des.topology.generators import (
     geometric_graph,
     grid,
@@ -38,6 +41,7 @@ from wospp_des.topology.io import (
     read_positions_csv,
 )
 from wospp_des.topology.kinds import COMMON_KEYS, KINDS, build_topology, kind_parameters
+from wospp_des.topology.link_models import LINK_MODELS, LogNormal, log_normal_links
 from wospp_des.topology.summary import describe, format_description, plot_topology
 from wospp_des.topology.validate import validate_graph
 
@@ -46,14 +50,18 @@ __all__ = [
     "DATASETS",
     "DEFAULT_THRESHOLD",
     "KINDS",
+    "LINK_MODELS",
+    "LogNormal",
     "build_topology",
     "describe",
+    "export_graphml",
     "format_description",
     "geometric_graph",
     "grid",
     "kind_parameters",
     "line",
     "load_dataset",
+    "log_normal_links",
     "plot_topology",
     "random_disc",
     "random_geometric",
