@@ -317,3 +317,27 @@ def test_topology_help_lists_kinds_and_keys(capsys):
         assert f"  {kind} " in text
     for key in ("radius", "d50", "sigma_db", "prr_min", "link_model", "on_disconnected"):
         assert key in text
+
+
+def test_plot_marks_one_way_links(tmp_path, monkeypatch):
+    """One-way links are drawn in their own red quiver, as many arrows as such links."""
+    pytest.importorskip("matplotlib")
+    from matplotlib.axes import Axes
+
+    from wospp_des.topology.summary import plot_topology
+
+    calls = []
+    quiver = Axes.quiver
+
+    def spy(self, *args, **kwargs):
+        calls.append((kwargs.get("color"), len(args[0])))
+        return quiver(self, *args, **kwargs)
+
+    monkeypatch.setattr(Axes, "quiver", spy)
+    g = nx.DiGraph()
+    g.add_nodes_from((i, {"pos": (float(i), 0.0)}) for i in range(4))
+    g.add_edges_from([(0, 1), (1, 0), (1, 2), (2, 3), (3, 2)])
+    out = tmp_path / "g.png"
+    plot_topology(g, out)
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert ("tab:red", 1) in calls and ("0.6", 4) in calls
