@@ -34,6 +34,9 @@ from wospp_des.topology.kinds import GENERATOR_KINDS, build_topology, check_spec
 
 __all__ = ["CHANNEL_KEYS", "PointChecker", "columns"]
 
+#: Channel keys that become ``runs`` columns only when a config sets them (the link
+#: model's keys, so that configs without them keep their columns).
+CHANNEL_KEYS_IF_SET = ("loss_model", "gilbert_elliott")
 #: Keys of ``[channel]`` and their defaults.
 CHANNEL_KEYS: Mapping[str, Any] = {
     f.name: f.default for f in dataclasses.fields(ChannelSpec) if f.init
@@ -145,7 +148,8 @@ def columns(config: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
     cols: dict[str, Any] = {"primitive": config["primitive"]["name"]}
     cols.update(flatten({"params": {**params, **options}}))
     cols.update(flatten({"topology": config["topology"]}))
-    cols.update(flatten({"channel": {**CHANNEL_KEYS, **config["channel"]}}))
+    defaults = {k: v for k, v in CHANNEL_KEYS.items() if k not in CHANNEL_KEYS_IF_SET}
+    cols.update(flatten({"channel": {**defaults, **config["channel"]}}))
     cols["experiment.horizon"] = exp["horizon"]
     cols["experiment.sample_every"] = every
     cols["experiment.seed"] = exp.get("seed", 0)

@@ -28,6 +28,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from wospp_des.engine.channel import GE_KEYS
 from wospp_des.engine.primitive import did_you_mean
 from wospp_des.errors import ConfigError
 from wospp_des.experiment.checks import CHANNEL_KEYS, PointChecker, columns
@@ -330,12 +331,13 @@ class _Validator:
         elif section == "output":
             raise self.fail(f"{prefix}: [output] cannot be swept", line)
         elif section == "channel" and rest:
+            tables = {"delay": DELAY_KEYS, "gilbert_elliott": GE_KEYS}
             ok = rest[0] in CHANNEL_KEYS and (
-                len(rest) == 1 or (rest[0] == "delay" and len(rest) == 2 and rest[1] in DELAY_KEYS)
+                len(rest) == 1 or (len(rest) == 2 and rest[1] in tables.get(rest[0], ()))
             )
             if not ok:
                 choices = [f"channel.{k}" for k in CHANNEL_KEYS] + [
-                    f"channel.delay.{k}" for k in DELAY_KEYS
+                    f"channel.{t}.{k}" for t, keys in tables.items() for k in keys
                 ]
                 raise self.fail(
                     f"{prefix} names nothing{did_you_mean(key, choices)}; channel keys: "

@@ -5,6 +5,7 @@ from __future__ import annotations
 import difflib
 import inspect
 import os
+import textwrap
 import types
 import typing
 from collections.abc import Callable, Mapping, Sequence
@@ -33,6 +34,7 @@ from wospp_des.topology.io import (
     read_link_table,
     read_positions_csv,
 )
+from wospp_des.topology.link_models import LOG_NORMAL_KEYS, apply_link_model
 from wospp_des.topology.validate import check_on_disconnected, validate_graph
 
 __all__ = [
@@ -41,9 +43,11 @@ __all__ = [
     "GENERATOR_CHECKS",
     "GENERATOR_KINDS",
     "KINDS",
+    "LINK_KEYS",
     "build_topology",
     "check_spec",
     "kind_parameters",
+    "kinds_help",
     "parse_source",
 ]
 
@@ -116,6 +120,13 @@ GENERATOR_CHECKS: Mapping[str, Mapping[str, Callable[[str, object], object]]] = 
 #: (an integer: draw the topology from its own generator, so every run of a sweep
 #: gets the same graph, instead of from the run's ``rng``).
 COMMON_KEYS = ("kind", "on_disconnected", "seed")
+
+#: Keys of the link model any kind with positions may have: ``link_model``
+#: (``"unit_disc"``, the default, or ``"log_normal"``) and the log-normal model's
+#: parameters (see :mod:`wospp_des.topology.link_models`). With ``"log_normal"`` a
+#: kind that takes a range ``r`` is built with ``r = d50`` unless ``r`` is given, and
+#: ``G.graph["range"]`` (the perception range of direction and locomotion) is that ``r``.
+LINK_KEYS = ("link_model", *LOG_NORMAL_KEYS)
 
 _PATH_PARAMS = ("path", "positions")
 
@@ -237,7 +248,7 @@ def check_spec(spec: Mapping[str, object]) -> str:
             key="topology.kind",
         )
     optional, required = kind_parameters(kind)
-    allowed = [*required, *optional, *COMMON_KEYS]
+    allowed = [*required, *optional, *COMMON_KEYS, *LINK_KEYS]
     for key in spec:
         if key not in allowed:
             raise TopologyError(
@@ -276,6 +287,53 @@ def check_spec(spec: Mapping[str, object]) -> str:
         words = " or ".join(dict.fromkeys(_describe(hints[key])))
         raise TopologyError(f"topology.{key} must be {words}, got {value!r}", key=f"topology.{key}")
     return kind
+
+
+def kinds_help() -> str:
+    """The kinds and their keys, as listed by ``wospp topology --help``.
+
+    Generated from :data:`KINDS` (each builder's signature), :data:`COMMON_KEYS` and
+    :data:`LINK_KEYS`, so it cannot fall behind them. Keys without a default are
+    required; ``key=value`` shows a default.
+    """
+
+    def show(value: object) -> str:
+        return (
+            "none"
+            if value is None
+            else str(value).lower()
+            if isinstance(value, bool)
+            else str(value)
+        )
+
+    width = max(map(len, KINDS))
+    lines = [
+        "kinds and their keys (the same keys as a config's [topology] table; a SOURCE",
+        "spec is kind:key=value,key=value):",
+    ]
+    for kind in KINDS:
+        optional, required = kind_parameters(kind)
+        keys = [*required, *(f"{k}={show(v)}" for k, v in optional.items())]
+        lines += textwrap.wrap(
+            ", ".join(keys) or "(no keys)",
+            width=88,
+            initial_indent=f"  {kind:<{width}}  ",
+            subsequent_indent=" " * (width + 4),
+        )
+    link = ", ".join(f"{k}={show(v)}" if v is not None else k for k, v in LOG_NORMAL_KEYS.items())
+    lines += [
+        "every kind: on_disconnected=fail|largest|keep (keep for info/plot/export), seed",
+        "kinds with positions: link_model=unit_disc|log_normal; log_normal takes",
+        *textwrap.wrap(
+            f"{link} (d50 required; r defaults to d50)",
+            86,
+            initial_indent="  ",
+            subsequent_indent="  ",
+        ),
+        "a position-only input (positions_csv, graphml without edges) needs r or d50,",
+        "in the file's units",
+    ]
+    return "\n".join(lines)
 
 
 def _suggest(word: str, choices: list[str]) -> str:
@@ -336,9 +394,16 @@ def build_topology(
         parameter, bad value, or invalid graph.
     """
     kind = check_spec(spec)
+    optional, _ = kind_parameters(kind)
     if "seed" in spec:
         rng = np.random.default_rng(spec["seed"])
-    params = {k: v for k, v in spec.items() if k not in COMMON_KEYS}
+    params = {k: v for k, v in spec.items() if k not in COMMON_KEYS and k not in LINK_KEYS}
+    link_model = spec.get("link_model", "unit_disc")
+    link_params = {k: spec[k] for k in LOG_NORMAL_KEYS if k in spec}
+    if link_model == "log_normal" and "r" in optional and "r" not in params:
+        d50 = link_params.get("d50")
+        if isinstance(d50, int | float) and not isinstance(d50, bool) and d50 > 0:
+            params["r"] = d50
     for key in _PATH_PARAMS:
         if key in params and isinstance(params[key], str | os.PathLike):
             params[key] = _resolve(params[key], key, base_dir)
@@ -347,6 +412,10 @@ def build_topology(
         params["rng"] = rng
     g = func(**params)
     source = str(params["path"]) if "path" in params else f"topology (kind {kind!r})"
+    if "link_model" in spec or link_params:
+        g = apply_link_model(g, link_model, link_params, rng)
+        if link_model == "log_normal":
+            g.graph["range"] = float(params.get("r", link_params["d50"]))
     g = validate_graph(g, on_disconnected=spec.get("on_disconnected", "fail"), source=source)
     g.graph["kind"] = kind
     return g
