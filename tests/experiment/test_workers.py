@@ -70,7 +70,7 @@ def test_a_run_whose_worker_dies_twice_is_recorded_failed_with_the_cause(tmp_pat
         timeout=300,
     )
     assert proc.returncode == 1, proc.stderr
-    assert "Traceback" not in proc.stderr and "3 of 6 run(s) failed" in proc.stderr
+    assert "Traceback" not in proc.stderr and "3 of 6 run(s) failed" in proc.stderr, proc.stderr
     runs = read(out, "runs")
     failed = runs[runs["status"] == "failed"]
     assert failed["params.die"].all() and len(failed) == 3

@@ -341,3 +341,19 @@ def test_plot_marks_one_way_links(tmp_path, monkeypatch):
     plot_topology(g, out)
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert ("tab:red", 1) in calls and ("0.6", 4) in calls
+
+
+def test_bad_link_model_values_are_refused_when_the_config_is_validated(tmp_path):
+    from wospp_des.experiment.validate import load_config
+
+    cfg = tmp_path / "ln.toml"
+    cfg.write_text(
+        '[experiment]\nseeds = 1\nhorizon = 100\n[primitive]\nname = "synchronization"\n'
+        '[topology]\nkind = "random_disc"\nn = 20\nradius = 2.0\nlink_model = "log_normal"\n'
+        "d50 = -1\n"
+    )
+    with pytest.raises(ConfigError, match=r"ln\.toml:11: topology\.d50 must be > 0"):
+        load_config(cfg)
+    cfg.write_text(cfg.read_text().replace("d50 = -1", 'd50 = 1.0\nlink_model_x = "x"'))
+    with pytest.raises(ConfigError, match="link_model_x"):
+        load_config(cfg)

@@ -62,15 +62,15 @@ def load_config_topology(path: str, *, on_disconnected: str | None = None) -> nx
     this is the first run's draw.
     """
     from wospp_des.engine.rng import topology_rng
-    from wospp_des.experiment.build import build_graph
     from wospp_des.experiment.validate import load_config
+    from wospp_des.topology.kinds import build_topology
 
     exp = load_config(path)
     run = next(iter(exp.runs()))
     spec = dict(run.config["topology"])
     if on_disconnected is not None:
         spec["on_disconnected"] = on_disconnected
-    return build_graph(spec, rng=topology_rng(run.seed), base_dir=exp.base_dir)
+    return build_topology(spec, rng=topology_rng(run.seed), base_dir=exp.base_dir)
 
 
 def cmd_export(args: argparse.Namespace) -> int:

@@ -34,7 +34,7 @@ from wospp_des.topology.io import (
     read_link_table,
     read_positions_csv,
 )
-from wospp_des.topology.link_models import LOG_NORMAL_KEYS, apply_link_model
+from wospp_des.topology.link_models import LOG_NORMAL_KEYS, apply_link_model, check_link_model
 from wospp_des.topology.validate import check_on_disconnected, validate_graph
 
 __all__ = [
@@ -269,6 +269,9 @@ def check_spec(spec: Mapping[str, object]) -> str:
             )
     if "path" not in spec:  # a file's spec is checked with the file's name as source
         check_on_disconnected(spec.get("on_disconnected", "fail"), f"topology (kind {kind!r})")
+    check_link_model(
+        spec.get("link_model", "unit_disc"), {k: spec[k] for k in LOG_NORMAL_KEYS if k in spec}
+    )
     hints = _annotations(kind)
     checks = GENERATOR_CHECKS.get(kind, {})
     for key, value in spec.items():

@@ -51,6 +51,7 @@ __all__ = [
     "LOG_NORMAL_KEYS",
     "LogNormal",
     "apply_link_model",
+    "check_link_model",
     "log_normal_links",
 ]
 
@@ -93,22 +94,33 @@ class LogNormal:
         def number(name: str) -> float:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-                raise TopologyError(f"topology.{name} must be a finite number, got {v!r}")
+                raise TopologyError(
+                    f"topology.{name} must be a finite number, got {v!r}", key=f"topology.{name}"
+                )
             return float(v)
 
         if not number("d50") > 0:
-            raise TopologyError(f"topology.d50 must be > 0, got {self.d50!r}")
+            raise TopologyError(f"topology.d50 must be > 0, got {self.d50!r}", key="topology.d50")
         if not number("path_loss_exponent") > 0:
             raise TopologyError(
-                f"topology.path_loss_exponent must be > 0, got {self.path_loss_exponent!r}"
+                f"topology.path_loss_exponent must be > 0, got {self.path_loss_exponent!r}",
+                key="topology.path_loss_exponent",
             )
         for name in ("sigma_db", "fading_db"):
             if number(name) < 0:
-                raise TopologyError(f"topology.{name} must be >= 0, got {getattr(self, name)!r}")
+                raise TopologyError(
+                    f"topology.{name} must be >= 0, got {getattr(self, name)!r}",
+                    key=f"topology.{name}",
+                )
         if not 0.0 <= number("prr_min") <= 1.0:
-            raise TopologyError(f"topology.prr_min must be in [0, 1], got {self.prr_min!r}")
+            raise TopologyError(
+                f"topology.prr_min must be in [0, 1], got {self.prr_min!r}", key="topology.prr_min"
+            )
         if not isinstance(self.symmetric, bool):
-            raise TopologyError(f"topology.symmetric must be true or false, got {self.symmetric!r}")
+            raise TopologyError(
+                f"topology.symmetric must be true or false, got {self.symmetric!r}",
+                key="topology.symmetric",
+            )
 
     def expected_prr(self, d: np.ndarray | float) -> np.ndarray:
         """Mean PRR over pairs at distance ``d``: ``Q(10 eta log10(d/d50) / sqrt(s^2 + sf^2))``."""
@@ -214,6 +226,40 @@ def log_normal_links(g: nx.Graph, model: LogNormal, rng: np.random.Generator) ->
     return out
 
 
+def check_link_model(link_model: str, params: Mapping[str, Any]) -> LogNormal | None:
+    """Check a spec's link model and its keys; the :class:`LogNormal` it describes, if any.
+
+    Called by :func:`~wospp_des.topology.kinds.check_spec` when a config is validated
+    (no graph is built) and by :func:`apply_link_model`.
+
+    Raises
+    ------
+    TopologyError
+        Unknown model, keys of another model, missing ``d50`` or bad parameter values.
+    """
+    if link_model not in LINK_MODELS:
+        raise TopologyError(
+            f"topology.link_model must be one of {', '.join(LINK_MODELS)}, got {link_model!r}",
+            key="topology.link_model",
+        )
+    if link_model == "unit_disc":
+        if params:
+            key = next(iter(params))
+            raise TopologyError(
+                f"topology.{key} belongs to link_model = 'log_normal' "
+                "(this topology uses unit_disc links)",
+                key=f"topology.{key}",
+            )
+        return None
+    if params.get("d50") is None:
+        raise TopologyError(
+            "topology.d50 is required with link_model = 'log_normal' (the distance at which "
+            "half the pings get through, in the positions' unit)",
+            key="topology.d50",
+        )
+    return LogNormal(**dict(params))
+
+
 def apply_link_model(
     g: nx.Graph, link_model: str, params: Mapping[str, Any], rng: np.random.Generator
 ) -> nx.Graph:
@@ -233,22 +279,7 @@ def apply_link_model(
     Raises
     ------
     TopologyError
-        Unknown model, missing ``d50`` or bad parameter values.
+        As :func:`check_link_model`.
     """
-    if link_model not in LINK_MODELS:
-        raise TopologyError(
-            f"topology.link_model must be one of {', '.join(LINK_MODELS)}, got {link_model!r}"
-        )
-    if link_model == "unit_disc":
-        if params:
-            raise TopologyError(
-                f"topology.{next(iter(params))} belongs to link_model = 'log_normal' "
-                "(this topology uses unit_disc links)"
-            )
-        return g
-    if params.get("d50") is None:
-        raise TopologyError(
-            "topology.d50 is required with link_model = 'log_normal' (the distance at which "
-            "half the pings get through, in the positions' unit)"
-        )
-    return log_normal_links(g, LogNormal(**dict(params)), rng)
+    model = check_link_model(link_model, params)
+    return g if model is None else log_normal_links(g, model, rng)
