@@ -30,6 +30,7 @@ __all__ = [
     "topology_rng",
     "uniform",
     "uniform_array",
+    "uniform_arrays",
 ]
 
 _MASK = (1 << 64) - 1
@@ -91,6 +92,25 @@ def uniform_array(key: int, head: tuple[int, ...], last: np.ndarray) -> np.ndarr
         zz = np.uint64((z + _GOLDEN) & _MASK) + np.asarray(last, dtype=np.uint64)
         zz = _fmix_array(zz)
     return (zz >> np.uint64(11)).astype(np.float64) * _INV53
+
+
+def uniform_arrays(key: int, *ints: int | np.ndarray) -> np.ndarray:
+    """Vectorised :func:`uniform` over several positions at once (for the vector engine).
+
+    Each of ``ints`` is a non-negative integer or an integer array; arrays broadcast
+    against each other. ``uniform_arrays(k, a, b, c)[j] == uniform(k, a[j], b, c[j])``
+    exactly, whichever positions are arrays.
+    """
+    z: int | np.ndarray = key
+    with np.errstate(over="ignore"):
+        for i in ints:
+            if isinstance(z, int) and not isinstance(i, np.ndarray):
+                z = _fmix((z + _GOLDEN + (int(i) & _MASK)) & _MASK)
+                continue
+            zz = np.asarray(z, dtype=np.uint64) + np.uint64(_GOLDEN)
+            z = _fmix_array(zz + np.asarray(i).astype(np.uint64))
+    z = np.asarray(z, dtype=np.uint64)
+    return (z >> np.uint64(11)).astype(np.float64) * _INV53
 
 
 def time_key(t: float) -> int:

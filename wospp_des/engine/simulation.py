@@ -8,12 +8,9 @@ of its inputs and seed.
 from __future__ import annotations
 
 import gc
-import math
-import re
 import time as _time
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass, field
 from typing import Any
 
 import networkx as nx
@@ -27,42 +24,16 @@ from wospp_des.engine.channel import Channel, ChannelSpec
 from wospp_des.engine.kernel import Kernel
 from wospp_des.engine.params import Params
 from wospp_des.engine.primitive import Primitive
-from wospp_des.engine.trace import Recorder, wave_table
+from wospp_des.engine.result import Result, parse_horizon
+from wospp_des.engine.result import primitive_instance as _instance
+from wospp_des.engine.trace import Recorder
 from wospp_des.errors import ConfigError
 
-__all__ = ["Result", "Simulation", "parse_horizon"]
+__all__ = ["ENGINES", "Result", "Simulation", "parse_horizon"]
 
-_HORIZON = re.compile(r"^\s*([0-9]*\.?[0-9]+)\s*(?:\*\s*)?tp_max\s*$")
-
-
-def parse_horizon(horizon: int | float | str, tp_max: int) -> float:
-    """Horizon in steps from a number of steps or a string like ``"20 tp_max"``."""
-    if isinstance(horizon, str):
-        m = _HORIZON.match(horizon)
-        if not m:
-            raise ConfigError(
-                f"experiment.horizon must be a number of steps or '<k> tp_max', got {horizon!r}"
-            )
-        return float(m.group(1)) * tp_max
-    if isinstance(horizon, bool) or not isinstance(horizon, int | float) or not horizon >= 0:
-        raise ConfigError(f"experiment.horizon must be a number of steps >= 0, got {horizon!r}")
-    if not math.isfinite(horizon):
-        raise ConfigError(f"experiment.horizon must be finite, got {horizon!r}")
-    return horizon
-
-
-def _instance(primitive: Primitive | type[Primitive], options: dict[str, Any]) -> Primitive:
-    """The primitive instance a simulation runs, from a class and options or an instance."""
-    if isinstance(primitive, Primitive):
-        if options:
-            raise ConfigError("options cannot be given with a primitive instance")
-        return primitive
-    if isinstance(primitive, type) and issubclass(primitive, Primitive):
-        return primitive(**options)
-    raise TypeError(
-        f"Simulation needs a Primitive class or instance, got {primitive!r}; "
-        "look a name up with wospp_des.primitives.get(name, **options)"
-    )
+#: Engines a simulation can run on (DESIGN section 8): the SimPy reference and the
+#: array engine of :mod:`wospp_des.engine.vector`.
+ENGINES = ("simpy", "vector")
 
 
 @contextmanager
@@ -85,51 +56,6 @@ def _quiet_gc() -> Iterator[None]:
     finally:
         gc.set_threshold(*old)
         gc.unfreeze()
-
-
-@dataclass
-class Result:
-    """What a run gives back.
-
-    Attributes
-    ----------
-    summary
-        One-row summary: the primitive's summary metrics plus run facts (``n_agents``,
-        ``n_edges``, ``horizon``, ``seed``, event counts, ``wall_s``).
-    metrics
-        Long table ``time, metric, value`` sampled every ``sample_every`` steps.
-    trace
-        The event trace (schema in :mod:`wospp_des.engine.trace`) or ``None`` if off.
-    agents
-        Final per-agent state: ``agent`` (node id) plus the primitive's columns.
-    positions
-        Agent positions ``time, agent, x, y`` at every sample time for moving
-        primitives (at time 0 only for static ones); ``None`` without positions.
-    n_agents
-        Swarm size.
-    wall_s
-        Wall-clock seconds the run took (kept out of ``summary`` so that summaries are
-        a pure function of the inputs).
-    """
-
-    summary: dict[str, Any]
-    metrics: pd.DataFrame
-    trace: pd.DataFrame | None
-    agents: pd.DataFrame
-    positions: pd.DataFrame | None = None
-    n_agents: int = field(default=0)
-    wall_s: float = field(default=0.0)
-
-    @property
-    def series(self) -> pd.DataFrame:
-        """The metrics in wide form: one column per metric, indexed by time."""
-        return self.metrics.pivot(index="time", columns="metric", values="value")
-
-    def waves(self) -> pd.DataFrame:
-        """Per-wave coverage and collisions (needs the trace; see :func:`wave_table`)."""
-        if self.trace is None:
-            raise RuntimeError("waves() needs a trace: run with trace=True")
-        return wave_table(self.trace, self.n_agents)
 
 
 class Simulation:
@@ -161,7 +87,22 @@ class Simulation:
         A SimPy environment to share with other simulations (the layers of an
         interleaved composition share one clock); default: a new one. Whoever owns a
         shared environment runs it; a simulation built on one is not run by itself.
+    engine
+        ``"simpy"`` (default, the reference) or ``"vector"``: the array engine of
+        :mod:`wospp_des.engine.vector`, which gives the same result bit for bit for the
+        inputs it supports and refuses the others with a
+        :class:`~wospp_des.errors.ConfigError` (it returns a
+        :class:`~wospp_des.engine.vector.VectorSimulation`).
     """
+
+    def __new__(cls, *args: Any, engine: str = "simpy", **kwargs: Any) -> Any:
+        if engine == "simpy" or cls is not Simulation:
+            return super().__new__(cls)
+        if engine == "vector":
+            from wospp_des.engine.vector import VectorSimulation
+
+            return VectorSimulation(*args, **kwargs)
+        raise ConfigError(f"experiment.engine must be one of {', '.join(ENGINES)}, got {engine!r}")
 
     def __init__(
         self,
@@ -175,6 +116,7 @@ class Simulation:
         sample_every: float | None = None,
         options: dict[str, Any] | None = None,
         env: simpy.Environment | None = None,
+        engine: str = "simpy",
     ) -> None:
         if graph.number_of_nodes() == 0:
             raise ConfigError("topology: the graph has no nodes")

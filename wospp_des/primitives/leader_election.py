@@ -14,6 +14,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numpy as np
+
 from wospp_des.engine.primitive import Primitive
 
 __all__ = ["LeaderElection"]
@@ -62,3 +64,36 @@ class LeaderElection(Primitive):
 
     def agent_table(self, sim) -> dict[str, list]:
         return {"candidate": [bool(a.mem) for a in sim.agents]}
+
+    # -- vector form (wospp_des.engine.vector): the same blocks on arrays of agents ----
+    def vector_setup(self, vs) -> None:
+        self.candidate = np.ones(vs.n, dtype=bool)
+        self.candidates += vs.n
+        vs.random_timer(np.arange(vs.n))
+
+    def vector_initiate(self, vs, agents) -> None:
+        vs.random_timer(agents)
+
+    def vector_relay(self, vs, agents, pings) -> None:
+        vs.deactivate_timer(agents)
+        leaving = agents[self.candidate[agents]]
+        before = self.candidates
+        self.candidate[leaving] = False
+        self.candidates -= leaving.size
+        # one at a time, the count passes through 1 when it goes from >= 2 to <= 1
+        if before >= 2 and self.candidates <= 1 and math.isnan(self.time_to_one):
+            self.time_to_one = vs.now
+
+    def vector_sample(self, vs) -> dict[str, float]:
+        return {"candidates": float(np.count_nonzero(vs.alive & self.candidate))}
+
+    def vector_summarize(self, vs, metrics) -> dict[str, Any]:
+        left = [vs.labels[i] for i in np.flatnonzero(vs.alive & self.candidate).tolist()]
+        return {
+            "candidates_final": len(left),
+            "time_to_one_leader": self.time_to_one,
+            "leader": left[0] if len(left) == 1 else None,
+        }
+
+    def vector_agent_table(self, vs) -> dict[str, list]:
+        return {"candidate": self.candidate.tolist()}

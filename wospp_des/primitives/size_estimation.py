@@ -261,3 +261,113 @@ class SizeEstimation(Primitive):
             ]
             table["quiet_gaps"] = [a.mem.quiet_n for a in sim.agents]
         return table
+
+    # -- vector form (wospp_des.engine.vector): the same blocks on arrays of agents ----
+    def vector_setup(self, vs) -> None:
+        n = vs.n
+        self.v_started = np.zeros(n, dtype=bool)
+        self.v_count = np.zeros(n, dtype=np.int64)
+        self.v_total = np.zeros(n, dtype=np.int64)
+        self.v_cycles = np.zeros(n, dtype=np.int64)
+        w = self.opts["window"]
+        self.v_recent = np.zeros((n, w), dtype=np.int64) if w else None
+        if self._correct:
+            self.v_last = np.full(n, -1, dtype=np.int64)
+            self.v_quiet_n = np.zeros(n, dtype=np.int64)
+            self.v_quiet_h = np.zeros(n, dtype=float)
+        vs.random_timer(np.arange(n))
+
+    def _v_activated(self, vs, agents) -> None:
+        """:meth:`CorrectedSizeState.activated` for each of ``agents`` (now)."""
+        last = self.v_last[agents]
+        seen = last >= 0
+        excess = (vs.now - last[seen]) - self._threshold
+        quiet = agents[seen][excess > 0]
+        if quiet.size:
+            span = vs.params.tp_max - self._threshold
+            h = [residual_hazard_one(x, span, self._discrete) for x in excess[excess > 0].tolist()]
+            self.v_quiet_n[quiet] += 1
+            self.v_quiet_h[quiet] += np.asarray(h, dtype=float)
+        self.v_last[agents] = vs.now
+
+    def vector_initiate(self, vs, agents) -> None:
+        store = agents if not self.opts["skip_first"] else agents[self.v_started[agents]]
+        counts = self.v_count[store]
+        self.v_total[store] += counts
+        if self.v_recent is not None:
+            w = self.v_recent.shape[1]
+            self.v_recent[store, self.v_cycles[store] % w] = counts
+        self.v_cycles[store] += 1
+        self.v_started[agents] = True
+        self.v_count[agents] = 0
+        vs.random_timer(agents)
+        if self._correct:
+            self._v_activated(vs, agents)
+
+    def vector_relay(self, vs, agents, pings) -> None:
+        self.v_count[agents] += 1
+        if self._correct:
+            self._v_activated(vs, agents)
+
+    def _v_estimates(self, vs) -> np.ndarray:
+        if self.v_recent is not None:
+            k = np.minimum(self.v_cycles, self.v_recent.shape[1])
+            est = np.zeros(vs.n)
+            ok = k > 0
+            est[ok] = self.v_recent[ok].sum(axis=1) / k[ok]
+        else:
+            est = np.zeros(vs.n)
+            ok = self.v_cycles > 0
+            est[ok] = self.v_total[ok] / self.v_cycles[ok]
+        return est
+
+    def _v_corrected(self, vs) -> np.ndarray:
+        return quiet_size(self.v_quiet_n, self.v_quiet_h, min_quiet=self.opts["min_quiet"])
+
+    def vector_sample(self, vs) -> dict[str, float]:
+        est = self._v_estimates(vs)[vs.alive]
+        out = {"n_est_mean": float(est.mean()), "n_est_std": float(est.std())}
+        if self._correct:
+            corr = self._v_corrected(vs)[vs.alive]
+            valid = corr[np.isfinite(corr)]
+            out["n_est_corr_mean"] = float(valid.mean()) if valid.size else math.nan
+            out["n_est_corr_valid"] = valid.size / corr.size if corr.size else math.nan
+        return out
+
+    def vector_summarize(self, vs, metrics) -> dict[str, Any]:
+        est = self._v_estimates(vs)[vs.alive]
+        n = int(np.count_nonzero(vs.alive))
+        mean = float(est.mean())
+        out = {
+            "n_est_mean": mean,
+            "n_est_std": float(est.std()),
+            "n_true": n,
+            "n_est_dev": (mean - n) / n,
+            "n_err_pct": 100.0 * (n - mean) / n,
+        }
+        if self._correct:
+            corr = self._v_corrected(vs)[vs.alive]
+            valid = corr[np.isfinite(corr)]
+            corr_mean = float(valid.mean()) if valid.size else math.nan
+            quiet = self.v_quiet_n[vs.alive]
+            out.update(
+                n_est_corr_mean=corr_mean,
+                n_est_corr_std=float(valid.std()) if valid.size else math.nan,
+                n_est_corr_valid=valid.size / corr.size if corr.size else math.nan,
+                quiet_gaps_mean=float(np.mean(quiet.tolist())) if n else 0.0,
+                n_corr_err_pct=100.0 * (n - corr_mean) / n,
+            )
+        return out
+
+    def vector_agent_table(self, vs) -> dict[str, list]:
+        table = {
+            "n_est": self._v_estimates(vs).tolist(),
+            "cycles": self.v_cycles.tolist(),
+        }
+        if self._correct:
+            table["n_est_corr"] = self._v_corrected(vs).tolist()
+            table["n_est_corr_se"] = [
+                float(v) for v in quiet_size_se(self.v_quiet_n, self.v_quiet_h).tolist()
+            ]
+            table["quiet_gaps"] = self.v_quiet_n.tolist()
+        return table

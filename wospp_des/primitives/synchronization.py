@@ -16,6 +16,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numpy as np
+
 from wospp_des.engine.primitive import Primitive
 from wospp_des.errors import ConfigError
 from wospp_des.metrics import dphi_max, first_time_stays, hop_diameter
@@ -65,3 +67,23 @@ class Synchronization(Primitive):
 
     def agent_table(self, sim) -> dict[str, list]:
         return {"timer": [a.timer_remaining for a in sim.agents]}
+
+    # -- vector form (wospp_des.engine.vector): the same blocks on arrays of agents ----
+    def vector_setup(self, vs) -> None:
+        vs.random_timer(np.arange(vs.n))
+
+    def vector_initiate(self, vs, agents) -> None:
+        vs.set_timer(agents, vs.params.tp_max)
+
+    def vector_relay(self, vs, agents, pings) -> None:
+        vs.set_timer(agents, vs.params.tp_max)
+
+    def vector_sample(self, vs) -> dict[str, float]:
+        t = vs.timer_at[vs.alive & (vs.timer_at >= 0)]
+        return {"dphi_max": dphi_max(t - vs.now, vs.params.tp_max)}
+
+    vector_summarize = summarize
+
+    def vector_agent_table(self, vs) -> dict[str, list]:
+        now = vs.now
+        return {"timer": [None if t < 0 else t - now for t in vs.timer_at.tolist()]}
