@@ -1,0 +1,218 @@
+"""Differential tests: the vector engine gives the SimPy engine's results bit for bit.
+
+Both engines run the same generated inputs (graphs of 2..30 nodes, directed and
+undirected, not necessarily connected; timing parameters; every expiry rule; global and
+per-edge loss under every ``edge_loss`` rule; constant and per-edge integer delays) and
+must give equal traces, metric series, agent tables and summaries, including dtypes.
+The differences the engines could have (order of simultaneous events, which pings a
+busy receiver drops, timer generations, deferred expiries) all show in the trace.
+"""
+
+from __future__ import annotations
+
+import math
+
+import networkx as nx
+import numpy as np
+import pandas as pd
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from wospp_des.engine import rng as keyed
+from wospp_des.engine.channel import ChannelSpec
+from wospp_des.engine.params import EXPIRY_RULES, Params
+from wospp_des.engine.primitive import Primitive
+from wospp_des.engine.simulation import Simulation
+from wospp_des.engine.vector import VectorSimulation
+from wospp_des.errors import ConfigError
+from wospp_des.primitives import LeaderElection, SizeEstimation, Synchronization
+
+PRIMITIVES = {
+    "synchronization": (Synchronization, {}),
+    "leader_election": (LeaderElection, {}),
+    "size_estimation": (SizeEstimation, {}),
+    "size_estimation_window": (SizeEstimation, {"window": 3, "skip_first": True}),
+    "size_estimation_correct": (SizeEstimation, {"correct": True, "min_quiet": 2}),
+}
+
+
+def assert_same_result(a, b) -> None:
+    """Traces, metrics, agent tables and summaries equal, values and types."""
+    if a.trace is None:
+        assert b.trace is None
+    else:
+        pd.testing.assert_frame_equal(a.trace, b.trace)
+    pd.testing.assert_frame_equal(a.metrics, b.metrics)
+    pd.testing.assert_frame_equal(a.agents, b.agents)
+    if a.positions is None:
+        assert b.positions is None
+    else:
+        pd.testing.assert_frame_equal(a.positions, b.positions)
+    assert list(a.summary) == list(b.summary)
+    for key, x in a.summary.items():
+        y = b.summary[key]
+        assert type(x) is type(y), (key, x, y)
+        same = x == y or (isinstance(x, float) and math.isnan(x) and math.isnan(y))
+        assert same, (key, x, y)
+    assert a.n_agents == b.n_agents
+
+
+def both(graph, primitive, horizon, **kw):
+    a = Simulation(graph, primitive, **kw).run(horizon)
+    b = Simulation(graph, primitive, engine="vector", **kw).run(horizon)
+    return a, b
+
+
+@st.composite
+def graphs(draw, max_nodes=30):
+    """A random graph (directed or not), some edges carrying p_loss and delay."""
+    n = draw(st.integers(2, max_nodes))
+    directed = draw(st.booleans())
+    g = nx.DiGraph() if directed else nx.Graph()
+    g.add_nodes_from(range(n))
+    density = draw(st.floats(0.05, 0.5))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    for u in range(n):
+        for v in range(n) if directed else range(u + 1, n):
+            if u != v and rng.random() < density:
+                g.add_edge(u, v)
+    edge_loss = draw(st.sampled_from(["none", "some", "all"]))
+    edge_delay = draw(st.sampled_from(["none", "some", "all"]))
+    for u, v in g.edges:
+        if edge_loss == "all" or (edge_loss == "some" and rng.random() < 0.5):
+            g.edges[u, v]["p_loss"] = float(rng.choice([0.0, 0.1, 0.5, 1.0]))
+        if edge_delay == "all" or (edge_delay == "some" and rng.random() < 0.5):
+            g.edges[u, v]["delay"] = int(rng.integers(0, 4))
+    return g
+
+
+timing = st.fixed_dictionaries(
+    {
+        "t_ref": st.integers(0, 8),
+        "tp_max": st.integers(1, 40),
+        "t_activate": st.integers(1, 3),
+        "expiry": st.sampled_from(EXPIRY_RULES),
+    }
+)
+channels = st.fixed_dictionaries(
+    {
+        "p_loss": st.sampled_from([0.0, 0.0, 0.2, 0.6]),
+        "delay": st.integers(0, 3),
+        "edge_loss": st.sampled_from(["combine", "override", "ignore"]),
+    }
+)
+
+
+@pytest.mark.parametrize("name", sorted(PRIMITIVES))
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(g=graphs(), p=timing, c=channels, seed=st.integers(0, 2**40), horizon=st.integers(0, 300))
+def test_vector_engine_matches_simpy(name, g, p, c, seed, horizon):
+    cls, options = PRIMITIVES[name]
+    if options.get("correct") and p["tp_max"] <= p["t_activate"] + p["t_ref"] + 5:
+        p = {**p, "tp_max": p["t_activate"] + p["t_ref"] + 6}
+    a, b = both(
+        g,
+        cls,
+        horizon,
+        params=Params(**p),
+        channel=ChannelSpec(**c),
+        seed=seed,
+        trace=True,
+        sample_every=max(1, p["tp_max"] // 4),
+        options=options,
+    )
+    assert_same_result(a, b)
+
+
+@settings(max_examples=15, deadline=None)
+@given(
+    seed=st.integers(0, 2**40),
+    every=st.sampled_from([0.5, 1, 3, 7.25]),
+    horizon=st.sampled_from([0, 1, 50, 99.5, "3 tp_max"]),
+)
+def test_sampling_and_horizon_forms_match(seed, every, horizon):
+    g = nx.random_geometric_graph(20, 0.35, seed=3)
+    a, b = both(
+        g,
+        Synchronization,
+        horizon,
+        params=Params(t_ref=2, tp_max=30),
+        seed=seed,
+        sample_every=every,
+    )
+    assert_same_result(a, b)
+
+
+def test_a_long_run_without_trace_matches():
+    """Figure-8-like run (N = 50) over 5 tp_max: summaries and series equal."""
+    g = nx.random_geometric_graph(50, 0.25, seed=5)
+    a, b = both(g, SizeEstimation, "5 tp_max", params=Params(t_ref=5, tp_max=300), seed=11)
+    assert_same_result(a, b)
+    assert a.summary["relays"] > 1000  # the run did something
+
+
+def test_uniform_arrays_is_uniform_position_by_position():
+    key = keyed.Keys(9).loss
+    s = np.array([0, 3, 2**40, 7])
+    r = np.array([5, 0, 1, 2**33])
+    got = keyed.uniform_arrays(key, s, 123, r)
+    want = [keyed.uniform(key, int(a), 123, int(c)) for a, c in zip(s, r, strict=True)]
+    assert got.tolist() == want
+    assert keyed.uniform_arrays(key, 4, r).tolist() == keyed.uniform_array(key, (4,), r).tolist()
+
+
+def test_vector_engine_returns_its_simulation():
+    g = nx.path_graph(3)
+    assert isinstance(Simulation(g, SizeEstimation, engine="vector"), VectorSimulation)
+    assert isinstance(Simulation(g, SizeEstimation), Simulation)
+    with pytest.raises(ConfigError, match=r"experiment\.engine"):
+        Simulation(g, SizeEstimation, engine="numba")
+
+
+class _Custom(Primitive):
+    name = "custom"
+
+
+class _Drifted(Synchronization):
+    def relay(self, agent, pings) -> None:
+        agent.deactivate_timer()
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "graph_attrs", "match"),
+    [
+        ({"primitive": _Custom}, {}, "primitive.name.*no vector form"),
+        ({"primitive": _Drifted}, {}, "primitive.name.*_Drifted.relay"),
+        (
+            {"channel": ChannelSpec(delay={"dist": "uniform_int", "low": 0, "high": 2})},
+            {},
+            "channel.delay",
+        ),
+        ({"channel": ChannelSpec(delay=1.5)}, {}, "channel.delay"),
+        ({"channel": ChannelSpec(delay=1.0)}, {}, "channel.delay"),
+        ({}, {"delay": 0.5}, "channel.delay.*edge"),
+        ({"params": Params(t_ref=5.0)}, {}, "params.t_ref"),
+        ({"params": Params(t_activate=0.5)}, {}, "params.t_activate"),
+    ],
+)
+def test_unsupported_inputs_are_refused_by_name(kwargs, graph_attrs, match):
+    g = nx.path_graph(4)
+    for u, v in g.edges:
+        g.edges[u, v].update(graph_attrs)
+    kwargs = {"primitive": Synchronization, **kwargs}
+    prim = kwargs.pop("primitive")
+    with pytest.raises(ConfigError, match=match):
+        Simulation(g, prim, engine="vector", **kwargs)
+
+
+def test_locomotion_and_shared_clocks_are_refused():
+    from wospp_des.primitives import get
+
+    g = nx.random_geometric_graph(5, 0.9, seed=1)
+    with pytest.raises(ConfigError, match="locomotion"):
+        Simulation(g, get("aggregation"), engine="vector")
+    import simpy
+
+    with pytest.raises(ConfigError, match="engine"):
+        Simulation(g, SizeEstimation, engine="vector", env=simpy.Environment())
