@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import dataclasses
 import heapq
+import itertools
 import time as _time
 from typing import Any
 
@@ -106,6 +107,19 @@ def _refuse(key: str, why: str) -> ConfigError:
     return ConfigError(f"{key}: {why}; the vector engine does not model it (use engine 'simpy')")
 
 
+def _stable_order(r: np.ndarray) -> np.ndarray:
+    """``np.argsort(r, kind="stable")`` of non-negative integers below 2**32, in linear time.
+
+    numpy sorts 16-bit integers stably with a radix sort; two passes (low, then high
+    16 bits) give the stable order of 32-bit ones.
+    """
+    lo = np.argsort(r.astype(np.uint16), kind="stable")
+    if r.size == 0 or int(r.max()) < 1 << 16:
+        return lo
+    hi = (r[lo] >> 16).astype(np.uint16)
+    return lo[np.argsort(hi, kind="stable")]
+
+
 def _is_int(v: Any) -> bool:
     return isinstance(v, int | np.integer) and not isinstance(v, bool)
 
@@ -117,19 +131,31 @@ class PingBatch:
     ----------
     count
         Pings heard per agent (same order as the call's ``agents``).
-    offsets
-        Start of each agent's pings in ``senders`` (length ``len(agents) + 1``).
-    senders
-        Sender of each ping, per agent in sender order (the order the SimPy engine
-        hands pings to the Relay block).
     """
 
-    __slots__ = ("count", "offsets", "senders")
+    __slots__ = ("_order", "_snd", "_starts", "count")
 
-    def __init__(self, count: np.ndarray, offsets: np.ndarray, senders: np.ndarray) -> None:
+    def __init__(
+        self, count: np.ndarray, starts: np.ndarray, order: np.ndarray, snd: np.ndarray
+    ) -> None:
         self.count = count
-        self.offsets = offsets
-        self.senders = senders
+        self._starts = starts
+        self._order = order
+        self._snd = snd
+
+    @property
+    def offsets(self) -> np.ndarray:
+        """Start of each agent's pings in :attr:`senders` (length ``len(agents) + 1``)."""
+        return np.concatenate(([0], np.cumsum(self.count)))
+
+    @property
+    def senders(self) -> np.ndarray:
+        """Sender of each ping, agent by agent, in sender order (the order the SimPy
+        engine hands pings to the Relay block)."""
+        cnt = self.count
+        off = self.offsets
+        idx = np.repeat(self._starts, cnt) + (np.arange(off[-1]) - np.repeat(off[:-1], cnt))
+        return self._snd[self._order[idx]]
 
 
 class _Counters:
@@ -233,7 +259,7 @@ class VectorSimulation:
         self._now: int | float = 0
         self._bc: dict[int, list[np.ndarray]] = {}
         self._dl: dict[int, list[tuple[np.ndarray, ...]]] = {}
-        self._tm: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}
+        self._tm: dict[int, tuple[list[int], list[int]]] = {}
         self._heap: list[int] = []
         self._trace = bool(trace)
         self._rows: list[tuple[np.ndarray, ...]] = []
@@ -359,24 +385,27 @@ class VectorSimulation:
         self._tcount += agents.size
         self._tkey[agents] = k
         self.timer_at[agents] = times
-        if times.size == 1 or (times == times[0]).all():
-            self._file_timers(int(times[0]), agents, k)
+        if agents.size < 64:
+            for a, kk, t in zip(agents.tolist(), k.tolist(), times.tolist(), strict=True):
+                self._file_timers(t, [a], [kk])
             return
         order = np.argsort(times, kind="stable")
         ts = times[order]
-        cut = np.flatnonzero(np.diff(ts)) + 1
-        for a, kk, t in zip(
-            np.split(agents[order], cut), np.split(k[order], cut), ts[np.r_[0, cut]], strict=True
-        ):
-            self._file_timers(int(t), a, kk)
+        cut = np.flatnonzero(ts[1:] != ts[:-1]) + 1
+        a_s, k_s = agents[order].tolist(), k[order].tolist()
+        bounds = [0, *cut.tolist(), ts.size]
+        for lo, hi in itertools.pairwise(bounds):
+            self._file_timers(int(ts[lo]), a_s[lo:hi], k_s[lo:hi])
 
-    def _file_timers(self, t: int, agents: np.ndarray, k: np.ndarray) -> None:
+    def _file_timers(self, t: int, agents: list[int], k: list[int]) -> None:
+        """File timer entries (agents and their keys, in registration order) under ``t``."""
         lst = self._tm.get(t)
         if lst is None:
-            self._tm[t] = [(agents, k)]
+            self._tm[t] = (agents, k)
             self._push(t)
         else:
-            lst.append((agents, k))
+            lst[0].extend(agents)
+            lst[1].extend(k)
 
     def _schedule_broadcasts(self, agents: np.ndarray) -> None:
         agents = agents[self.active[agents] & (self.bpending[agents] < 0)]
@@ -413,38 +442,39 @@ class VectorSimulation:
         p = self.params
         bl = self._bc.pop(t, None)
         if bl is not None:
-            b = np.unique(np.concatenate(bl)) if len(bl) > 1 else np.sort(bl[0])
+            # an agent has at most one broadcast pending, so the senders are distinct
+            b = np.sort(np.concatenate(bl)) if len(bl) > 1 else np.sort(bl[0])
             b = b[self.bpending[b] == t]
             self._send(t, b)
         chunks = self._dl.pop(t, None)
         if chunks is None:
             return
         if len(chunks) == 1:
+            # pings of one send phase are in (sender, adjacency) order: sorting them
+            # stably by receiver leaves each receiver's pings in sender order
             recv, snd, w0, w1, seq = chunks[0]
+            order = _stable_order(recv)
         else:
             recv, snd, w0, w1, seq = (np.concatenate(c) for c in zip(*chunks, strict=True))
-        # receivers in the order of their first ping; each receiver's pings by sender
-        by_seq = np.argsort(recv, kind="stable")  # pings are in seq order already
-        r_sorted = recv[by_seq]
-        first = np.flatnonzero(np.r_[True, r_sorted[1:] != r_sorted[:-1]])
-        uniq = r_sorted[first]
-        first_seq = seq[by_seq[first]]
-        rank_of_group = np.empty(uniq.size, dtype=np.int64)
-        wake = np.argsort(first_seq, kind="stable")
-        rank_of_group[wake] = np.arange(uniq.size)
+            order = np.lexsort((snd, recv))
+        r_sorted = recv[order]
+        m = r_sorted.size
+        brk = np.flatnonzero(r_sorted[1:] != r_sorted[:-1]) + 1
+        starts = np.concatenate(([0], brk))
+        counts = np.diff(np.concatenate((starts, [m])))
+        uniq = r_sorted[starts]
+        # receivers are heard in the order of their first ping (the SimPy engine's dict)
+        if len(chunks) == 1:
+            first_seq = seq[order[starts]]
+        else:
+            first_seq = np.minimum.reduceat(seq[order], starts)
+        wake = np.argsort(first_seq)
         deaf_u = self.active[uniq] | (self.busy[uniq] > t)
-        hear_u = ~deaf_u
         if self._trace:
-            self._trace_hear(t, recv, snd, w0, w1, seq, uniq, first, by_seq, rank_of_group, deaf_u)
-        if not hear_u.any():
+            self._trace_hear(t, recv, snd, w0, w1, seq, uniq, starts, wake, deaf_u)
+        g = wake[~deaf_u[wake]]  # groups of the hearers, in wake order
+        if g.size == 0:
             return
-        # hearers in wake order, their pings in sender order
-        order = np.lexsort((snd, recv))
-        r2 = recv[order]
-        starts = np.flatnonzero(np.r_[True, r2[1:] != r2[:-1]])
-        # groups of ``order`` and of ``by_seq`` are the same receivers in the same order
-        counts = np.diff(np.r_[starts, r2.size])
-        g = wake[hear_u[wake]]  # group indices of hearers, in wake order
         hearers = uniq[g]
         fpos = order[starts[g]]
         self.active[hearers] = True
@@ -452,10 +482,7 @@ class VectorSimulation:
         self.kernel.n_relays += hearers.size
         self.wave_i[hearers] = w0[fpos]
         self.wave_t[hearers] = w1[fpos]
-        cnt = counts[g]
-        offsets = np.r_[0, np.cumsum(cnt)]
-        idx = np.repeat(starts[g], cnt) + (np.arange(offsets[-1]) - np.repeat(offsets[:-1], cnt))
-        pings = PingBatch(cnt, offsets, snd[order[idx]])
+        pings = PingBatch(counts[g], starts[g], order, snd)
         self.primitive.vector_relay(self, hearers, pings)
         self._schedule_broadcasts(hearers)
 
@@ -475,8 +502,8 @@ class VectorSimulation:
         total = int(lens.sum())
         ch.n_sent += total
         rep = np.repeat(np.arange(b.size), lens)
-        pos = np.arange(total) - np.repeat(np.cumsum(lens) - lens, lens)
-        eidx = np.repeat(starts, lens) + pos
+        offs = np.cumsum(lens) - lens
+        eidx = np.arange(total) + (starts - offs)[rep]
         recv = self.indices[eidx]
         snd = b[rep]
         lost = None
@@ -493,14 +520,16 @@ class VectorSimulation:
         else:
             ok = ~deaf
         if self._trace:
+            pos = eidx - starts[rep]
             self._trace_send(t, b, bw0, bw1, rep, pos, recv, snd, arrival, lost, deaf)
         if not ok.any():
             return
-        recv, rep = recv[ok], rep[ok]
+        if lost is not None or deaf.any():
+            recv, rep, snd = recv[ok], rep[ok], snd[ok]
         m = recv.size
         seq = np.arange(self._seq, self._seq + m, dtype=np.int64)
         self._seq += m
-        item = (recv, b[rep], bw0[rep], bw1[rep], seq)
+        item = (recv, snd, bw0[rep], bw1[rep], seq)
         if self._delay is None:
             self._file_pings(t + self._d0, item)
             return
@@ -556,13 +585,17 @@ class VectorSimulation:
         where = np.flatnonzero(is_inactive)
         self._inactive_row[cols[1][where]] = start + where
 
-    def _trace_hear(self, t, recv, snd, w0, w1, seq, uniq, first, by_seq, rank_of_group, deaf_u):
-        # group index of each ping (groups: receivers sorted by index)
+    def _trace_hear(self, t, recv, snd, w0, w1, seq, uniq, starts, wake, deaf_u) -> None:
+        # group of each ping (groups: receivers sorted by index, as ``uniq``)
+        by_seq = np.argsort(recv, kind="stable")  # each receiver's pings in seq order
+        sizes = np.diff(np.concatenate((starts, [recv.size])))
         grp = np.empty(recv.size, dtype=np.int64)
-        sizes = np.diff(np.r_[first, recv.size])
         grp[by_seq] = np.repeat(np.arange(uniq.size), sizes)
+        rank_of_group = np.empty(uniq.size, dtype=np.int64)
+        rank_of_group[wake] = np.arange(uniq.size)
         rr = rank_of_group[grp]
         deaf = deaf_u[grp]
+        # deaf receivers record "busy" rows in arrival order, hearers "hear" rows by sender
         sub = np.where(deaf, seq, snd)
         kind = np.where(deaf, _KIND["busy"], _KIND["hear"])
         cols = [np.full(recv.size, t), recv, kind, snd, w0, w1]
@@ -574,7 +607,7 @@ class VectorSimulation:
             cand = np.flatnonzero(~deaf)
             o = cand[np.lexsort((snd[cand], grp[cand]))]
             g_o = grp[o]
-            head = np.r_[True, g_o[1:] != g_o[:-1]]
+            head = np.concatenate(([True], g_o[1:] != g_o[:-1]))
             ping_of[g_o[head]] = o[head]
             f = ping_of[hear_g]
             big = np.iinfo(np.int64).max
@@ -586,22 +619,18 @@ class VectorSimulation:
                 w0[f],
                 w1[f],
             ]
-            cols = [np.r_[c, r] for c, r in zip(cols, relay, strict=True)]
-            key_r = np.r_[key_r, rank_of_group[hear_g]]
-            key_s = np.r_[key_s, np.full(hear_g.size, big)]
+            cols = [np.concatenate((c, r)) for c, r in zip(cols, relay, strict=True)]
+            key_r = np.concatenate((key_r, rank_of_group[hear_g]))
+            key_s = np.concatenate((key_s, np.full(hear_g.size, big)))
         order = np.lexsort((key_s, key_r))
         self._emit_cols(tuple(np.asarray(c, dtype=np.int64)[order] for c in cols))
 
     def _expire(self, t: int) -> None:
-        chunks = self._tm.pop(t, None)
-        if chunks is None:
+        entries = self._tm.pop(t, None)
+        if entries is None:
             return
-        if len(chunks) == 1:
-            a, k = chunks[0]
-        else:
-            a = np.concatenate([c[0] for c in chunks])
-            k = np.concatenate([c[1] for c in chunks])
-        due = a[self._tkey[a] == k]
+        a = np.asarray(entries[0], dtype=np.int64)
+        due = a[self._tkey[a] == np.asarray(entries[1], dtype=np.int64)]
         if due.size == 0:
             return
         p = self.params
