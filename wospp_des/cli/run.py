@@ -63,6 +63,12 @@ def register_cli(subparsers: argparse._SubParsersAction) -> argparse.ArgumentPar
         default=None,
         help="Dask scheduler address (with --executor dask; default: start a local cluster)",
     )
+    p.add_argument(
+        "--engine",
+        choices=("simpy", "vector"),
+        default=None,
+        help="engine of every run (overrides experiment.engine; default: simpy)",
+    )
     p.add_argument("--dry-run", action="store_true", help="validate and list the runs, run nothing")
     p.add_argument(
         "--force",
@@ -183,7 +189,7 @@ def run_command(args: argparse.Namespace) -> int:
     from wospp_des.experiment.runner import run_experiment
     from wospp_des.experiment.validate import load_config
 
-    experiment = load_config(args.config)
+    experiment = load_config(args.config, engine=getattr(args, "engine", None))
     if args.dry_run:
         print(format_plan(experiment))
         return 0

@@ -133,6 +133,9 @@ def build_simulation(
     horizon = parse_horizon(experiment["horizon"], params.tp_max)
     if graph is None:
         graph = build_graph(config["topology"], rng=topology_rng(seed), base_dir=base_dir)
+    engine = experiment.get("engine", "simpy")
+    if engine != "simpy" and config.get("faults"):
+        raise ConfigError(f"faults: the {engine} engine does not model faults (use engine 'simpy')")
     sim = Simulation(
         graph,
         cls,
@@ -142,6 +145,7 @@ def build_simulation(
         trace=bool(config["output"].get("traces", False)),
         sample_every=experiment.get("sample_every"),
         options=options,
+        engine=engine,
     )
     if config.get("faults"):
         apply_faults(sim, config["faults"])

@@ -155,10 +155,13 @@ def config_hash(
 
     Swept keys themselves are included (adding a new sweep key changes the hash;
     adding values or points with the same keys does not), their base values are not.
+    The engine is left out: both engines give the same runs, so a sweep started on one
+    resumes on the other.
     """
     hashed = copy.deepcopy(base)
     hashed["experiment"].pop("name", None)
     hashed["experiment"].pop("seeds", None)
+    hashed["experiment"].pop("engine", None)
     swept = sorted(set(grid) | {k for e in entries for k in e})
     for key in swept:
         node: Any = hashed

@@ -30,6 +30,7 @@ import networkx as nx
 from wospp_des.engine.channel import ChannelSpec
 from wospp_des.engine.primitive import did_you_mean
 from wospp_des.engine.rng import topology_rng
+from wospp_des.engine.simulation import ENGINES
 from wospp_des.errors import ConfigError
 from wospp_des.experiment.build import (
     PARAM_FIELDS,
@@ -81,7 +82,7 @@ SECTIONS = (
     "output",
 )
 #: Keys of ``[experiment]``.
-EXPERIMENT_KEYS = ("name", "seeds", "seed", "horizon", "sample_every")
+EXPERIMENT_KEYS = ("name", "seeds", "seed", "horizon", "sample_every", "engine")
 #: Keys of ``[experiment]`` a sweep may vary.
 SWEEPABLE_EXPERIMENT_KEYS = ("horizon", "sample_every")
 #: Keys of ``[primitive]``.
@@ -226,13 +227,15 @@ class Experiment:
         }
 
 
-def load_config(path: str | Path) -> Experiment:
+def load_config(path: str | Path, *, engine: str | None = None) -> Experiment:
     """Read and validate an experiment config file.
 
     Parameters
     ----------
     path
         A TOML file (see ``experiments/README.md``).
+    engine
+        Overrides ``experiment.engine`` (the command line's ``--engine``).
 
     Returns
     -------
@@ -250,16 +253,16 @@ def load_config(path: str | Path) -> Experiment:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(f"cannot read config: {exc}", source=str(path)) from None
-    return parse_config(text, path=path)
+    return parse_config(text, path=path, engine=engine)
 
 
-def parse_config(text: str, *, path: Path | None = None) -> Experiment:
+def parse_config(text: str, *, path: Path | None = None, engine: str | None = None) -> Experiment:
     """Validate a config given as TOML text (``path`` names it in messages).
 
     See :func:`load_config`; relative topology paths resolve against ``path``'s folder,
     or the working directory without a path.
     """
-    return _Validator(text, path).experiment()
+    return _Validator(text, path, engine).experiment()
 
 
 # -- validation --------------------------------------------------------------------------
@@ -285,7 +288,8 @@ def _kind(value: Any) -> str:
 class _Validator:
     """Validates one config text and builds its :class:`Experiment`."""
 
-    def __init__(self, text: str, path: Path | None) -> None:
+    def __init__(self, text: str, path: Path | None, engine: str | None = None) -> None:
+        self.engine = engine
         self.text = text
         self.path = path
         self.source = str(path) if path is not None else "<config>"
@@ -326,6 +330,14 @@ class _Validator:
         self.check_keys("primitive", base["primitive"], PRIMITIVE_KEYS)
         self.check_keys("channel", base["channel"], tuple(CHANNEL_KEYS))
         self.check_keys("output", base["output"], OUTPUT_KEYS)
+        if self.engine is not None:
+            exp["engine"] = self.engine
+        if exp.get("engine", "simpy") not in ENGINES:
+            raise self.at(
+                "experiment",
+                "engine",
+                f"must be one of {', '.join(ENGINES)}, got {exp['engine']!r}",
+            )
         name = self.check_name(exp)
         replicates = self.check_seeds(exp)
         root_seed = exp.get("seed", 0)
@@ -647,4 +659,6 @@ class _Validator:
         cols["experiment.sample_every"] = every
         cols["experiment.seed"] = exp.get("seed", 0)
         cols["output.traces"] = bool(config["output"].get("traces", False))
+        if exp.get("engine", "simpy") != "simpy":  # default runs keep their columns
+            cols["experiment.engine"] = exp["engine"]
         return cols
