@@ -11,10 +11,17 @@ memory of the process that ran the case, for
 and the ratio of their relay rates on the same graph and horizon. Each case runs in a
 fresh process so peak memory is its own.
 
+With ``--engines`` it compares the SimPy engine with the vector engine
+(``engine="vector"``) instead: the same job, graph and horizon on both, their relay
+rates and ratio (and a check that both give the same summary), at N = 1,000, 10,000
+and 100,000; ``--million`` adds the vector engine alone at N = 1,000,000 (wall time
+with the set-up, and peak memory).
+
 Usage::
 
     python benchmarks/engine.py            # the full table (several minutes)
     python benchmarks/engine.py --quick    # small horizons, for a smoke run
+    python benchmarks/engine.py --engines [--million]   # SimPy engine vs vector engine
 
 Run it on an otherwise idle machine; the figures are wall-clock.
 """
@@ -45,15 +52,27 @@ def make_graph(n: int, seed: int = 1):
     return geometric_graph(pts, 1.0)
 
 
-def run_engine(n: int, horizon: float) -> dict:
+def run_engine(n: int, horizon: float, engine: str = "simpy") -> dict:
     g = make_graph(n)
+    t_build = time.perf_counter()
     sim = Simulation(
-        g, SizeEstimation, params=Params(t_ref=T_REF, tp_max=TP_MAX), seed=1, sample_every=TP_MAX
+        g,
+        SizeEstimation,
+        params=Params(t_ref=T_REF, tp_max=TP_MAX),
+        seed=1,
+        sample_every=TP_MAX,
+        engine=engine,
     )
     t0 = time.perf_counter()
     res = sim.run(horizon)
     wall = time.perf_counter() - t0
-    return {"relays": res.summary["relays"], "pings": res.summary["pings_sent"], "wall": wall}
+    return {
+        "relays": res.summary["relays"],
+        "pings": res.summary["pings_sent"],
+        "wall": wall,
+        "build": t0 - t_build,
+        "summary": dict(res.summary),
+    }
 
 
 def run_naive(n: int, horizon: float) -> dict:
@@ -112,7 +131,10 @@ def run_naive(n: int, horizon: float) -> dict:
 
 
 def _case(kind: str, n: int, horizon: float, out: mp.Queue) -> None:
-    stats = (run_engine if kind == "engine" else run_naive)(n, horizon)
+    if kind == "naive":
+        stats = run_naive(n, horizon)
+    else:
+        stats = run_engine(n, horizon, "vector" if kind == "vector" else "simpy")
     stats["peak_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     out.put(stats)
 
@@ -135,11 +157,53 @@ def row(label: str, n: int, horizon: float, s: dict) -> str:
     )
 
 
+def engines(scale: float, million: bool) -> None:
+    """SimPy engine against vector engine: same job, graph and horizon, one run each."""
+    # (N, horizon): the SimPy engine is the slow one, so large N run shorter horizons
+    cases = [(1000, 5 * TP_MAX), (10000, 1 * TP_MAX), (100000, 0.1 * TP_MAX)]
+    print("size estimation, t_ref=5, tp_max=1000, random geometric graph, mean degree ~10")
+    print("SimPy engine against vector engine on the same graph and horizon (run time only)")
+    print(
+        f"{'model':<10} {'N':>8} {'horizon':>8} {'wall s':>8} {'relays':>10} "
+        f"{'relays/s':>11} {'pings/s':>12} {'peak MB':>8}"
+    )
+    for n, h in cases:
+        h *= scale
+        a = measure("engine", n, h)
+        print(row("simpy", n, h, a), flush=True)
+        b = measure("vector", n, h)
+        print(row("vector", n, h, b), flush=True)
+        same = all(
+            x == y or (x != x and y != y)  # NaN equals NaN here
+            for x, y in zip(a["summary"].values(), b["summary"].values(), strict=True)
+        ) and list(a["summary"]) == list(b["summary"])
+        ratio = (b["relays"] / b["wall"]) / (a["relays"] / a["wall"])
+        print(
+            f"{'ratio':<10} {n:>8}   vector / simpy relay rate on {h:.0f} steps: {ratio:.1f}x"
+            f" (summaries {'identical' if same else 'DIFFERENT'})",
+            flush=True,
+        )
+    if million:
+        n, h = 1_000_000, 0.1 * TP_MAX * scale
+        c = measure("vector", n, h)
+        print(row("vector", n, h, c), flush=True)
+        print(
+            f"{'':<10} {n:>8}   set-up {c['build']:.1f} s + run {c['wall']:.1f} s, "
+            f"peak {c['peak_mb']:.0f} MB",
+            flush=True,
+        )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="short horizons (smoke run)")
+    ap.add_argument("--engines", action="store_true", help="SimPy engine vs vector engine")
+    ap.add_argument("--million", action="store_true", help="with --engines: also N = 10^6")
     args = ap.parse_args()
     scale = 0.1 if args.quick else 1.0
+    if args.engines:
+        engines(scale, args.million)
+        return
     # (N, engine horizon, naive horizon): the naive model is slow, so it runs a shorter
     # horizon; the ratio compares both on the naive horizon.
     cases = [

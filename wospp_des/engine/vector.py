@@ -289,16 +289,24 @@ class VectorSimulation:
                 raise _refuse(f"channel.{f.name}", f"{getattr(spec, f.name)!r}")
 
     def _build_graph(self, graph: nx.Graph, labels: list) -> None:
-        index = {v: i for i, v in enumerate(labels)}
+        # the graph's own dicts of neighbours: iterating them avoids networkx's views
+        raw = graph._succ if graph.is_directed() else graph._adj
         adj = graph.succ if graph.is_directed() else graph.adj
-        lens = np.fromiter((len(adj[v]) for v in labels), dtype=np.int64, count=len(labels))
-        self.indptr = np.zeros(len(labels) + 1, dtype=np.int64)
+        n = len(labels)
+        lens = np.fromiter(map(len, (raw[v] for v in labels)), dtype=np.int64, count=n)
+        self.indptr = np.zeros(n + 1, dtype=np.int64)
         np.cumsum(lens, out=self.indptr[1:])
-        self.indices = np.fromiter(
-            (index[u] for v in labels for u in adj[v]), dtype=np.int64, count=int(lens.sum())
-        )
+        flat = itertools.chain.from_iterable(raw[v] for v in labels)
+        if labels != list(range(n)):
+            flat = map({v: i for i, v in enumerate(labels)}.__getitem__, flat)
+        self.indices = np.fromiter(flat, dtype=np.int64, count=int(lens.sum()))
+        attrs = set()
+        for nbrs in raw.values():
+            for d in nbrs.values():
+                if d:
+                    attrs.update(d)
         spec = self.channel_spec
-        ploss = Channel._link_loss(graph, labels, adj, spec)
+        ploss = Channel._link_loss(graph, labels, adj, spec) if "p_loss" in attrs else None
         self._ploss: np.ndarray | float | None
         if ploss is not None:
             self._ploss = np.concatenate([np.asarray(r, dtype=float) for r in ploss] + [[]])
@@ -307,7 +315,9 @@ class VectorSimulation:
         else:
             self._ploss = None
         self._d0 = int(spec.delay_model)
-        delays = Channel._edge_values(graph, labels, adj, "delay", None)
+        delays = (
+            Channel._edge_values(graph, labels, adj, "delay", None) if "delay" in attrs else None
+        )
         self._delay: np.ndarray | None = None
         if delays is not None:
             flat = []
@@ -503,7 +513,8 @@ class VectorSimulation:
         ch.n_sent += total
         rep = np.repeat(np.arange(b.size), lens)
         offs = np.cumsum(lens) - lens
-        eidx = np.arange(total) + (starts - offs)[rep]
+        eidx = np.repeat(starts - offs, lens)
+        eidx += np.arange(total)
         recv = self.indices[eidx]
         snd = b[rep]
         lost = None

@@ -179,7 +179,8 @@ class SizeEstimation(Primitive):
         p = sim.params
         self._correct = bool(self.opts["correct"])
         self._threshold = float(p.t_activate + p.t_ref + self.opts["quiet_margin"])
-        self._discrete = _whole_steps(sim, self._threshold)
+        # only the corrected estimate uses it; scanning the edges costs seconds at 10^5
+        self._discrete = self._correct and _whole_steps(sim, self._threshold)
         if self._correct and self._threshold >= p.tp_max - 1:
             raise ConfigError(
                 f"primitive.correct needs tp_max > t_activate + t_ref + quiet_margin + 1 = "
