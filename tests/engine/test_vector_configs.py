@@ -22,10 +22,13 @@ from wospp_des.experiment.runner import run_experiment, run_one
 from wospp_des.experiment.validate import load_config, parse_config
 
 EXPERIMENTS = Path(__file__).resolve().parents[2] / "experiments"
-#: Configs the vector engine runs (DESIGN section 8; the directional primitives and
-#: locomotion are refused until they declare a vector form).
+#: Configs the vector engine runs (DESIGN section 8); the others move agents.
 SUPPORTED = {
     "quickstart",
+    "angular_resolution",
+    "fig06_localize_object",
+    "fig07_swarm_center",
+    "fig10_periphery",
     "fig04_leader_election",
     "fig05_synchronization",
     "fig08_size_estimation",

@@ -216,3 +216,50 @@ def test_locomotion_and_shared_clocks_are_refused():
 
     with pytest.raises(ConfigError, match="engine"):
         Simulation(g, SizeEstimation, engine="vector", env=simpy.Environment())
+
+
+DIRECTIONAL = {
+    "swarm_center": {},
+    "swarm_center_per_cycle": {"per_cycle": True},
+    "localize_object": {"sense_radius": 0.4},
+    "periphery": {},
+    "periphery_random": {"orientation": "random", "bins": 6},
+}
+
+
+@pytest.mark.parametrize("name", sorted(DIRECTIONAL))
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    n=st.integers(2, 30),
+    radius=st.floats(0.2, 0.8),
+    graph_seed=st.integers(0, 2**31),
+    directed=st.booleans(),
+    p=timing,
+    noise=st.sampled_from([0.0, 0.3, 2.5]),
+    sectors=st.sampled_from([0, 3, 4, 8]),
+    p_loss=st.sampled_from([0.0, 0.3]),
+    delay=st.integers(0, 2),
+    seed=st.integers(0, 2**40),
+)
+def test_directional_primitives_match(
+    name, n, radius, graph_seed, directed, p, noise, sectors, p_loss, delay, seed
+):
+    from wospp_des.primitives import get
+
+    g = nx.random_geometric_graph(n, radius, seed=graph_seed)
+    if directed:
+        g = g.to_directed()
+        rng = np.random.default_rng(graph_seed)
+        g.remove_edges_from([e for e in list(g.edges) if rng.random() < 0.3])
+    prim = get(name.split("_per")[0].replace("_random", ""), **DIRECTIONAL[name])
+    a, b = both(
+        g,
+        prim,
+        200,
+        params=Params(**p),
+        channel=ChannelSpec(p_loss=p_loss, delay=delay, noise=noise, sectors=sectors),
+        seed=seed,
+        trace=True,
+        sample_every=max(1, p["tp_max"] // 3),
+    )
+    assert_same_result(a, b)

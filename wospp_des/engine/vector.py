@@ -40,6 +40,7 @@ from __future__ import annotations
 import dataclasses
 import heapq
 import itertools
+import math
 import time as _time
 from typing import Any
 
@@ -48,7 +49,7 @@ import numpy as np
 import pandas as pd
 
 from wospp_des.engine import rng as keyed
-from wospp_des.engine.channel import Channel, ChannelSpec, DelayDistribution
+from wospp_des.engine.channel import BLANK_PING, Channel, ChannelSpec, DelayDistribution, Ping
 from wospp_des.engine.params import Params
 from wospp_des.engine.primitive import Primitive
 from wospp_des.engine.result import Result, parse_horizon, primitive_instance
@@ -81,13 +82,19 @@ def vector_form_problem(primitive: Primitive) -> str | None:
     """Why ``primitive`` cannot run on the vector engine, or ``None`` if it can.
 
     Every code block and measurement needs a vector form defined in the same class as
-    the block or in a subclass of it; a run-level ``counters`` hook of its own (the
-    layers of a composition) is not modelled.
+    the block or in a subclass of it, unless the class itself declares
+    ``vector_agents = True`` (its own blocks then run agent by agent on
+    :class:`AgentView` objects); a run-level ``counters`` hook of its own (the layers of
+    a composition) is not modelled.
     """
     cls = type(primitive)
     name = primitive.name or cls.__name__
     if primitive.mobile:
         return f"primitive {name!r} moves its agents (locomotion)"
+    if _owner(cls, "counters") is not Primitive:
+        return f"primitive {name!r} reports its own counters (a composition)"
+    if vars(cls).get("vector_agents", False):
+        return None  # its own code blocks run on agent views: nothing can drift
     for block, vec in VECTOR_METHODS.items():
         v_owner = _owner(cls, vec)
         if v_owner is None:
@@ -98,8 +105,6 @@ def vector_form_problem(primitive: Primitive) -> str | None:
                 f"primitive {name!r}: {b_owner.__name__}.{block} overrides the code "
                 f"block but its vector form {vec} is {v_owner.__name__}'s"
             )
-    if _owner(cls, "counters") is not Primitive:
-        return f"primitive {name!r} reports its own counters (a composition)"
     return None
 
 
@@ -171,12 +176,90 @@ class _Counters:
 class _ChannelView:
     """What primitives read from ``sim.channel``: positions and the ping counts."""
 
-    def __init__(self, x: list[float] | None, y: list[float] | None) -> None:
+    def __init__(
+        self, x: list[float] | None, y: list[float] | None, spec: ChannelSpec, keys: Any
+    ) -> None:
         self.x = x
         self.y = y
+        # what Channel.bearing reads, so directions come from the SimPy engine's code
+        self.spec = spec
+        self.keys = keys
+        self._sector = 2.0 * math.pi / spec.sectors if spec.sectors else 0.0
         self.has_positions = x is not None
         self.n_sent = 0
         self.n_lost = 0
+
+
+class AgentView:
+    """One agent of a :class:`VectorSimulation`, with the API of :class:`~wospp_des.engine.agent.Agent`.
+
+    For primitives that declare ``vector_agents = True``: the engine runs their own
+    code blocks agent by agent (in the SimPy engine's order) on these views of its
+    arrays, so per-ping float work (directions of arrival) is the same code, bit for bit.
+    """
+
+    __slots__ = ("_vs", "index", "label", "mem")
+
+    def __init__(self, vs: VectorSimulation, index: int, label: Any) -> None:
+        self._vs = vs
+        self.index = index
+        self.label = label
+        self.mem: Any = None
+
+    alive = True
+    payload = None
+
+    @property
+    def now(self) -> int | float:
+        """Current simulation time (steps)."""
+        return self._vs.now
+
+    @property
+    def params(self) -> Params:
+        """The run's timing parameters."""
+        return self._vs.params
+
+    @property
+    def timer_at(self) -> int | None:
+        """Expiry time of the timer, ``None`` if deactivated."""
+        t = int(self._vs.timer_at[self.index])
+        return None if t < 0 else t
+
+    @property
+    def timer_remaining(self) -> int | float | None:
+        """Steps until the timer expires, or ``None`` if it is deactivated."""
+        t = self.timer_at
+        return None if t is None else t - self._vs.now
+
+    @property
+    def pos(self) -> tuple[float, float] | None:
+        """The agent's position, or ``None`` on graphs without positions."""
+        ch = self._vs.channel
+        return None if ch.x is None else (ch.x[self.index], ch.y[self.index])
+
+    def set_timer(self, steps: int) -> None:
+        """``Agent.set_timer``."""
+        self._vs.set_timer(np.array([self.index]), steps)
+
+    def random_timer(self) -> None:
+        """``Agent.random_timer``."""
+        self._vs.random_timer(np.array([self.index]))
+
+    def deactivate_timer(self) -> None:
+        """``Agent.deactivate_timer``."""
+        self._vs.deactivate_timer(np.array([self.index]))
+
+    def uniform(self) -> float:
+        """``Agent.uniform``: a keyed draw of (seed, agent, draw counter)."""
+        return float(self._vs.uniform(np.array([self.index]))[0])
+
+    def randint(self, low: int, high: int) -> int:
+        """``Agent.randint``."""
+        return low + int(self.uniform() * (high - low + 1))
+
+    def go_silent(self) -> None:
+        """``Agent.go_silent``."""
+        self._vs.go_silent(np.array([self.index]))
 
 
 class VectorSimulation:
@@ -268,8 +351,16 @@ class VectorSimulation:
         self._inactive_row = np.full(n, -1, dtype=np.int64)
         self._metric_rows: list[tuple[float, str, float]] = []
         self._ran = False
+        self._per_agent = bool(vars(type(proto)).get("vector_agents", False))
+        self.agents = (
+            [AgentView(self, i, v) for i, v in enumerate(labels)] if self._per_agent else []
+        )
         self.primitive = proto.bind(self)
-        self.primitive.vector_setup(self)
+        if self._per_agent:
+            for agent in self.agents:
+                self.primitive.setup(agent)
+        else:
+            self.primitive.vector_setup(self)
 
     # -- inputs --------------------------------------------------------------------
     def _check_inputs(self) -> None:
@@ -331,9 +422,9 @@ class VectorSimulation:
         if len(pos) == len(labels) and labels:
             x = [float(pos[v][0]) for v in labels]
             y = [float(pos[v][1]) for v in labels]
-            self.channel = _ChannelView(x, y)
+            self.channel = _ChannelView(x, y, spec, self.keys)
         else:
-            self.channel = _ChannelView(None, None)
+            self.channel = _ChannelView(None, None, spec, self.keys)
 
     # -- what code blocks use ------------------------------------------------------
     @property
@@ -493,7 +584,10 @@ class VectorSimulation:
         self.wave_i[hearers] = w0[fpos]
         self.wave_t[hearers] = w1[fpos]
         pings = PingBatch(counts[g], starts[g], order, snd)
-        self.primitive.vector_relay(self, hearers, pings)
+        if self._per_agent:
+            self._relay_agents(hearers, pings)
+        else:
+            self.primitive.vector_relay(self, hearers, pings)
         self._schedule_broadcasts(hearers)
 
     def _send(self, t: int, b: np.ndarray) -> None:
@@ -690,7 +784,11 @@ class VectorSimulation:
             cols = (np.full(due.size, t), due, kinds, np.full(due.size, -1), w0, w1)
             self._emit_cols(tuple(np.asarray(c, dtype=np.int64) for c in cols))
         if woken.size:
-            self.primitive.vector_initiate(self, woken)
+            if self._per_agent:
+                for i in woken.tolist():
+                    self.primitive.initiate(self.agents[i])
+            else:
+                self.primitive.vector_initiate(self, woken)
             self._schedule_broadcasts(woken)
 
     # -- running -------------------------------------------------------------------
@@ -729,20 +827,52 @@ class VectorSimulation:
         self._now = horizon
         return self._finish(_time.perf_counter() - t0)
 
+    def _relay_agents(self, hearers: np.ndarray, pings: PingBatch) -> None:
+        """Run the primitive's own Relay block agent by agent, as the SimPy engine does."""
+        prim = self.primitive
+        counts = pings.count.tolist()
+        if not prim.needs_direction:
+            for i, c in zip(hearers.tolist(), counts, strict=True):
+                prim.relay(self.agents[i], [BLANK_PING] * c)
+            return
+        ch = self.channel
+        now = self._now
+        senders = pings.senders.tolist()
+        bearing = Channel.bearing
+        k = 0
+        for i, c in zip(hearers.tolist(), counts, strict=True):
+            heard = [
+                Ping(bearing(ch, i, (s, None, ch.x[s], ch.y[s], None), now), None)
+                for s in senders[k : k + c]
+            ]
+            k += c
+            prim.relay(self.agents[i], heard)
+
     def _sample(self, now: int | float) -> None:
+        if self._per_agent:
+            rows = self.primitive.sample(self)
+            for name, value in rows.items():
+                self._metric_rows.append((now, name, float(value)))
+            return
         for name, value in self.primitive.vector_sample(self).items():
             self._metric_rows.append((now, name, float(value)))
 
     def _finish(self, wall: float) -> Result:
         metrics = pd.DataFrame(self._metric_rows, columns=["time", "metric", "value"])
-        summary: dict[str, Any] = dict(self.primitive.vector_summarize(self, metrics))
+        prim = self.primitive
+        if self._per_agent:
+            summary: dict[str, Any] = dict(prim.summarize(self, metrics))
+            table = prim.agent_table(self)
+        else:
+            summary = dict(prim.vector_summarize(self, metrics))
+            table = prim.vector_agent_table(self)
         summary.update(
             n_agents=self.n,
             n_edges=self.graph.number_of_edges(),
             horizon=self.horizon,
             **self.primitive.counters(self),
         )
-        agents = pd.DataFrame({"agent": self.labels, **self.primitive.vector_agent_table(self)})
+        agents = pd.DataFrame({"agent": self.labels, **table})
         trace = self._trace_frame() if self._trace else None
         positions = None
         if self.channel.x is not None:

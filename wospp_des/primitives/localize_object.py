@@ -73,6 +73,9 @@ class LocalizeObject(DirectionPrimitive):
     """
 
     name = "localize_object"
+    #: Vector form (wospp_des.engine.vector): these code blocks run agent by agent on
+    #: the vector engine's agent views, so directions and their sums are the same code.
+    vector_agents = True
     options = {"object": None, "object_offset": 0.5, "sense_radius": 1.0}
 
     def validate(self) -> None:

@@ -100,6 +100,9 @@ class Periphery(Primitive):
     """
 
     name = "periphery"
+    #: Vector form (wospp_des.engine.vector): these code blocks run agent by agent on
+    #: the vector engine's agent views, so directions and their sums are the same code.
+    vector_agents = True
     needs_direction = True
     options = {
         "bins": 4,

@@ -188,6 +188,9 @@ class SwarmCenter(DirectionPrimitive):
     """
 
     name = "swarm_center"
+    #: Vector form (wospp_des.engine.vector): these code blocks run agent by agent on
+    #: the vector engine's agent views, so directions and their sums are the same code.
+    vector_agents = True
     options = {"per_cycle": False}
 
     def validate(self) -> None:
