@@ -30,7 +30,10 @@ A primitive runs here only if it declares its vector form next to its code block
 :class:`VectorSimulation` and ``agents`` an integer array of agent indices in the order
 the SimPy engine runs their code blocks. A subclass that overrides a code block without
 overriding its vector form is refused (:func:`vector_form_problem`), so the two forms
-cannot drift apart silently. Whatever else the engine does not model (locomotion,
+cannot drift apart silently. A class that sets ``vector_agents = True`` instead (the
+directional primitives, whose blocks sum per-ping floats) has its own code blocks run
+agent by agent, in the SimPy engine's order, on :class:`AgentView` objects, with the
+SimPy engine's bearing code (:meth:`Channel.bearing`). Whatever else the engine does not model (locomotion,
 faults, random or non-integer delays, shared clocks of compositions, any other channel
 option) is refused with a :class:`~wospp_des.errors.ConfigError` that names it.
 """
