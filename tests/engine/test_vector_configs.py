@@ -116,3 +116,14 @@ def test_engine_key_is_validated(tmp_path):
     swept = text + '"experiment.engine" = ["simpy", "vector"]\n'
     with pytest.raises(ConfigError, match="engine"):
         parse_config(swept)
+
+
+def test_command_line_engine_flag(tmp_path, capsys):
+    from wospp_des.cli.main import main
+
+    config = EXPERIMENTS / "fig06_localize_object.toml"
+    assert main(["run", str(config), "--engine", "vector", "--dry-run"]) == 0
+    capsys.readouterr()
+    aggregation = EXPERIMENTS / "fig11_aggregation.toml"
+    assert main(["run", str(aggregation), "--engine", "vector", "--dry-run"]) == 2
+    assert "locomotion" in capsys.readouterr().err
