@@ -263,3 +263,11 @@ def test_directional_primitives_match(
         sample_every=max(1, p["tp_max"] // 3),
     )
     assert_same_result(a, b)
+
+
+def test_step_by_step_driving_is_refused():
+    sim = Simulation(nx.path_graph(3), SizeEstimation, engine="vector")
+    with pytest.raises(ConfigError, match="one go"):
+        sim.start(10)
+    with pytest.raises(ConfigError, match="one go"):
+        sim.step()

@@ -851,6 +851,16 @@ class VectorSimulation:
             k += c
             prim.relay(self.agents[i], heard)
 
+    def start(self, *args: Any, **kwargs: Any) -> None:
+        """Not available: the vector engine runs a simulation in one go (:meth:`run`)."""
+        raise ConfigError(
+            "experiment.engine: the vector engine runs a simulation in one go (run); "
+            "driving it step by step needs engine 'simpy'"
+        )
+
+    step = start
+    finish = start
+
     def _sample(self, now: int | float) -> None:
         if self._per_agent:
             rows = self.primitive.sample(self)
