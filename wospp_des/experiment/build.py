@@ -111,6 +111,12 @@ def build_simulation(
     experiment = config["experiment"]
     horizon = parse_horizon(experiment["horizon"], params.tp_max)
     graph = build_topology(config["topology"], rng=topology_rng(seed), base_dir=base_dir)
+    engine = experiment.get("engine", "simpy")
+    if engine != "simpy" and config.get("faults"):
+        raise ConfigError(
+            f"faults: the {engine} engine does not model faults (use engine 'simpy')",
+            key="faults",
+        )
     sim = Simulation(
         graph,
         cls,
@@ -120,6 +126,7 @@ def build_simulation(
         trace=bool(config["output"].get("traces", False)),
         sample_every=experiment.get("sample_every"),
         options=options,
+        engine=engine,
     )
     if config.get("faults"):
         apply_faults(sim, config["faults"])

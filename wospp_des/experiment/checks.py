@@ -154,4 +154,6 @@ def columns(config: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
     cols["experiment.sample_every"] = every
     cols["experiment.seed"] = exp.get("seed", 0)
     cols["output.traces"] = bool(config["output"].get("traces", False))
+    if exp.get("engine", "simpy") != "simpy":  # default runs keep their columns
+        cols["experiment.engine"] = exp["engine"]
     return cols
