@@ -59,7 +59,13 @@ from wospp_des.engine.result import Result, parse_horizon, primitive_instance
 from wospp_des.engine.trace import EVENT_KINDS, TRACE_COLUMNS, Recorder, _label_dtype
 from wospp_des.errors import ConfigError
 
-__all__ = ["VECTOR_METHODS", "PingBatch", "VectorSimulation", "vector_form_problem"]
+__all__ = [
+    "VECTOR_METHODS",
+    "PingBatch",
+    "VectorSimulation",
+    "check_supported",
+    "vector_form_problem",
+]
 
 #: Code block or measurement -> its vector form, as a primitive declares them.
 VECTOR_METHODS = {
@@ -112,7 +118,39 @@ def vector_form_problem(primitive: Primitive) -> str | None:
 
 
 def _refuse(key: str, why: str) -> ConfigError:
-    return ConfigError(f"{key}: {why}; the vector engine does not model it (use engine 'simpy')")
+    return ConfigError(
+        f"{key}: {why}; the vector engine does not model it (use engine 'simpy')", key=key
+    )
+
+
+def check_supported(primitive: Primitive, params: Params, channel: ChannelSpec) -> None:
+    """Refuse, naming the feature, what the vector engine does not model.
+
+    Checks the primitive's vector form (:func:`vector_form_problem`), integer timing and
+    a constant integer delay, and that every other channel field is at its default. Per-edge
+    delays are checked when the graph is read. Config validation calls this for runs on the
+    vector engine, so an unsupported config is refused before anything runs.
+
+    Raises
+    ------
+    ConfigError
+        Naming the unsupported key.
+    """
+    problem = vector_form_problem(primitive)
+    if problem is not None:
+        raise _refuse("primitive.name", problem)
+    for name in ("t_ref", "t_activate"):
+        v = getattr(params, name)
+        if not _is_int(v):
+            raise _refuse(f"params.{name}", f"a non-integer value ({v!r})")
+    model = channel.delay_model
+    if isinstance(model, DelayDistribution):
+        raise _refuse("channel.delay", f"a random delay distribution ({model.dist})")
+    if not _is_int(model):
+        raise _refuse("channel.delay", f"a non-integer delay ({model!r})")
+    for f in dataclasses.fields(ChannelSpec):
+        if f.init and f.name not in _CHANNEL_MODELLED and getattr(channel, f.name) != f.default:
+            raise _refuse(f"channel.{f.name}", f"{getattr(channel, f.name)!r}")
 
 
 def _stable_order(r: np.ndarray) -> np.ndarray:
@@ -317,10 +355,7 @@ class VectorSimulation:
             raise ConfigError(f"experiment.sample_every must be > 0 steps, got {sample_every!r}")
         self.sample_every = sample_every
         proto = primitive_instance(primitive, options or {})
-        problem = vector_form_problem(proto)
-        if problem is not None:
-            raise _refuse("primitive.name", problem)
-        self._check_inputs()
+        check_supported(proto, self.params, self.channel_spec)
         labels = list(graph.nodes)
         self.labels = labels
         n = self.n = len(labels)
@@ -366,22 +401,6 @@ class VectorSimulation:
             self.primitive.vector_setup(self)
 
     # -- inputs --------------------------------------------------------------------
-    def _check_inputs(self) -> None:
-        p = self.params
-        for name in ("t_ref", "t_activate"):
-            v = getattr(p, name)
-            if not _is_int(v):
-                raise _refuse(f"params.{name}", f"a non-integer value ({v!r})")
-        spec = self.channel_spec
-        model = spec.delay_model
-        if isinstance(model, DelayDistribution):
-            raise _refuse("channel.delay", f"a random delay distribution ({model.dist})")
-        if not _is_int(model):
-            raise _refuse("channel.delay", f"a non-integer delay ({model!r})")
-        for f in dataclasses.fields(ChannelSpec):
-            if f.init and f.name not in _CHANNEL_MODELLED and getattr(spec, f.name) != f.default:
-                raise _refuse(f"channel.{f.name}", f"{getattr(spec, f.name)!r}")
-
     def _build_graph(self, graph: nx.Graph, labels: list) -> None:
         # the graph's own dicts of neighbours: iterating them avoids networkx's views
         raw = graph._succ if graph.is_directed() else graph._adj

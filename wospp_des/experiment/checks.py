@@ -27,6 +27,7 @@ from wospp_des.engine.faults import Faults
 from wospp_des.engine.primitive import Primitive, did_you_mean
 from wospp_des.engine.rng import topology_rng
 from wospp_des.engine.simulation import check_graph, parse_horizon
+from wospp_des.engine.vector import check_supported
 from wospp_des.errors import ConfigError
 from wospp_des.experiment.build import PARAM_FIELDS, primitive_class, split_params
 from wospp_des.experiment.sweep import canonical_json, flatten
@@ -109,7 +110,7 @@ class PointChecker:
             )
         graph = self.topology(config["topology"])
         params, options = split_params(config["params"])
-        ChannelSpec(**config["channel"])
+        channel = ChannelSpec(**config["channel"])
         parse_horizon(horizon, params.tp_max)
         proto: Primitive = cls(**options)
         proto.check_params(params)
@@ -117,6 +118,13 @@ class PointChecker:
             check_graph(graph, proto)
         if config.get("faults"):
             Faults.from_dict(config["faults"])
+        if exp.get("engine", "simpy") == "vector":
+            check_supported(proto, params, channel)
+            if config.get("faults"):
+                raise ConfigError(
+                    "faults: the vector engine does not model faults (use engine 'simpy')",
+                    key="faults",
+                )
 
     def topology(self, spec: Mapping[str, Any]) -> nx.Graph | None:
         """Check a point's ``[topology]``; the graph if it is read from a file, else None.
