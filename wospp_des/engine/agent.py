@@ -52,6 +52,7 @@ class Agent:
 
     __slots__ = (
         "_active",
+        "_book",
         "_bpending",
         "_busy",
         "_channel",
@@ -59,6 +60,7 @@ class Agent:
         "_gen",
         "_inactive_row",
         "_kernel",
+        "_ledger",
         "_raw",
         "_rec",
         "_t_act",
@@ -83,6 +85,8 @@ class Agent:
         self.label = label
         self.primitive = sim.primitive
         self._kernel = sim.kernel
+        self._ledger = sim.kernel.waves
+        self._book = self._ledger.live  # wave -> [members, live_until, reentered]
         self._channel = sim.channel
         self._busy = sim.busy_until
         self._rec = sim.recorder
@@ -149,7 +153,19 @@ class Agent:
         self._active = True
         self._busy[i] = now + self._t_act + self._t_ref
         self._kernel.n_relays += 1
-        self._wave = raw[0][1]
+        wave = self._wave = raw[0][1]
+        # Re-entry bookkeeping (see WaveLedger): one look-up and one set operation.
+        until = now + self._t_act
+        entry = self._book.get(wave)
+        if entry is None:
+            self._ledger.add(wave, i, until, now)
+        else:
+            if i in entry[0]:
+                self._ledger.reenter(entry)
+            else:
+                entry[0].add(i)
+            if until > entry[1]:
+                entry[1] = until
         if rec is not None:
             for p in raw:
                 rec.ping_event(now, i, "hear", p[0], p[1])
@@ -167,9 +183,10 @@ class Agent:
             self.timer_at = None
             self._activate(now)
             self._kernel.n_initiations += 1
-            self._wave = (self.index, now)
+            wave = self._wave = (self.index, now)
+            self._ledger.add(wave, self.index, now + self._t_act, now)
             if rec is not None:
-                rec.event(now, self.index, "initiate", self._wave)
+                rec.event(now, self.index, "initiate", wave)
             self._kernel.wake(self._wake, _INITIATE)
             return
         rule = self.sim.params.expiry
@@ -192,7 +209,8 @@ class Agent:
             if rec is not None and self._inactive_row >= 0:
                 rec.withdraw(self._inactive_row)
             self._activate(now)
-            self._wave = (self.index, now)
+            wave = self._wave = (self.index, now)
+            self._ledger.add(wave, self.index, now + self._t_act, now)
         if rec is not None:
             rec.event(now, self.index, "initiate", (self.index, now))
         self._kernel.wake(self._wake, _INITIATE)
@@ -211,7 +229,10 @@ class Agent:
         if rec is not None:
             rec.event(now, self.index, "broadcast", self._wave)
             self._inactive_row = rec.event(now + self._t_ref, self.index, "inactive", self._wave)
-        self._channel.transmit(self.index, now, self._wave, self.payload)
+        latest = self._channel.transmit(self.index, now, self._wave, self.payload)
+        entry = self._book.get(self._wave)
+        if entry is not None and latest > entry[1]:
+            entry[1] = latest  # the wave lives until its last ping has arrived
 
     # -- public API for code blocks --------------------------------------------------
     @property

@@ -296,8 +296,12 @@ class Channel:
         return out
 
     # -- transmission -----------------------------------------------------------
-    def transmit(self, sender: int, now: float, wave: tuple, payload: Any = None) -> None:
-        """Deliver one broadcast of ``sender`` at time ``now`` to its neighbours."""
+    def transmit(self, sender: int, now: float, wave: tuple, payload: Any = None) -> float:
+        """Deliver one broadcast of ``sender`` at time ``now`` to its neighbours.
+
+        Returns the latest time at which one of its pings arrives (``now`` if none is
+        delivered), so that the engine knows when a wave can no longer be heard.
+        """
         x = self.x[sender] if self.x is not None else None
         y = self.y[sender] if self.y is not None else None
         ping = (sender, wave, x, y, payload)
@@ -307,7 +311,7 @@ class Channel:
         targets = self.out[sender] if self._out_arr is not None else self.targets(sender)
         self.n_sent += len(targets)
         if not targets:
-            return
+            return now
         busy = self.busy
         rec = self.recorder
         if self._fast:
@@ -326,8 +330,8 @@ class Channel:
                     dl[r] = [ping]
                 else:
                     lst.append(ping)
-            return
-        self._transmit_general(sender, now, ping, targets)
+            return arrival
+        return self._transmit_general(sender, now, ping, targets)
 
     def targets(self, sender: int) -> list[int]:
         """Indices of the agents a broadcast of ``sender`` reaches now (its out-neighbours).
@@ -337,7 +341,7 @@ class Channel:
         """
         return self.out[sender]
 
-    def _transmit_general(self, sender: int, now: float, ping: tuple, targets: list[int]) -> None:
+    def _transmit_general(self, sender: int, now: float, ping: tuple, targets: list[int]) -> float:
         keys = self.keys
         tkey = keyed.time_key(now)
         out_arr = self._out_arr
@@ -358,6 +362,7 @@ class Channel:
         rec = self.recorder
         wave = ping[1]
         kernel = self.kernel
+        latest = now
         for j, r in enumerate(targets):
             if lost is not None and lost[j]:
                 self.n_lost += 1
@@ -375,6 +380,8 @@ class Channel:
                 if rec is not None:
                     rec.ping_event(arrival, r, "busy", sender, wave)
                 continue
+            if arrival > latest:
+                latest = arrival
             inst = kernel.instant(arrival)
             inst.mixed = True
             dl = inst.deliveries
@@ -383,6 +390,7 @@ class Channel:
                 dl[r] = [ping]
             else:
                 lst.append(ping)
+        return latest
 
     # -- direction of arrival -----------------------------------------------------
     def bearing(self, receiver: int, ping: tuple, now: float) -> float | None:

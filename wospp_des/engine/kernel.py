@@ -25,7 +25,15 @@ from typing import Any
 import simpy
 from simpy.core import NORMAL
 
-__all__ = ["PRIO_DELIVER", "PRIO_SAMPLE", "PRIO_STOP", "PRIO_TIMER", "Instant", "Kernel"]
+__all__ = [
+    "PRIO_DELIVER",
+    "PRIO_SAMPLE",
+    "PRIO_STOP",
+    "PRIO_TIMER",
+    "Instant",
+    "Kernel",
+    "WaveLedger",
+]
 
 PRIO_DELIVER = NORMAL
 PRIO_TIMER = NORMAL + 1
@@ -69,6 +77,63 @@ def _index(agent: Any) -> int:
     return agent.index
 
 
+class WaveLedger:
+    """Which agents took part in each wave that is still alive: counts re-entries.
+
+    A *re-entry* is an agent becoming active (relay, or initiation) for a wave it has
+    already relayed or initiated: the wave came back after the agent's refractory
+    period (see ``docs/waves.md``). A wave is the simulator's tag ``(initiator index,
+    start time)``; an initiation always starts a new wave, so in practice re-entries are
+    relays.
+
+    Memory. :attr:`live` maps a wave to ``[members, live_until, reentered]``: the set of
+    agent indices that took part, the latest time at which a ping of the wave can still
+    arrive anywhere, and whether the wave has re-entered. ``live_until`` is raised to
+    ``t + t_activate`` when an agent activates for the wave at ``t`` (its broadcast is
+    due then) and to the latest arrival of each broadcast of the wave (the channel
+    returns it). Every activation for a wave comes from a ping of it, so once
+    ``live_until < now`` the wave has died out (no agent active for it, no ping of it
+    in flight) and can never re-enter: its entry is dropped. Dead entries are dropped
+    in one sweep whenever the ledger holds twice as many waves as after the previous
+    sweep (at least :attr:`MIN_SWEEP`): amortised O(1) per wave, and memory at most
+    twice the largest number of waves alive at once (each at most the swarm size),
+    however long the run. A circulating wave never dies and keeps one entry.
+
+    The counts cost one dictionary look-up and one set operation per activation and
+    one look-up per broadcast, nothing per ping.
+    """
+
+    __slots__ = ("_limit", "live", "reentries", "waves_reentrant")
+
+    #: Smallest ledger size at which dead waves are swept out.
+    MIN_SWEEP = 64
+
+    def __init__(self) -> None:
+        self.live: dict[tuple, list] = {}
+        #: Activations for a wave the agent had already taken part in.
+        self.reentries = 0
+        #: Distinct waves with at least one re-entry.
+        self.waves_reentrant = 0
+        self._limit = self.MIN_SWEEP
+
+    def reenter(self, entry: list) -> None:
+        """Count one re-entry of the wave of ``entry`` (a value of :attr:`live`)."""
+        self.reentries += 1
+        if not entry[2]:
+            entry[2] = True
+            self.waves_reentrant += 1
+
+    def add(self, wave: tuple, agent: int, until: float, now: float) -> None:
+        """A new wave: ``agent`` is its first member; sweep dead waves if due."""
+        live = self.live
+        live[wave] = [{agent}, until, False]
+        if len(live) > self._limit:
+            dead = [w for w, e in live.items() if e[1] < now]
+            for w in dead:
+                del live[w]
+            self._limit = max(self.MIN_SWEEP, 2 * len(live))
+
+
 class Kernel:
     """Owns the clock and the per-instant buckets of one simulation.
 
@@ -93,6 +158,7 @@ class Kernel:
         self.n_initiations = 0
         self.n_relays = 0
         self.n_broadcasts = 0
+        self.waves = WaveLedger()
 
     # -- scheduling -------------------------------------------------------------
     def instant(self, time: float) -> Instant:

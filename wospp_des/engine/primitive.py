@@ -131,8 +131,11 @@ class Primitive:
         """The run's event counts for the summary.
 
         ``initiations``, ``relays``, ``broadcasts``, ``pings_sent`` and ``pings_lost``
-        of the run's kernel and channel; a composition whose layers run their own
-        kernels (``interleaved``) adds up its layers instead.
+        of the run's kernel and channel, and the wave diagnostics ``reentries``
+        (activations of an agent for a wave it had already relayed or initiated) and
+        ``waves_reentrant`` (distinct waves that did; see
+        :class:`~wospp_des.engine.kernel.WaveLedger`); a composition whose layers run
+        their own kernels (``interleaved``) adds up its layers instead.
         """
         k, ch = sim.kernel, sim.channel
         return {
@@ -141,4 +144,6 @@ class Primitive:
             "broadcasts": k.n_broadcasts,
             "pings_sent": ch.n_sent,
             "pings_lost": ch.n_lost,
+            "reentries": k.waves.reentries,
+            "waves_reentrant": k.waves.waves_reentrant,
         }

@@ -157,17 +157,31 @@ def wave_table(trace: pd.DataFrame, n_agents: int) -> pd.DataFrame:
         Columns ``wave_initiator, wave_start, reached`` (agents that initiated or
         relayed on the wave), ``coverage`` (reached / n_agents), ``end`` (time of the
         wave's last broadcast), ``complete`` (coverage == 1), ``collided`` (some ping
-        of the wave arrived at an agent busy with a *different* wave) and ``died``
-        (not complete).
+        of the wave arrived at an agent busy with a *different* wave), ``died`` (not
+        complete), ``reentries`` (activations of an agent for the wave beyond its
+        first: the wave came back to agents that had already relayed it, see
+        ``docs/waves.md``) and ``reentrant`` (``reentries > 0``). Summed over waves,
+        ``reentries`` is the run summary's ``reentries``.
     """
     acts = trace[trace["event"].isin(["initiate", "relay"])]
     keys = ["wave_initiator", "wave_start"]
     if acts.empty:
         return pd.DataFrame(
-            columns=[*keys, "reached", "coverage", "end", "complete", "collided", "died"]
+            columns=[
+                *keys,
+                "reached",
+                "coverage",
+                "end",
+                "complete",
+                "collided",
+                "died",
+                "reentries",
+                "reentrant",
+            ]
         )
     g = acts.groupby(keys, sort=True, dropna=False)
     out = g["agent"].nunique().rename("reached").to_frame()
+    activations = g["agent"].size()
     bc = trace[trace["event"] == "broadcast"].groupby(keys, dropna=False)["time"].max()
     out["coverage"] = out["reached"] / n_agents
     out["end"] = bc.reindex(out.index)
@@ -197,6 +211,8 @@ def wave_table(trace: pd.DataFrame, n_agents: int) -> pd.DataFrame:
         collided |= set(zip(other["own_initiator"], other["own_start"], strict=True))
     out["collided"] = [k in collided for k in out.index]
     out["died"] = ~out["complete"]
+    out["reentries"] = (activations - out["reached"]).astype(int)
+    out["reentrant"] = out["reentries"] > 0
     return out.reset_index()
 
 

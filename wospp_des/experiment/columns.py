@@ -32,6 +32,8 @@ RUN_FACTS = (
     "broadcasts",
     "pings_sent",
     "pings_lost",
+    "reentries",
+    "waves_reentrant",
 )
 
 #: Columns of ``metrics`` (long format).

@@ -13,7 +13,14 @@ from scipy.sparse.csgraph import connected_components, shortest_path
 
 from wospp_des.topology.validate import parse_pos
 
-__all__ = ["EXACT_DIAMETER_MAX_NODES", "describe", "format_description", "plot_topology"]
+__all__ = [
+    "EXACT_DIAMETER_MAX_NODES",
+    "describe",
+    "format_description",
+    "format_reentry",
+    "plot_topology",
+    "reentry_bound",
+]
 
 #: Largest component size for which the diameter is computed exactly (all-pairs BFS);
 #: above it, a double-sweep lower bound is reported.
@@ -116,6 +123,102 @@ def describe(g: nx.Graph) -> dict[str, Any]:
     if g.graph.get("dropped"):
         info["dropped"] = list(g.graph["dropped"])
     return info
+
+
+def reentry_bound(
+    g: nx.Graph, *, t_activate: float = 1.0, delay: float = 0.0
+) -> dict[str, Any] | None:
+    """The refractory length above which no lossless wave can re-enter (``docs/waves.md``).
+
+    A wave from initiator ``s`` first reaches agent ``v`` after ``D(s, v)``, the
+    shortest path with hop weight ``w(u, v) = t_activate + delay(u, v)``; ``v`` is deaf
+    until ``t_activate + t_ref`` after that. The ping its in-neighbour ``u`` relays
+    arrives ``sigma = D(s, u) + w(u, v) - D(s, v)`` after ``v``'s first arrival, so a
+    single wave on a lossless channel re-enters if and only if
+    ``t_activate + t_ref <= sigma_max``, the largest ``sigma`` over initiators and
+    edges: re-entry is impossible if and only if ``t_ref > sigma_max - t_activate``.
+    Loss (and other waves keeping agents busy) can make a wave take longer paths than
+    the shortest; this bound does not cover those (``docs/waves.md`` gives one that
+    does).
+
+    Parameters
+    ----------
+    g
+        The graph (a DiGraph's pings travel along out-edges).
+    t_activate
+        Active phase before the broadcast (steps, > 0).
+    delay
+        Link delay for edges without a ``delay`` attribute (steps, >= 0).
+
+    Returns
+    -------
+    dict or None
+        ``sigma_max``; ``bound`` (``sigma_max - t_activate``: re-entry is impossible iff
+        ``t_ref > bound``); ``t_ref_min`` (the smallest safe integer ``t_ref``,
+        ``floor(bound) + 1``); ``initiator`` and ``edge`` (node ids of a wave and link
+        attaining ``sigma_max``). ``None`` for a graph without edges or with more than
+        :data:`EXACT_DIAMETER_MAX_NODES` nodes (all-pairs shortest paths).
+    """
+    import math
+
+    from scipy.sparse import csr_array
+    from scipy.sparse.csgraph import dijkstra
+
+    nodes = list(g.nodes)
+    n = len(nodes)
+    if n == 0 or g.number_of_edges() == 0 or n > EXACT_DIAMETER_MAX_NODES:
+        return None
+    index = {v: i for i, v in enumerate(nodes)}
+    src, dst, w = [], [], []
+    for u, v, d in g.edges(data=True):
+        dl = d.get("delay")
+        wt = t_activate + (delay if dl is None else float(dl))
+        src.append(index[u])
+        dst.append(index[v])
+        w.append(wt)
+        if not g.is_directed():
+            src.append(index[v])
+            dst.append(index[u])
+            w.append(wt)
+    src_a, dst_a, w_a = np.asarray(src), np.asarray(dst), np.asarray(w, dtype=float)
+    adj = csr_array((w_a, (src_a, dst_a)), shape=(n, n))  # weights > 0: no lost zeros
+    best, arg = -math.inf, (0, 0)
+    for start in range(0, n, 256):
+        idx = np.arange(start, min(start + 256, n))
+        dist = dijkstra(adj, directed=True, indices=idx)
+        du, dv = dist[:, src_a], dist[:, dst_a]
+        sig = np.where(np.isfinite(du), du + w_a - dv, -math.inf)
+        k = np.unravel_index(int(np.argmax(sig)), sig.shape)
+        if sig[k] > best:
+            best, arg = float(sig[k]), (int(idx[k[0]]), int(k[1]))
+    bound = best - t_activate
+    s_i, e_i = arg
+    return {
+        "sigma_max": best,
+        "bound": bound,
+        "t_ref_min": math.floor(bound) + 1,
+        "initiator": nodes[s_i],
+        "edge": (nodes[int(src_a[e_i])], nodes[int(dst_a[e_i])]),
+        "t_activate": t_activate,
+        "delay": delay,
+    }
+
+
+def format_reentry(info: Mapping[str, Any], t_ref: float | None) -> str:
+    """Text lines on the re-entry bound of :func:`reentry_bound` and whether ``t_ref`` meets it."""
+    b = info["bound"]
+    u, v = info["edge"]
+    lines = [
+        f"re-entry:    a lossless wave cannot re-enter iff t_ref > {b:g} "
+        f"(t_activate {info['t_activate']:g}, delay {info['delay']:g}; "
+        f"smallest integer t_ref {info['t_ref_min']})",
+        f"             worst case: the wave of {info['initiator']!r} returns to {v!r} "
+        f"over {u!r} -> {v!r}, {info['sigma_max']:g} steps after its first arrival",
+    ]
+    if t_ref is not None:
+        verdict = "holds: no wave can re-enter" if t_ref > b else "fails: waves can re-enter"
+        lines.append(f"             t_ref {t_ref:g}: the bound {verdict} (see docs/waves.md)")
+    return "\n".join(lines)
 
 
 def format_description(info: Mapping[str, Any]) -> str:
