@@ -187,3 +187,30 @@ def test_ledger_drops_dead_waves():
     assert len(live) <= 2 * WaveLedger.MIN_SWEEP
     # what is left is only waves that may still be heard after the sweep threshold
     assert all(len(e[0]) <= g.number_of_nodes() for e in live.values())
+
+
+@pytest.mark.parametrize(("t_ref", "back"), [(5, True), (6, False)])
+def test_loss_makes_a_ring_circulate_up_to_the_bound_for_any_loss(t_ref, back):
+    # Undirected ring of 6 (both directions), the link 0 -> 5 always loses its ping: the
+    # wave of 0 goes one way round, 1 .. 5 relay at 2 .. 6 and 5's ping reaches 0 at 7,
+    # 6 steps after 0 became active: heard iff 1 + t_ref <= 6. The lossless bound
+    # (t_ref > 1) does not cover this; the bound for any loss, 6 * 1 - 1 = 5, does.
+    g = nx.cycle_graph(6).to_directed()
+    g.edges[0, 5]["p_loss"] = 1.0
+    b = reentry_bound(g)
+    assert (b["bound"], b["bound_any"], b["lossy"]) == (1.0, 5.0, True)
+    res = run(g, t_ref=t_ref, horizon=12)
+    assert [e[:2] for e in events(res.trace, event="relay")][:5] == [
+        (2.0, 1),
+        (3.0, 2),
+        (4.0, 3),
+        (5.0, 4),
+        (6.0, 5),
+    ]
+    if back:
+        assert (7.0, 0, "relay", 5) in events(res.trace, agent=0)
+        # then round again: 1 at 8 .. 5 at 12 (deaf until 2 + 1 + 5 = 8 for agent 1)
+        assert res.summary["reentries"] == 6
+    else:
+        assert (7.0, 0, "busy", 5) in events(res.trace, agent=0)
+        assert res.summary["reentries"] == 0

@@ -15,9 +15,19 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from wospp_des.experiment.columns import BOOKKEEPING_COLUMNS, RUN_FACTS
+from wospp_des.experiment.columns import BOOKKEEPING_COLUMNS, IDENTIFIER_COLUMNS, RUN_FACTS
 
-__all__ = ["format_overview", "format_plan", "format_summary", "register_cli", "run_command"]
+__all__ = [
+    "format_overview",
+    "format_plan",
+    "format_summary",
+    "reentry_warning",
+    "register_cli",
+    "run_command",
+]
+
+#: Where the docs explain re-entry (named in the warning of :func:`reentry_warning`).
+REENTRY_DOCS = "docs/waves.md, section 'Re-entry'"
 
 
 def register_cli(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -126,11 +136,38 @@ def format_summary(row: Mapping[str, Any]) -> str:
     return "\n".join(f"{k.ljust(width)}  {_cell(row[k])}" for k in keys)
 
 
-def format_overview(out: Path, max_metrics: int = 3) -> str:
-    """Mean ± standard deviation over seeds of the first summary metrics, per sweep point.
+def _is_identifier(column: str) -> bool:
+    """A node id such as ``leader`` (or a layer's ``<label>_leader``): no statistics."""
+    for name in IDENTIFIER_COLUMNS:
+        if column == name:
+            return True
+        if column.endswith("_" + name) and "time_to_" not in column:
+            return True
+    return False
 
-    Reads the finished ``runs`` table of ``out``; failed runs are left out. Returns an
-    empty string when there is nothing to show.
+
+def _is_boolean(series: Any) -> bool:
+    """True for a column of outcomes (``leader_found``), also when stored as objects."""
+    import pandas as pd
+
+    if pd.api.types.is_bool_dtype(series):
+        return True
+    if series.dtype != object:
+        return False
+    values = series.dropna()
+    return len(values) > 0 and all(isinstance(v, bool) for v in values)
+
+
+def format_overview(out: Path, max_metrics: int = 3) -> str:
+    """Success rates and mean ± sd over seeds of the first summary metrics, per sweep point.
+
+    Reads the finished ``runs`` table of ``out``; failed runs are left out. Boolean
+    outcome columns (``leader_found``, ``synced``) are shown as the share of runs where
+    they hold; of the numeric columns, the first ``max_metrics`` that are neither node
+    ids (``leader``) nor missing in every run get mean ± sd over the runs that have a
+    value (a ``time_to_*`` is missing where its condition does not hold at the
+    horizon), with the count of those runs when some lack one. Returns an empty string
+    when there is nothing to show.
     """
     import pandas as pd
 
@@ -142,28 +179,62 @@ def format_overview(out: Path, max_metrics: int = 3) -> str:
         return ""
     keys = [k for k in res.sweep_keys if k in runs.columns]
     skip = {*BOOKKEEPING_COLUMNS, *RUN_FACTS, *keys}
-    metrics = [
+    candidates = [
         c
         for c in runs.columns
         if c not in skip
         and "." not in c
         and c != "primitive"
-        and pd.api.types.is_numeric_dtype(runs[c])
+        and not _is_identifier(c)
         and runs[c].notna().any()
+    ]
+    outcomes = [c for c in candidates if _is_boolean(runs[c])]
+    metrics = [
+        c for c in candidates if c not in outcomes and pd.api.types.is_numeric_dtype(runs[c])
     ][:max_metrics]
-    if not metrics:
+    if not metrics and not outcomes:
         return ""
     grouped = runs.groupby(keys, sort=True, dropna=False) if keys else [((), runs)]
     lines = []
     for point, df in grouped:
         point = point if isinstance(point, tuple) else (point,)
         label = ", ".join(f"{k}={_cell(v)}" for k, v in zip(keys, point, strict=True)) or "all"
-        cells = [
-            f"{m} {df[m].mean():.3g} ± {df[m].std(ddof=1) if len(df) > 1 else 0:.2g}"
-            for m in metrics
-        ]
+        cells = []
+        for m in outcomes:
+            hits = int((df[m] == True).sum())  # noqa: E712 (object columns hold bools)
+            cells.append(f"{m} {hits}/{len(df)} ({100.0 * hits / len(df):.0f}%)")
+        for m in metrics:
+            v = df[m].dropna()
+            if v.empty:
+                cells.append(f"{m} none of {len(df)}")
+                continue
+            cell = f"{m} {v.mean():.3g} ± {v.std(ddof=1) if len(v) > 1 else 0:.2g}"
+            if len(v) < len(df):
+                cell += f" ({len(v)} of {len(df)} runs)"
+            cells.append(cell)
         lines.append(f"  {label} (n={len(df)}): " + "; ".join(cells))
-    return "mean ± sd over seeds:\n" + "\n".join(lines)
+    head = "success rate and mean ± sd over seeds:" if outcomes else "mean ± sd over seeds:"
+    return head + "\n" + "\n".join(lines)
+
+
+def reentry_warning(values: Any) -> str:
+    """The warning for runs in which a wave re-entered, or ``""`` if none did.
+
+    Parameters
+    ----------
+    values
+        The ``reentries`` of the runs (one per run; missing values count as none).
+    """
+    counts = [v for v in values if v is not None and v == v]
+    hit = sum(1 for v in counts if v > 0)
+    if not hit:
+        return ""
+    return (
+        f"wospp: warning: a wave re-entered in {hit} of {len(counts)} run(s) "
+        "(agents became active again for a wave they had already relayed: it came back "
+        "after their refractory period and may keep circulating, which breaks most "
+        f"primitives); see the 'reentries' column and {REENTRY_DOCS}"
+    )
 
 
 def run_command(args: argparse.Namespace) -> int:
@@ -200,14 +271,19 @@ def run_command(args: argparse.Namespace) -> int:
     )
     if report.single is not None:
         print(format_summary(report.single))
-    elif report.total > 1:
-        overview = format_overview(out)
-        if overview:
-            print(overview)
+        warning = reentry_warning([report.single.get("reentries")])
+    else:
+        if report.total > 1:
+            overview = format_overview(out)
+            if overview:
+                print(overview)
+        warning = _stored_reentry_warning(out)
     print(
         f"{out}: {report.total} run(s): {report.done} done now, "
         f"{report.skipped} already there, {report.failed} failed"
     )
+    if warning:
+        print(warning, file=sys.stderr)
     if report.failed:
         print(
             f"wospp: {report.failed} of {report.done} run(s) failed; see the 'status' and "
@@ -216,3 +292,13 @@ def run_command(args: argparse.Namespace) -> int:
         )
         return 1
     return 0
+
+
+def _stored_reentry_warning(out: Path) -> str:
+    """:func:`reentry_warning` of the ok runs stored in ``out``."""
+    from wospp_des.analysis import load_results
+
+    runs = load_results(out).runs
+    if "reentries" not in runs.columns:
+        return ""
+    return reentry_warning(runs.loc[runs["status"] == "ok", "reentries"].tolist())

@@ -52,15 +52,50 @@ def load_source(source: str, *, seed: int = 0, on_disconnected: str | None = Non
 
 
 def cmd_info(args: argparse.Namespace) -> int:
-    """Print :func:`describe` of SOURCE (text, or JSON with ``--json``); return 0."""
-    from wospp_des.topology.summary import describe, format_description
+    """Print :func:`describe` of SOURCE (text, or JSON with ``--json``); return 0.
 
+    With ``--t-ref``, ``--delay`` or ``--t-activate`` it adds the lossless re-entry
+    bound (:func:`~wospp_des.topology.summary.reentry_bound`) and, with ``--t-ref``,
+    whether that refractory length meets it.
+    """
+    from wospp_des.errors import ConfigError
+    from wospp_des.topology.summary import (
+        describe,
+        format_description,
+        format_reentry,
+        reentry_bound,
+    )
+
+    for flag, value, strict in (
+        ("--t-ref", args.t_ref, False),
+        ("--delay", args.delay, False),
+        ("--t-activate", args.t_activate, True),
+    ):
+        if value is not None and not (value > 0 if strict else value >= 0):
+            raise ConfigError(f"{flag} must be a number {'>' if strict else '>='} 0, got {value}")
     g = load_source(args.source, seed=args.seed, on_disconnected=args.on_disconnected)
     info = describe(g)
+    wants_bound = any(v is not None for v in (args.t_ref, args.delay, args.t_activate))
+    bound = None
+    if wants_bound:
+        bound = reentry_bound(
+            g,
+            t_activate=args.t_activate if args.t_activate is not None else 1.0,
+            delay=args.delay if args.delay is not None else 0.0,
+        )
+        info["reentry"] = bound
+        if bound is not None and args.t_ref is not None:
+            bound["t_ref"] = args.t_ref
+            bound["holds"] = bool(args.t_ref > bound["bound"])
     if args.json:
         print(json.dumps(info, indent=2, default=str))
     else:
         print(format_description(info))
+        if wants_bound:
+            if bound is None:
+                print("re-entry:    bound not computed (no edges, or too many nodes)")
+            else:
+                print(format_reentry(bound, args.t_ref))
     return 0
 
 
@@ -107,6 +142,27 @@ def register_cli(subparsers: argparse._SubParsersAction) -> argparse.ArgumentPar
     info = verbs.add_parser("info", help="print size, degrees, components, diameter, loss")
     _common(info)
     info.add_argument("--json", action="store_true", help="print JSON instead of text")
+    info.add_argument(
+        "--t-ref",
+        type=float,
+        default=None,
+        metavar="T",
+        help="refractory length: say whether no lossless wave can re-enter (docs/waves.md)",
+    )
+    info.add_argument(
+        "--delay",
+        type=float,
+        default=None,
+        metavar="D",
+        help="link delay for edges without a 'delay' attribute (default 0), for the bound",
+    )
+    info.add_argument(
+        "--t-activate",
+        type=float,
+        default=None,
+        metavar="A",
+        help="active phase before the broadcast (default 1), for the bound",
+    )
     info.set_defaults(func=cmd_info)
     plot = verbs.add_parser("plot", help="draw the topology to an image file")
     _common(plot)

@@ -8,7 +8,13 @@ importing this module loads nothing else (``wospp --help`` stays fast).
 
 from __future__ import annotations
 
-__all__ = ["BOOKKEEPING_COLUMNS", "METRICS_COLUMNS", "RUN_FACTS", "TRACES_COLUMNS"]
+__all__ = [
+    "BOOKKEEPING_COLUMNS",
+    "IDENTIFIER_COLUMNS",
+    "METRICS_COLUMNS",
+    "RUN_FACTS",
+    "TRACES_COLUMNS",
+]
 
 #: Columns of ``runs`` that describe a run rather than a parameter or a result, in order.
 BOOKKEEPING_COLUMNS = (
@@ -35,6 +41,10 @@ RUN_FACTS = (
     "reentries",
     "waves_reentrant",
 )
+
+#: Summary columns holding a node id (for interleaved layers, ``<label>_<name>``): labels,
+#: not quantities, so no statistics of them are shown.
+IDENTIFIER_COLUMNS = ("leader",)
 
 #: Columns of ``metrics`` (long format).
 METRICS_COLUMNS = ("run_id", "time", "metric", "value")

@@ -4,9 +4,11 @@ All agents start as candidates with random timers. An agent that hears a ping st
 being a candidate and deactivates its timer; a candidate that initiates draws a new
 random timer. After a few rounds one candidate is left: the leader.
 
-Metrics: ``candidates`` over time; summary ``candidates_final``,
-``time_to_one_leader`` (exact time of the relay that left one candidate, NaN if never)
-and ``leader`` (the node id, when exactly one is left).
+Metrics: ``candidates`` over time; summary ``candidates_final``, ``leader_found``
+(exactly one candidate at the horizon), ``time_to_one_leader`` (the exact time from
+which exactly one candidate is left until the horizon; NaN when there is not exactly
+one at the horizon, e.g. when a wave that came back retired the last one, see
+``docs/waves.md``) and ``leader`` (the node id, when exactly one is left).
 """
 
 from __future__ import annotations
@@ -26,11 +28,16 @@ class LeaderElection(Primitive):
 
     def begin(self, sim) -> None:
         self.candidates = 0
-        self.time_to_one = math.nan
+        #: Time from which exactly one candidate has been left (NaN while not one).
+        self.one_since = math.nan
+
+    def _count(self, change: int, now: float) -> None:
+        self.candidates += change
+        self.one_since = now if self.candidates == 1 else math.nan
 
     def setup(self, agent) -> None:
         if agent.mem is not True:
-            self.candidates += 1
+            self._count(+1, agent.now)
         agent.mem = True  # candidate
         agent.random_timer()
 
@@ -45,19 +52,19 @@ class LeaderElection(Primitive):
         """The agent is no longer a candidate (it relayed, or it failed)."""
         if agent.mem:
             agent.mem = False
-            self.candidates -= 1
-            if self.candidates == 1 and math.isnan(self.time_to_one):
-                self.time_to_one = agent.now
+            self._count(-1, agent.now)
 
     def sample(self, sim) -> dict[str, float]:
         return {"candidates": float(sum(1 for a in sim.agents if a.alive and a.mem))}
 
     def summarize(self, sim, metrics) -> dict[str, Any]:
         left = [a.label for a in sim.agents if a.alive and a.mem]
+        found = len(left) == 1
         return {
             "candidates_final": len(left),
-            "time_to_one_leader": self.time_to_one,
-            "leader": left[0] if len(left) == 1 else None,
+            "leader_found": found,
+            "time_to_one_leader": self.one_since if found else math.nan,
+            "leader": left[0] if found else None,
         }
 
     def agent_table(self, sim) -> dict[str, list]:

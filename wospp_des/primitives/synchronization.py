@@ -5,8 +5,10 @@ Every agent starts with a random timer; both code blocks reset the timer to
 within the time a wave needs to cross it.
 
 Metrics: ``dphi_max`` (the order parameter Δφ_max, radians) sampled over time;
-summary ``dphi_max_final`` (last sample), ``time_to_sync`` (first sample time from
-which Δφ_max stays at or below ``threshold``) and ``sync_threshold``. The default
+summary ``dphi_max_final`` (last sample), ``synced`` (Δφ_max at or below
+``threshold`` from some sample time to the last sample), ``time_to_sync`` (first sample
+time from which Δφ_max stays at or below ``threshold``; NaN when not ``synced``) and
+``sync_threshold``. The default
 threshold is the phase a wave needs to cross the swarm, ``2*pi*(D + 1)/tp_max`` with D
 the hop diameter.
 """
@@ -61,7 +63,12 @@ class Synchronization(Primitive):
         s = metrics[metrics["metric"] == "dphi_max"]
         final = float(s["value"].iloc[-1]) if len(s) else math.nan
         t_sync = first_time_stays(s["time"], s["value"] <= self.threshold + 1e-12)
-        return {"dphi_max_final": final, "time_to_sync": t_sync, "sync_threshold": self.threshold}
+        return {
+            "dphi_max_final": final,
+            "synced": not math.isnan(t_sync),
+            "time_to_sync": t_sync,
+            "sync_threshold": self.threshold,
+        }
 
     def agent_table(self, sim) -> dict[str, list]:
         return {"timer": [a.timer_remaining for a in sim.agents]}

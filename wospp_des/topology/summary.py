@@ -137,9 +137,14 @@ def reentry_bound(
     single wave on a lossless channel re-enters if and only if
     ``t_activate + t_ref <= sigma_max``, the largest ``sigma`` over initiators and
     edges: re-entry is impossible if and only if ``t_ref > sigma_max - t_activate``.
-    Loss (and other waves keeping agents busy) can make a wave take longer paths than
-    the shortest; this bound does not cover those (``docs/waves.md`` gives one that
-    does).
+    Loss, and other waves keeping agents busy, can make a wave arrive over longer
+    paths than the shortest; this bound does not cover those. Whatever the loss and
+    the other waves, an agent's activations for a wave before its first re-entry form
+    a tree of simple paths, so a re-entering ping arrives at most ``sigma_any`` after
+    the agent's own activation: the weight of a simple cycle (at most ``n_scc * w_max``
+    for the largest strongly connected component) or the difference of two simple paths
+    (at most ``(n - 1) * w_max - w_min``); ``t_ref > sigma_any - t_activate``
+    rules re-entry out for any loss.
 
     Parameters
     ----------
@@ -156,7 +161,9 @@ def reentry_bound(
         ``sigma_max``; ``bound`` (``sigma_max - t_activate``: re-entry is impossible iff
         ``t_ref > bound``); ``t_ref_min`` (the smallest safe integer ``t_ref``,
         ``floor(bound) + 1``); ``initiator`` and ``edge`` (node ids of a wave and link
-        attaining ``sigma_max``). ``None`` for a graph without edges or with more than
+        attaining ``sigma_max``); ``sigma_any``, ``bound_any`` and ``t_ref_min_any``,
+        the same for any loss and any other waves; ``lossy`` (some edge sets a
+        ``p_loss`` > 0). ``None`` for a graph without edges or with more than
         :data:`EXACT_DIAMETER_MAX_NODES` nodes (all-pairs shortest paths).
     """
     import math
@@ -193,12 +200,23 @@ def reentry_bound(
             best, arg = float(sig[k]), (int(idx[k[0]]), int(k[1]))
     bound = best - t_activate
     s_i, e_i = arg
+    count, labels = connected_components(adj, directed=True, connection="strong")
+    n_scc = int(np.bincount(labels, minlength=count).max())
+    w_max, w_min = float(w_a.max()), float(w_a.min())
+    cycle = n_scc * w_max if n_scc > 1 else 0.0
+    sigma_any = max(best, cycle, (n - 1) * w_max - w_min)
+    bound_any = sigma_any - t_activate
+    lossy = any(float(d.get("p_loss") or 0.0) > 0.0 for _, _, d in g.edges(data=True))
     return {
         "sigma_max": best,
         "bound": bound,
         "t_ref_min": math.floor(bound) + 1,
         "initiator": nodes[s_i],
         "edge": (nodes[int(src_a[e_i])], nodes[int(dst_a[e_i])]),
+        "sigma_any": sigma_any,
+        "bound_any": bound_any,
+        "t_ref_min_any": math.floor(bound_any) + 1,
+        "lossy": lossy,
         "t_activate": t_activate,
         "delay": delay,
     }
@@ -209,14 +227,27 @@ def format_reentry(info: Mapping[str, Any], t_ref: float | None) -> str:
     b = info["bound"]
     u, v = info["edge"]
     lines = [
-        f"re-entry:    a lossless wave cannot re-enter iff t_ref > {b:g} "
+        f"re-entry:    a lone wave on lossless links cannot re-enter iff t_ref > {b:g} "
         f"(t_activate {info['t_activate']:g}, delay {info['delay']:g}; "
         f"smallest integer t_ref {info['t_ref_min']})",
         f"             worst case: the wave of {info['initiator']!r} returns to {v!r} "
         f"over {u!r} -> {v!r}, {info['sigma_max']:g} steps after its first arrival",
     ]
+    lines.append(
+        f"             with any loss and other waves: cannot re-enter if t_ref > "
+        f"{info['bound_any']:g} (smallest integer t_ref {info['t_ref_min_any']})"
+    )
     if t_ref is not None:
-        verdict = "holds: no wave can re-enter" if t_ref > b else "fails: waves can re-enter"
+        if t_ref > info["bound_any"]:
+            verdict = "holds for any loss: no wave can re-enter"
+        elif t_ref > b:
+            verdict = "holds on lossless links for a lone wave"
+            if info.get("lossy"):
+                verdict += "; this graph's links are lossy, so waves can still re-enter"
+            else:
+                verdict += "; waves that meet others or lose pings can still re-enter"
+        else:
+            verdict = "fails: a lone wave re-enters even without loss"
         lines.append(f"             t_ref {t_ref:g}: the bound {verdict} (see docs/waves.md)")
     return "\n".join(lines)
 
