@@ -14,6 +14,12 @@ period costs nothing. The process waits on one wake-up event, which the kernel
 triggers when the agent hears or its timer fires, and then runs the code block. The
 kernel's phase order (see :mod:`wospp_des.engine.kernel`) makes "refractory ends, then pings
 are heard, then timers fire" hold at every instant.
+
+Where an agent adopts a wave (a relay in :meth:`Agent._hear`, an initiation in
+:meth:`Agent._expire`) it also tells the kernel's
+:class:`~wospp_des.engine.kernel.WaveLedger`, which counts re-entries: activations for
+a wave the agent had already taken part in (a wave that came back after the refractory
+period, ``docs/waves.md``).
 """
 
 from __future__ import annotations
