@@ -10,12 +10,13 @@ hand below. The bound says a lossless wave cannot re-enter iff
 
 from __future__ import annotations
 
+import tracemalloc
+
 import networkx as nx
 import pytest
 
 from wospp_des import Params, Simulation
 from wospp_des.engine.channel import ChannelSpec
-from wospp_des.engine.kernel import WaveLedger
 from wospp_des.engine.primitive import Primitive
 from wospp_des.primitives import LeaderElection, SizeEstimation
 from wospp_des.testing import events
@@ -176,17 +177,31 @@ def test_literal_rule_counts_reentry_too():
     assert res.summary["reentries"] == 9
 
 
-def test_ledger_drops_dead_waves():
-    """Memory: a long run keeps only waves that can still be heard."""
+def _memory_after(horizon: float) -> tuple[int, int]:
+    """Traced memory held once a run to ``horizon`` is over, and its initiations."""
     g = nx.random_geometric_graph(30, 0.35, seed=1)
-    sim = Simulation(g, SizeEstimation, params=Params(t_ref=5, tp_max=50), seed=2)
-    res = sim.run(20_000)
-    n_waves = res.summary["initiations"]
-    live = sim.kernel.waves.live
-    assert n_waves > 20 * WaveLedger.MIN_SWEEP
-    assert len(live) <= 2 * WaveLedger.MIN_SWEEP
-    # what is left is only waves that may still be heard after the sweep threshold
-    assert all(len(e[0]) <= g.number_of_nodes() for e in live.values())
+    tracemalloc.start()
+    sim = Simulation(
+        g, SizeEstimation, params=Params(t_ref=5, tp_max=50), seed=2, sample_every=horizon
+    )
+    res = sim.run(horizon)
+    current, _ = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    return current, res.summary["initiations"] + res.summary["relays"]
+
+
+def test_member_sets_of_dead_waves_are_freed():
+    """Memory does not grow with the number of waves: dead waves' member sets are freed.
+
+    Keeping one set entry per activation would hold at least 8 bytes per activation
+    (a pointer-sized hash slot), several MB for the longer run; what the run holds at
+    the end differs by far less between a horizon of 5,000 and one of 40,000.
+    """
+    short_mem, _ = _memory_after(5_000)
+    long_mem, activations = _memory_after(40_000)
+    assert activations > 100_000
+    assert long_mem - short_mem < 8 * activations / 10
+    assert long_mem - short_mem < 200_000
 
 
 @pytest.mark.parametrize(("t_ref", "back"), [(5, True), (6, False)])

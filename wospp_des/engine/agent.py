@@ -16,10 +16,10 @@ kernel's phase order (see :mod:`wospp_des.engine.kernel`) makes "refractory ends
 are heard, then timers fire" hold at every instant.
 
 Where an agent adopts a wave (a relay in :meth:`Agent._hear`, an initiation in
-:meth:`Agent._expire`) it also tells the kernel's
-:class:`~wospp_des.engine.kernel.WaveLedger`, which counts re-entries: activations for
-a wave the agent had already taken part in (a wave that came back after the refractory
-period, ``docs/waves.md``).
+:meth:`Agent._expire`) it also enters itself in the wave's member set, which the pings
+of the wave carry; the kernel's :class:`~wospp_des.engine.kernel.WaveLedger` counts
+re-entries: activations for a wave the agent had already taken part in (a wave that
+came back after the refractory period, ``docs/waves.md``).
 """
 
 from __future__ import annotations
@@ -58,7 +58,6 @@ class Agent:
 
     __slots__ = (
         "_active",
-        "_book",
         "_bpending",
         "_busy",
         "_channel",
@@ -67,6 +66,7 @@ class Agent:
         "_inactive_row",
         "_kernel",
         "_ledger",
+        "_members",
         "_raw",
         "_rec",
         "_t_act",
@@ -92,7 +92,7 @@ class Agent:
         self.primitive = sim.primitive
         self._kernel = sim.kernel
         self._ledger = sim.kernel.waves
-        self._book = self._ledger.live  # wave -> [members, live_until, reentered]
+        self._members: set | None = None  # member set of the wave while active for it
         self._channel = sim.channel
         self._busy = sim.busy_until
         self._rec = sim.recorder
@@ -159,19 +159,14 @@ class Agent:
         self._active = True
         self._busy[i] = now + self._t_act + self._t_ref
         self._kernel.n_relays += 1
-        wave = self._wave = raw[0][1]
-        # Re-entry bookkeeping (see WaveLedger): one look-up and one set operation.
-        until = now + self._t_act
-        entry = self._book.get(wave)
-        if entry is None:
-            self._ledger.add(wave, i, until, now)
+        first = raw[0]
+        self._wave = first[1]
+        # Re-entry bookkeeping (see WaveLedger): the ping carries its wave's member set.
+        members = self._members = first[5]
+        if i in members:
+            self._ledger.reenter(members)
         else:
-            if i in entry[0]:
-                self._ledger.reenter(entry)
-            else:
-                entry[0].add(i)
-            if until > entry[1]:
-                entry[1] = until
+            members.add(i)
         if rec is not None:
             for p in raw:
                 rec.ping_event(now, i, "hear", p[0], p[1])
@@ -189,10 +184,10 @@ class Agent:
             self.timer_at = None
             self._activate(now)
             self._kernel.n_initiations += 1
-            wave = self._wave = (self.index, now)
-            self._ledger.add(wave, self.index, now + self._t_act, now)
+            self._wave = (self.index, now)
+            self._members = {self.index}
             if rec is not None:
-                rec.event(now, self.index, "initiate", wave)
+                rec.event(now, self.index, "initiate", self._wave)
             self._kernel.wake(self._wake, _INITIATE)
             return
         rule = self.sim.params.expiry
@@ -215,8 +210,8 @@ class Agent:
             if rec is not None and self._inactive_row >= 0:
                 rec.withdraw(self._inactive_row)
             self._activate(now)
-            wave = self._wave = (self.index, now)
-            self._ledger.add(wave, self.index, now + self._t_act, now)
+            self._wave = (self.index, now)
+            self._members = {self.index}
         if rec is not None:
             rec.event(now, self.index, "initiate", (self.index, now))
         self._kernel.wake(self._wake, _INITIATE)
@@ -228,6 +223,7 @@ class Agent:
         self._active = False
         self._bpending = None
         if not self.alive:
+            self._members = None
             return
         self._busy[self.index] = now + self._t_ref
         self._kernel.n_broadcasts += 1
@@ -235,10 +231,9 @@ class Agent:
         if rec is not None:
             rec.event(now, self.index, "broadcast", self._wave)
             self._inactive_row = rec.event(now + self._t_ref, self.index, "inactive", self._wave)
-        latest = self._channel.transmit(self.index, now, self._wave, self.payload)
-        entry = self._book.get(self._wave)
-        if entry is not None and latest > entry[1]:
-            entry[1] = latest  # the wave lives until its last ping has arrived
+        members = self._members
+        self._members = None  # from now on only the wave's pings hold its member set
+        self._channel.transmit(self.index, now, self._wave, self.payload, members)
 
     # -- public API for code blocks --------------------------------------------------
     @property
@@ -298,6 +293,7 @@ class Agent:
         """
         if self._active and self._bpending is None:
             self._active = False
+            self._members = None
             self._busy[self.index] = self.env.now
             if self._rec is not None:
                 self._rec.event(self.env.now, self.index, "silent", self._wave)
@@ -323,6 +319,7 @@ class Agent:
         """Stop taking part: no sending, no hearing, no timer."""
         self.alive = False
         self._bpending = None
+        self._members = None
         self._active = False
         self._gen += 1
         self.timer_at = None

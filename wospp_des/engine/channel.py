@@ -296,22 +296,25 @@ class Channel:
         return out
 
     # -- transmission -----------------------------------------------------------
-    def transmit(self, sender: int, now: float, wave: tuple, payload: Any = None) -> float:
+    def transmit(
+        self, sender: int, now: float, wave: tuple, payload: Any = None, members: Any = None
+    ) -> None:
         """Deliver one broadcast of ``sender`` at time ``now`` to its neighbours.
 
-        Returns the latest time at which one of its pings arrives (``now`` if none is
-        delivered), so that the engine knows when a wave can no longer be heard.
+        ``members`` is the wave's member set (the agents that took part in it, see
+        :class:`~wospp_des.engine.kernel.WaveLedger`); the pings carry it to the agents
+        that relay them.
         """
         x = self.x[sender] if self.x is not None else None
         y = self.y[sender] if self.y is not None else None
-        ping = (sender, wave, x, y, payload)
+        ping = (sender, wave, x, y, payload, members)
         if payload is not None:
             self._payloads = True
         # the static channel's targets are its adjacency lists (no method call)
         targets = self.out[sender] if self._out_arr is not None else self.targets(sender)
         self.n_sent += len(targets)
         if not targets:
-            return now
+            return
         busy = self.busy
         rec = self.recorder
         if self._fast:
@@ -330,8 +333,8 @@ class Channel:
                     dl[r] = [ping]
                 else:
                     lst.append(ping)
-            return arrival
-        return self._transmit_general(sender, now, ping, targets)
+            return
+        self._transmit_general(sender, now, ping, targets)
 
     def targets(self, sender: int) -> list[int]:
         """Indices of the agents a broadcast of ``sender`` reaches now (its out-neighbours).
@@ -341,7 +344,7 @@ class Channel:
         """
         return self.out[sender]
 
-    def _transmit_general(self, sender: int, now: float, ping: tuple, targets: list[int]) -> float:
+    def _transmit_general(self, sender: int, now: float, ping: tuple, targets: list[int]) -> None:
         keys = self.keys
         tkey = keyed.time_key(now)
         out_arr = self._out_arr
@@ -362,7 +365,6 @@ class Channel:
         rec = self.recorder
         wave = ping[1]
         kernel = self.kernel
-        latest = now
         for j, r in enumerate(targets):
             if lost is not None and lost[j]:
                 self.n_lost += 1
@@ -380,8 +382,6 @@ class Channel:
                 if rec is not None:
                     rec.ping_event(arrival, r, "busy", sender, wave)
                 continue
-            if arrival > latest:
-                latest = arrival
             inst = kernel.instant(arrival)
             inst.mixed = True
             dl = inst.deliveries
@@ -390,7 +390,6 @@ class Channel:
                 dl[r] = [ping]
             else:
                 lst.append(ping)
-        return latest
 
     # -- direction of arrival -----------------------------------------------------
     def bearing(self, receiver: int, ping: tuple, now: float) -> float | None:

@@ -45,7 +45,8 @@ class Instant:
     """Work due at one simulation time: broadcasts to send and pings arriving.
 
     ``deliveries`` maps a receiver index to the pings arriving for it, in the order they
-    were sent. Each ping is a tuple ``(sender, wave, x, y, payload)`` created once per
+    were sent. Each ping is a tuple ``(sender, wave, x, y, payload, members)`` (``members``:
+    the wave's member set, see :class:`WaveLedger`) created once per
     broadcast and shared by all its receivers.
     """
 
@@ -78,7 +79,7 @@ def _index(agent: Any) -> int:
 
 
 class WaveLedger:
-    """Which agents took part in each wave that is still alive: counts re-entries.
+    """Counts re-entries: activations for a wave the agent had already taken part in.
 
     A *re-entry* is an agent becoming active (relay, or initiation) for a wave it has
     already relayed or initiated: the wave came back after the agent's refractory
@@ -86,52 +87,37 @@ class WaveLedger:
     start time)``; an initiation always starts a new wave, so in practice re-entries are
     relays.
 
-    Memory. :attr:`live` maps a wave to ``[members, live_until, reentered]``: the set of
-    agent indices that took part, the latest time at which a ping of the wave can still
-    arrive anywhere, and whether the wave has re-entered. ``live_until`` is raised to
-    ``t + t_activate`` when an agent activates for the wave at ``t`` (its broadcast is
-    due then) and to the latest arrival of each broadcast of the wave (the channel
-    returns it). Every activation for a wave comes from a ping of it, so once
-    ``live_until < now`` the wave has died out (no agent active for it, no ping of it
-    in flight) and can never re-enter: its entry is dropped. Dead entries are dropped
-    in one sweep whenever the ledger holds twice as many waves as after the previous
-    sweep (at least :attr:`MIN_SWEEP`): amortised O(1) per wave, and memory at most
-    twice the largest number of waves alive at once (each at most the swarm size),
-    however long the run. A circulating wave never dies and keeps one entry.
+    Who took part. Every wave has one *member set*: the indices of the agents that
+    became active for it (plus :data:`REENTERED`, once it has re-entered). The set is
+    created at the initiation and travels with the wave: an active agent holds it until
+    it broadcasts, and every ping of the wave carries it (the last element of the ping
+    tuple), so a relay finds the set of the wave it adopts in the first ping it heard,
+    without any look-up. A re-entry is a relay whose agent is already in the set.
 
-    The counts cost one dictionary look-up and one set operation per activation and
-    one look-up per broadcast, nothing per ping.
+    Memory. Nothing else refers to a member set: once the wave has died out (no agent
+    active for it, no ping of it in flight) the set is unreachable and reference
+    counting frees it at once. Memory is therefore at most the agents taking part in
+    the waves alive at one time, however long the run; a circulating wave never dies
+    and keeps its one set. The cost is one set test and one set insertion per relay.
     """
 
-    __slots__ = ("_limit", "live", "reentries", "waves_reentrant")
+    __slots__ = ("reentries", "waves_reentrant")
 
-    #: Smallest ledger size at which dead waves are swept out.
-    MIN_SWEEP = 64
+    #: Marker element of a member set whose wave has re-entered (agent indices are >= 0).
+    REENTERED = -1
 
     def __init__(self) -> None:
-        self.live: dict[tuple, list] = {}
         #: Activations for a wave the agent had already taken part in.
         self.reentries = 0
         #: Distinct waves with at least one re-entry.
         self.waves_reentrant = 0
-        self._limit = self.MIN_SWEEP
 
-    def reenter(self, entry: list) -> None:
-        """Count one re-entry of the wave of ``entry`` (a value of :attr:`live`)."""
+    def reenter(self, members: set) -> None:
+        """Count one re-entry of the wave whose member set is ``members``."""
         self.reentries += 1
-        if not entry[2]:
-            entry[2] = True
+        if self.REENTERED not in members:
+            members.add(self.REENTERED)
             self.waves_reentrant += 1
-
-    def add(self, wave: tuple, agent: int, until: float, now: float) -> None:
-        """A new wave: ``agent`` is its first member; sweep dead waves if due."""
-        live = self.live
-        live[wave] = [{agent}, until, False]
-        if len(live) > self._limit:
-            dead = [w for w, e in live.items() if e[1] < now]
-            for w in dead:
-                del live[w]
-            self._limit = max(self.MIN_SWEEP, 2 * len(live))
 
 
 class Kernel:
