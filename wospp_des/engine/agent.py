@@ -14,6 +14,12 @@ period costs nothing. The process waits on one wake-up event, which the kernel
 triggers when the agent hears or its timer fires, and then runs the code block. The
 kernel's phase order (see :mod:`wospp_des.engine.kernel`) makes "refractory ends, then pings
 are heard, then timers fire" hold at every instant.
+
+Where an agent adopts a wave (a relay in :meth:`Agent._hear`, an initiation in
+:meth:`Agent._expire`) it also enters itself in the wave's member set, which the pings
+of the wave carry; the kernel's :class:`~wospp_des.engine.kernel.WaveLedger` counts
+re-entries: activations for a wave the agent had already taken part in (a wave that
+came back after the refractory period, ``docs/waves.md``).
 """
 
 from __future__ import annotations
@@ -59,6 +65,8 @@ class Agent:
         "_gen",
         "_inactive_row",
         "_kernel",
+        "_ledger",
+        "_members",
         "_raw",
         "_rec",
         "_t_act",
@@ -83,6 +91,8 @@ class Agent:
         self.label = label
         self.primitive = sim.primitive
         self._kernel = sim.kernel
+        self._ledger = sim.kernel.waves
+        self._members: set | None = None  # member set of the wave while active for it
         self._channel = sim.channel
         self._busy = sim.busy_until
         self._rec = sim.recorder
@@ -149,7 +159,14 @@ class Agent:
         self._active = True
         self._busy[i] = now + self._t_act + self._t_ref
         self._kernel.n_relays += 1
-        self._wave = raw[0][1]
+        first = raw[0]
+        self._wave = first[1]
+        # Re-entry bookkeeping (see WaveLedger): the ping carries its wave's member set.
+        members = self._members = first[5]
+        if i in members:
+            self._ledger.reenter(members)
+        else:
+            members.add(i)
         if rec is not None:
             for p in raw:
                 rec.ping_event(now, i, "hear", p[0], p[1])
@@ -168,6 +185,7 @@ class Agent:
             self._activate(now)
             self._kernel.n_initiations += 1
             self._wave = (self.index, now)
+            self._members = {self.index}
             if rec is not None:
                 rec.event(now, self.index, "initiate", self._wave)
             self._kernel.wake(self._wake, _INITIATE)
@@ -193,6 +211,7 @@ class Agent:
                 rec.withdraw(self._inactive_row)
             self._activate(now)
             self._wave = (self.index, now)
+            self._members = {self.index}
         if rec is not None:
             rec.event(now, self.index, "initiate", (self.index, now))
         self._kernel.wake(self._wake, _INITIATE)
@@ -204,6 +223,7 @@ class Agent:
         self._active = False
         self._bpending = None
         if not self.alive:
+            self._members = None
             return
         self._busy[self.index] = now + self._t_ref
         self._kernel.n_broadcasts += 1
@@ -211,7 +231,9 @@ class Agent:
         if rec is not None:
             rec.event(now, self.index, "broadcast", self._wave)
             self._inactive_row = rec.event(now + self._t_ref, self.index, "inactive", self._wave)
-        self._channel.transmit(self.index, now, self._wave, self.payload)
+        members = self._members
+        self._members = None  # from now on only the wave's pings hold its member set
+        self._channel.transmit(self.index, now, self._wave, self.payload, members)
 
     # -- public API for code blocks --------------------------------------------------
     @property
@@ -271,6 +293,7 @@ class Agent:
         """
         if self._active and self._bpending is None:
             self._active = False
+            self._members = None
             self._busy[self.index] = self.env.now
             if self._rec is not None:
                 self._rec.event(self.env.now, self.index, "silent", self._wave)
@@ -296,6 +319,7 @@ class Agent:
         """Stop taking part: no sending, no hearing, no timer."""
         self.alive = False
         self._bpending = None
+        self._members = None
         self._active = False
         self._gen += 1
         self.timer_at = None

@@ -456,11 +456,18 @@ class Channel:
         return out
 
     # -- transmission -----------------------------------------------------------
-    def transmit(self, sender: int, now: float, wave: tuple, payload: Any = None) -> None:
-        """Deliver one broadcast of ``sender`` at time ``now`` to its neighbours."""
+    def transmit(
+        self, sender: int, now: float, wave: tuple, payload: Any = None, members: Any = None
+    ) -> None:
+        """Deliver one broadcast of ``sender`` at time ``now`` to its neighbours.
+
+        ``members`` is the wave's member set (the agents that took part in it, see
+        :class:`~wospp_des.engine.kernel.WaveLedger`); the pings carry it to the agents
+        that relay them.
+        """
         x = self.x[sender] if self.x is not None else None
         y = self.y[sender] if self.y is not None else None
-        ping = (sender, wave, x, y, payload)
+        ping = (sender, wave, x, y, payload, members)
         if payload is not None:
             self._payloads = True
         # the static channel's targets are its adjacency lists (no method call)

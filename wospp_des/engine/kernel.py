@@ -25,7 +25,15 @@ from typing import Any
 import simpy
 from simpy.core import NORMAL
 
-__all__ = ["PRIO_DELIVER", "PRIO_SAMPLE", "PRIO_STOP", "PRIO_TIMER", "Instant", "Kernel"]
+__all__ = [
+    "PRIO_DELIVER",
+    "PRIO_SAMPLE",
+    "PRIO_STOP",
+    "PRIO_TIMER",
+    "Instant",
+    "Kernel",
+    "WaveLedger",
+]
 
 PRIO_DELIVER = NORMAL
 PRIO_TIMER = NORMAL + 1
@@ -37,7 +45,8 @@ class Instant:
     """Work due at one simulation time: broadcasts to send and pings arriving.
 
     ``deliveries`` maps a receiver index to the pings arriving for it, in the order they
-    were sent. Each ping is a tuple ``(sender, wave, x, y, payload)`` created once per
+    were sent. Each ping is a tuple ``(sender, wave, x, y, payload, members)`` (``members``:
+    the wave's member set, see :class:`WaveLedger`) created once per
     broadcast and shared by all its receivers.
     """
 
@@ -69,6 +78,48 @@ def _index(agent: Any) -> int:
     return agent.index
 
 
+class WaveLedger:
+    """Counts re-entries: activations for a wave the agent had already taken part in.
+
+    A *re-entry* is an agent becoming active (relay, or initiation) for a wave it has
+    already relayed or initiated: the wave came back after the agent's refractory
+    period (see ``docs/waves.md``). A wave is the simulator's tag ``(initiator index,
+    start time)``; an initiation always starts a new wave, so in practice re-entries are
+    relays.
+
+    Who took part. Every wave has one *member set*: the indices of the agents that
+    became active for it (plus :data:`REENTERED`, once it has re-entered). The set is
+    created at the initiation and travels with the wave: an active agent holds it until
+    it broadcasts, and every ping of the wave carries it (the last element of the ping
+    tuple), so a relay finds the set of the wave it adopts in the first ping it heard,
+    without any look-up. A re-entry is a relay whose agent is already in the set.
+
+    Memory. Nothing else refers to a member set: once the wave has died out (no agent
+    active for it, no ping of it in flight) the set is unreachable and reference
+    counting frees it at once. Memory is therefore at most the agents taking part in
+    the waves alive at one time, however long the run; a circulating wave never dies
+    and keeps its one set. The cost is one set test and one set insertion per relay.
+    """
+
+    __slots__ = ("reentries", "waves_reentrant")
+
+    #: Marker element of a member set whose wave has re-entered (agent indices are >= 0).
+    REENTERED = -1
+
+    def __init__(self) -> None:
+        #: Activations for a wave the agent had already taken part in.
+        self.reentries = 0
+        #: Distinct waves with at least one re-entry.
+        self.waves_reentrant = 0
+
+    def reenter(self, members: set) -> None:
+        """Count one re-entry of the wave whose member set is ``members``."""
+        self.reentries += 1
+        if self.REENTERED not in members:
+            members.add(self.REENTERED)
+            self.waves_reentrant += 1
+
+
 class Kernel:
     """Owns the clock and the per-instant buckets of one simulation.
 
@@ -93,6 +144,7 @@ class Kernel:
         self.n_initiations = 0
         self.n_relays = 0
         self.n_broadcasts = 0
+        self.waves = WaveLedger()
 
     # -- scheduling -------------------------------------------------------------
     def instant(self, time: float) -> Instant:
