@@ -122,7 +122,7 @@ def test_fault_config_validation():
 def test_faults_must_be_applied_before_the_run():
     sim = _sim()
     sim.run(10)
-    with pytest.raises(ConfigError, match="before it runs"):
+    with pytest.raises(RuntimeError, match="before it runs"):
         apply_faults(sim, {"fail_rate": 0.01})
 
 

@@ -21,10 +21,9 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING, Any
 
-import simpy
-
 from wospp_des.engine import rng as keyed
 from wospp_des.engine.channel import BLANK_PING
+from wospp_des.engine.kernel import WakeUp
 from wospp_des.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -48,6 +47,10 @@ class Agent:
     :meth:`random_timer`, :meth:`deactivate_timer`), keyed random draws
     (:meth:`uniform`, :meth:`randint`), :meth:`go_silent`, :attr:`pos` and
     :meth:`move` (mobile channels), and :attr:`payload` for multi-bit variants.
+
+    The kernel drives the loop through :meth:`hear`, :meth:`expire` and
+    :meth:`broadcast_due`, and a simulation switches timing with :meth:`set_timing`;
+    code blocks do not call these.
     """
 
     __slots__ = (
@@ -99,7 +102,7 @@ class Agent:
         self.alive = True
         self.payload: Any = None
         self.mem: Any = None
-        self._wake = simpy.Event(self.env)
+        self._wake = WakeUp(self.env)
         self.env.process(self._loop())
 
     # -- the loop ----------------------------------------------------------------
@@ -111,11 +114,11 @@ class Agent:
         direction = prim.needs_direction
         while True:
             cause = yield self._wake
-            self._wake = simpy.Event(env)
+            self._wake = WakeUp(env)
             if cause == _RELAY:
                 raw = self._raw
                 self._raw = None
-                if direction or channel._payloads:
+                if direction or channel.carries_payloads:
                     prim.relay(self, channel.pings(self.index, raw, env.now, direction))
                 else:
                     prim.relay(self, [BLANK_PING] * len(raw))
@@ -130,12 +133,23 @@ class Agent:
         self._active = True
         self._busy[self.index] = now + self._t_act + self._t_ref
 
-    # -- called by the kernel --------------------------------------------------------
-    def _hear(self, raw: list[tuple], now: float, ordered: bool) -> None:
+    # -- called by the kernel and the simulation -------------------------------------
+    def set_timing(self, t_activate: float, t_ref: float) -> None:
+        """Use ``t_activate`` and ``t_ref`` for activations from now on.
+
+        Called by :meth:`~wospp_des.engine.simulation.Simulation.set_params`; an
+        activation already under way keeps its broadcast time and refractory end.
+        """
+        self._t_act = t_activate
+        self._t_ref = t_ref
+
+    def hear(self, raw: list[tuple], now: float, ordered: bool) -> None:
         """Pings arrive now. Inactive: hear them all and relay. Busy: hear nothing.
 
-        ``ordered`` tells whether ``raw`` is already in sender order (the kernel
-        guarantees it when every ping of the instant was sent at one time).
+        Called by the kernel's deliver phase once per receiver and instant. ``raw``
+        holds the kernel's ping tuples ``(sender, wave, x, y, payload)``; ``ordered``
+        tells whether it is already in sender order (the kernel guarantees it when
+        every ping of the instant was sent at one time).
         """
         rec = self._rec
         i = self.index
@@ -155,10 +169,13 @@ class Agent:
                 rec.ping_event(now, i, "hear", p[0], p[1])
             rec.event(now, i, "relay", self._wave, raw[0][0])
         self._raw = raw
-        self._kernel.wake(self._wake, _RELAY)
+        self._wake.fire(_RELAY)
 
-    def _expire(self, gen: int) -> None:
-        """The timer of generation ``gen`` expires now (stale generations are ignored)."""
+    def expire(self, gen: int) -> None:
+        """The timer of generation ``gen`` expires now (stale generations are ignored).
+
+        Called by the kernel's timer phase for every timer registered for now.
+        """
         if gen != self._gen or not self.alive:
             return
         now = self.env.now
@@ -170,7 +187,7 @@ class Agent:
             self._wave = (self.index, now)
             if rec is not None:
                 rec.event(now, self.index, "initiate", self._wave)
-            self._kernel.wake(self._wake, _INITIATE)
+            self._wake.fire(_INITIATE)
             return
         rule = self.sim.params.expiry
         if rule == "defer":
@@ -184,7 +201,7 @@ class Agent:
         if rule == "skip":
             if rec is not None:
                 rec.event(now, self.index, "skipped", self._wave)
-            self._kernel.wake(self._wake, _INITIATE)
+            self._wake.fire(_INITIATE)
             return
         # literal: initiate anyway. Active already: both blocks run, one broadcast.
         self._kernel.n_initiations += 1
@@ -195,10 +212,15 @@ class Agent:
             self._wave = (self.index, now)
         if rec is not None:
             rec.event(now, self.index, "initiate", (self.index, now))
-        self._kernel.wake(self._wake, _INITIATE)
+        self._wake.fire(_INITIATE)
 
-    def _broadcast(self, now: float) -> None:
-        """Send the ping of this activation and become refractory."""
+    def broadcast_due(self, now: float) -> None:
+        """The broadcast scheduled for ``now`` is due: send the ping, become refractory.
+
+        Called by the kernel's deliver phase for every broadcast queued for now; a
+        broadcast withdrawn since (:meth:`go_silent`, a failure) or superseded sends
+        nothing.
+        """
         if self._bpending != now:  # withdrawn (go_silent, a fault) or superseded
             return
         self._active = False

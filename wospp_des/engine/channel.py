@@ -213,7 +213,22 @@ class Channel:
         Shared list: the time until which each agent is certainly deaf.
     recorder
         Trace recorder or ``None``.
+
+    Attributes
+    ----------
+    static_targets
+        Class attribute: ``True`` when a broadcast of ``sender`` always reaches its
+        out-neighbours :attr:`out` ``[sender]``, so :meth:`transmit` reads the adjacency
+        list without calling :meth:`targets`. A subclass that overrides
+        :meth:`targets` sets it ``False``.
+    carries_payloads
+        ``True`` once a broadcast has carried a payload (:attr:`Agent.payload
+        <wospp_des.engine.agent.Agent.payload>`): from then on code blocks get a
+        :class:`Ping` per heard ping with its payload instead of the shared
+        :data:`BLANK_PING`.
     """
+
+    static_targets: bool = True
 
     def __init__(
         self,
@@ -235,7 +250,9 @@ class Channel:
         self.directed = graph.is_directed()
         adj = graph.succ if self.directed else graph.adj
         self.out: list[list[int]] = [[index[u] for u in adj[v]] for v in nodes]
-        self._out_arr = [np.array(o, dtype=np.uint64) for o in self.out]
+        self._out_arr = (
+            [np.array(o, dtype=np.uint64) for o in self.out] if self.static_targets else None
+        )
         # Per-link loss and delay: None means "all links use the global value".
         self._ploss = self._link_loss(graph, nodes, adj, spec)
         self._delay = self._edge_values(graph, nodes, adj, "delay", None)
@@ -259,7 +276,7 @@ class Channel:
         self.n_lost = 0
         self._dl_time = -1.0
         self._dl: dict[int, list[tuple]] = {}
-        self._payloads = False
+        self.carries_payloads = False
         self._sector = 2.0 * math.pi / spec.sectors if spec.sectors else 0.0
 
     @classmethod
@@ -302,9 +319,9 @@ class Channel:
         y = self.y[sender] if self.y is not None else None
         ping = (sender, wave, x, y, payload)
         if payload is not None:
-            self._payloads = True
-        # the static channel's targets are its adjacency lists (no method call)
-        targets = self.out[sender] if self._out_arr is not None else self.targets(sender)
+            self.carries_payloads = True
+        # a static channel's targets are its adjacency lists (no method call)
+        targets = self.out[sender] if self.static_targets else self.targets(sender)
         self.n_sent += len(targets)
         if not targets:
             return
@@ -332,16 +349,19 @@ class Channel:
     def targets(self, sender: int) -> list[int]:
         """Indices of the agents a broadcast of ``sender`` reaches now (its out-neighbours).
 
-        Subclasses override this (the mobile channel answers from current positions);
-        they then set ``_out_arr`` to ``None`` so keyed draws use the returned list.
+        Subclasses override this (the mobile channel answers from current positions)
+        and set the class attribute :attr:`static_targets` to ``False``, so that
+        :meth:`transmit` calls it and keyed draws use the list it returns.
         """
         return self.out[sender]
 
     def _transmit_general(self, sender: int, now: float, ping: tuple, targets: list[int]) -> None:
         keys = self.keys
         tkey = keyed.time_key(now)
-        out_arr = self._out_arr
-        arr = out_arr[sender] if out_arr is not None else np.array(targets, dtype=np.uint64)
+        if self.static_targets:
+            arr = self._out_arr[sender]
+        else:
+            arr = np.array(targets, dtype=np.uint64)
         ploss = self._ploss[sender] if self._ploss is not None else self.spec.p_loss
         if self._ploss is not None or ploss > 0.0:
             lost = (keyed.uniform_array(keys.loss, (sender, tkey), arr) < ploss).tolist()
@@ -401,7 +421,7 @@ class Channel:
         """The :class:`Ping` objects a code block sees for the raw pings it heard."""
         if direction:
             return [Ping(self.bearing(receiver, p, now), p[4]) for p in raw]
-        if not self._payloads:
+        if not self.carries_payloads:
             return [BLANK_PING] * len(raw)
         return [Ping(None, p[4]) for p in raw]
 

@@ -12,9 +12,10 @@ a built :class:`~wospp_des.engine.simulation.Simulation` (before ``run``), it sc
 
 A failed agent neither sends nor hears and its timer stops; a joining agent starts
 afresh (the primitive's ``setup`` runs again). Membership changes at an instant happen
-first, before refractory ends, pings are heard and timers fire (SimPy priority
-``URGENT``, ahead of the kernel's phases): an agent failing at T hears and sends
-nothing at T; an agent joining at T can hear pings arriving at T.
+first, before refractory ends, pings are heard and timers fire (phase
+:attr:`~wospp_des.engine.kernel.Phase.BEFORE`, ahead of the kernel's other phases): an
+agent failing at T hears and sends nothing at T; an agent joining at T can hear pings
+arriving at T.
 
 Config form (a ``[faults]`` section; every key optional)::
 
@@ -53,10 +54,9 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import pandas as pd
-from simpy.core import URGENT
 
 from wospp_des.engine import rng as keyed
-from wospp_des.engine.kernel import at
+from wospp_des.engine.kernel import Phase
 from wospp_des.engine.simulation import parse_horizon
 from wospp_des.errors import ConfigError
 
@@ -65,9 +65,6 @@ if TYPE_CHECKING:
     from wospp_des.engine.simulation import Simulation
 
 __all__ = ["FaultEvent", "FaultSchedule", "Faults", "Selector", "apply_faults"]
-
-#: Priority of membership changes: before every phase of an instant.
-PRIO_FAULT = URGENT
 
 _SELECT = 1
 _FAIL_LIFE = 2
@@ -232,7 +229,13 @@ class Faults:
         )
 
     def apply(self, sim: Simulation) -> FaultSchedule:
-        """Schedule the faults on ``sim`` (before ``sim.run``); returns the schedule."""
+        """Schedule the faults on ``sim`` (before ``sim.run``); returns the schedule.
+
+        Raises
+        ------
+        RuntimeError
+            If ``sim`` has already started running.
+        """
         return FaultSchedule(sim, self)
 
 
@@ -276,8 +279,8 @@ class FaultSchedule:
 
     def __post_init__(self) -> None:
         sim = self.sim
-        if sim.now != 0 or getattr(sim, "_ran", False):
-            raise ConfigError("faults must be applied to a simulation before it runs")
+        if sim.now != 0 or sim.started:
+            raise RuntimeError("faults must be applied to a simulation before it runs")
         n = len(sim.agents)
         self._gen = [0] * n
         self._draws = [0] * n
@@ -301,7 +304,8 @@ class FaultSchedule:
         return parse_horizon(t, tp_max) if isinstance(t, str) else float(t)
 
     def _at(self, time: float, callback: Any) -> None:
-        at(self.sim.env, time - self.sim.now, PRIO_FAULT, lambda _ev: callback())
+        """Membership changes come first at their instant."""
+        self.sim.call_at(time, callback, Phase.BEFORE)
 
     def _bulk(self, select: Selector, event: int, join: bool, cause: str) -> Any:
         def run() -> None:

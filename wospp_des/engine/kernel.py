@@ -4,33 +4,129 @@ Pings are delivered in bulk. A broadcast does not schedule one SimPy event per
 neighbour; it appends its ping to the *instant* at which it arrives, and each instant
 that has work costs one SimPy event per phase. Within one instant the phases run in the
 order the model prescribes (DESIGN section 2), enforced with SimPy event priorities
-(events at equal times run in priority order, then first-in first-out):
+(events at equal times run in priority order, then first-in first-out). The phases of
+one instant, in order (:class:`Phase`):
 
-1. ``PRIO_DELIVER`` -- refractory ends (implicit: refractory is a timestamp), due
+0. ``Phase.BEFORE`` -- work that must precede everything else at that time:
+   membership changes (:mod:`~wospp_des.engine.faults`) and the phase switches of a
+   sequential composition, in the order they were scheduled.
+1. ``Phase.DELIVER`` -- refractory ends (implicit: refractory is a timestamp), due
    broadcasts are sent, and the pings arriving now are heard. Agents that hear are
-   woken and run their Relay block (SimPy process resumptions at normal priority, so
-   they run right after this phase).
-2. ``PRIO_TIMER`` -- expired timers fire; agents run their Initiate block.
-3. ``PRIO_SAMPLE`` -- metrics are sampled, seeing the state at the end of the instant.
-4. ``PRIO_STOP`` -- the horizon: an instant at the horizon is simulated in full.
+   woken and run their Relay block (SimPy process resumptions at this priority too,
+   scheduled during the phase, so they run right after it).
+2. ``Phase.TIMER`` -- expired timers fire; agents run their Initiate block. Work a
+   primitive schedules here (moves taken at a broadcast, a leader's step) sees the
+   broadcasts of the instant already sent.
+3. ``Phase.SAMPLE`` -- metrics are sampled, seeing the state at the end of the instant.
+4. ``Phase.STOP`` -- the horizon: an instant at the horizon is simulated in full.
 
-An idle agent costs nothing: it sits in its process waiting on one wake-up event.
+Primitives and faults schedule their own work with
+:meth:`~wospp_des.engine.simulation.Simulation.call_at` and a :class:`Phase`; the raw
+priorities (``PRIO_*``) and :func:`at` are the kernel's own.
+
+An idle agent costs nothing: it sits in its process waiting on one :class:`WakeUp`
+event, which the kernel's phases trigger when it hears or its timer fires.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from enum import IntEnum
 from typing import Any
 
 import simpy
-from simpy.core import NORMAL
+from simpy.core import NORMAL, URGENT
 
-__all__ = ["PRIO_DELIVER", "PRIO_SAMPLE", "PRIO_STOP", "PRIO_TIMER", "Instant", "Kernel"]
+__all__ = [
+    "PRIO_DELIVER",
+    "PRIO_SAMPLE",
+    "PRIO_STOP",
+    "PRIO_TIMER",
+    "Instant",
+    "Kernel",
+    "Phase",
+    "PhaseEvent",
+    "WakeUp",
+]
 
-PRIO_DELIVER = NORMAL
-PRIO_TIMER = NORMAL + 1
-PRIO_SAMPLE = NORMAL + 2
-PRIO_STOP = NORMAL + 3
+
+class Phase(IntEnum):
+    """The phases of one instant, in the order they run (see the module docstring).
+
+    The values are the SimPy priorities of the phases: at equal times SimPy processes
+    events of lower value first, and events of one phase in the order they were
+    scheduled.
+    """
+
+    #: Before everything else: membership changes, composition phase switches.
+    BEFORE = URGENT
+    #: Due broadcasts go out, arriving pings are heard, hearers run their Relay block.
+    DELIVER = NORMAL
+    #: Expired timers fire (Initiate blocks); primitive work after the broadcasts.
+    TIMER = NORMAL + 1
+    #: Metrics are sampled: the state at the end of the instant.
+    SAMPLE = NORMAL + 2
+    #: The horizon (the kernel's own): the last instant has been simulated in full.
+    STOP = NORMAL + 3
+
+
+PRIO_DELIVER = Phase.DELIVER.value
+PRIO_TIMER = Phase.TIMER.value
+PRIO_SAMPLE = Phase.SAMPLE.value
+PRIO_STOP = Phase.STOP.value
+
+
+class PhaseEvent(simpy.Event):
+    """An event triggered when created and processed ``delay`` from now in one phase.
+
+    The equivalent of :class:`simpy.Timeout` with an explicit priority (a timeout is
+    always processed at normal priority): like it, the event sets its own state as
+    triggered in its constructor and schedules itself.
+
+    Parameters
+    ----------
+    env
+        The SimPy environment.
+    delay
+        Time from now until the event is processed (>= 0).
+    priority
+        SimPy priority (a :class:`Phase` value).
+    callback
+        Called with the event when it is processed, if given.
+    """
+
+    def __init__(
+        self,
+        env: simpy.Environment,
+        delay: float,
+        priority: int,
+        callback: Callable[[simpy.Event], None] | None = None,
+    ) -> None:
+        # Inlined from simpy.Event.__init__, as simpy.Timeout does, for speed.
+        self.env = env
+        self.callbacks = [callback] if callback is not None else []
+        self._value = None
+        self._ok = True
+        env.schedule(self, priority, delay)
+
+
+class WakeUp(simpy.Event):
+    """The event an agent's process waits on; the kernel's phases trigger it.
+
+    Created pending (plain :class:`simpy.Event` construction); :meth:`fire` triggers
+    it with the cause of the wake-up.
+    """
+
+    def fire(self, cause: int) -> None:
+        """Trigger the event now with value ``cause`` (in the deliver phase's priority).
+
+        ``succeed(cause)`` without the check that the event is still pending: the agent
+        fires its own wake-up at most once, since it is active from then until the
+        process resumes and waits on a fresh one.
+        """
+        self._ok = True
+        self._value = cause
+        self.env.schedule(self, PRIO_DELIVER)
 
 
 class Instant:
@@ -54,15 +150,10 @@ class Instant:
 def at(env: simpy.Environment, delay: float, priority: int, callback: Callable) -> simpy.Event:
     """Schedule ``callback(event)`` after ``delay`` with an explicit SimPy priority.
 
-    ``simpy.Timeout`` always uses normal priority; this builds the equivalent
-    triggered event and schedules it with the priority the phase needs.
+    The kernel's own scheduling primitive (a :class:`PhaseEvent`); primitives and
+    faults use :meth:`~wospp_des.engine.simulation.Simulation.call_at` instead.
     """
-    ev = simpy.Event(env)
-    ev._ok = True  # a triggered event, as simpy.Timeout makes it
-    ev._value = None
-    ev.callbacks.append(callback)
-    env.schedule(ev, priority, delay)
-    return ev
+    return PhaseEvent(env, delay, priority, callback)
 
 
 def _index(agent: Any) -> int:
@@ -89,7 +180,6 @@ class Kernel:
         self._bc_time = -1.0
         self._bc_list: list[Any] = []
         self.agents: list[Any] = []
-        self.n_instants = 0
         self.n_initiations = 0
         self.n_relays = 0
         self.n_broadcasts = 0
@@ -103,7 +193,7 @@ class Kernel:
             if cur is not None and cur.time == time:
                 return cur
             inst = self._instants[time] = Instant(time)
-            at(self.env, time - self.env.now, PRIO_DELIVER, self._deliver_phase)
+            PhaseEvent(self.env, time - self.env.now, PRIO_DELIVER, self._deliver_phase)
         return inst
 
     def schedule_broadcast(self, time: float, agent: Any) -> None:
@@ -113,18 +203,12 @@ class Kernel:
             self._bc_list = self.instant(time).broadcasts
         self._bc_list.append(agent)
 
-    def wake(self, event: simpy.Event, cause: int) -> None:
-        """Trigger an agent's wake-up event now (``event.succeed(cause)`` without checks)."""
-        event._ok = True
-        event._value = cause
-        self.env.schedule(event, PRIO_DELIVER)
-
     def add_timer(self, time: float, agent: Any, gen: int) -> None:
         """Register that ``agent``'s timer (generation ``gen``) expires at ``time``."""
         lst = self._timers.get(time)
         if lst is None:
             lst = self._timers[time] = []
-            at(self.env, time - self.env.now, PRIO_TIMER, self._timer_phase)
+            PhaseEvent(self.env, time - self.env.now, PRIO_TIMER, self._timer_phase)
         lst.append((agent, gen))
 
     # -- phases -----------------------------------------------------------------
@@ -132,7 +216,6 @@ class Kernel:
         now = self.env.now
         inst = self._instants.pop(now)
         self.current = inst
-        self.n_instants += 1
         # Broadcasts go out in agent-index order, so each receiver's pings of this
         # instant arrive sorted by sender: the canonical order, whatever the order in
         # which the agents were scheduled.
@@ -144,7 +227,7 @@ class Kernel:
         elif len(bl) > 1:
             bl.sort(key=_index)
         for agent in bl:
-            agent._broadcast(now)
+            agent.broadcast_due(now)
         agents = self.agents
         ordered = not inst.mixed
         items = inst.deliveries.items()
@@ -152,7 +235,7 @@ class Kernel:
             items = list(items)
             shuffle.shuffle(items)
         for receiver, pings in items:
-            agents[receiver]._hear(pings, now, ordered)
+            agents[receiver].hear(pings, now, ordered)
         self.current = None
 
     def _timer_phase(self, _event: simpy.Event) -> None:
@@ -160,7 +243,7 @@ class Kernel:
         if self.tie_shuffle is not None:
             self.tie_shuffle.shuffle(due)
         for agent, gen in due:
-            agent._expire(gen)
+            agent.expire(gen)
 
     def every(self, interval: float, until: float, callback: Callable[[float], None]) -> None:
         """Call ``callback(now)`` at 0, interval, 2*interval, ... <= until, after all else."""
@@ -169,14 +252,30 @@ class Kernel:
             now = self.env.now
             callback(now)
             if now + interval <= until:
-                at(self.env, interval, PRIO_SAMPLE, tick)
+                PhaseEvent(self.env, interval, PRIO_SAMPLE, tick)
 
-        at(self.env, 0, PRIO_SAMPLE, tick)
+        PhaseEvent(self.env, 0, PRIO_SAMPLE, tick)
+
+    def call_at(self, time: float, fn: Callable[[], Any], phase: Phase) -> None:
+        """Call ``fn()`` at simulation time ``time`` (now or later), in ``phase``.
+
+        Calls for one time and phase run in the order they were scheduled. ``STOP`` is
+        the kernel's own: work scheduled there at the horizon would not run.
+
+        Raises
+        ------
+        ValueError
+            If ``time`` is in the past, or ``phase`` is not a :class:`Phase` other than
+            ``STOP``.
+        """
+        delay = time - self.env.now
+        if not delay >= 0:
+            raise ValueError(f"call_at: time {time!r} is before now ({self.env.now!r})")
+        phase = Phase(phase)
+        if phase is Phase.STOP:
+            raise ValueError("call_at: Phase.STOP is the kernel's own; use SAMPLE or earlier")
+        PhaseEvent(self.env, delay, phase.value, lambda _event: fn())
 
     def stop_at(self, until: float) -> simpy.Event:
         """The event that ends the run at ``until``, after everything else at that time."""
-        stop = simpy.Event(self.env)
-        stop._ok = True
-        stop._value = None
-        self.env.schedule(stop, PRIO_STOP, until - self.env.now)
-        return stop
+        return PhaseEvent(self.env, until - self.env.now, PRIO_STOP)

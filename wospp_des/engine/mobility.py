@@ -183,6 +183,9 @@ class MobileChannel(Channel):
         If some node has no position.
     """
 
+    #: Neighbours follow positions: :meth:`targets` answers, not the graph's edges.
+    static_targets = False
+
     def __init__(
         self,
         graph: nx.Graph,
@@ -202,7 +205,6 @@ class MobileChannel(Channel):
         self.base_range = float(base)
         self.range = self.base_range
         # Per-edge values do not exist for moving agents: global loss and delay only.
-        self._out_arr = None
         self._ploss = None
         self._delay = None
         self._fast = spec.p_loss == 0.0 and self._dist is None

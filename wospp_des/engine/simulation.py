@@ -11,7 +11,7 @@ import gc
 import math
 import re
 import time as _time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
@@ -24,7 +24,7 @@ import simpy
 from wospp_des.engine import rng as keyed
 from wospp_des.engine.agent import Agent
 from wospp_des.engine.channel import Channel, ChannelSpec
-from wospp_des.engine.kernel import Kernel
+from wospp_des.engine.kernel import Kernel, Phase
 from wospp_des.engine.params import Params
 from wospp_des.engine.primitive import Primitive
 from wospp_des.engine.trace import Recorder, wave_table
@@ -211,6 +211,7 @@ class Simulation:
         self._rows: list[tuple[float, str, float]] = []
         self._pos_rows: list[tuple] = []
         self._ran = False
+        self._stop: simpy.Event | None = None
 
     def _make_channel(self, proto: Primitive) -> Channel:
         args = (
@@ -241,8 +242,24 @@ class Simulation:
         """
         self.params = params
         for agent in self.agents:
-            agent._t_ref = params.t_ref
-            agent._t_act = params.t_activate
+            agent.set_timing(params.t_activate, params.t_ref)
+
+    def call_at(self, time: float, fn: Callable[[], Any], phase: Phase) -> None:
+        """Call ``fn()`` at simulation time ``time`` (now or later), in ``phase``.
+
+        The way primitives and faults schedule work of their own: a
+        :class:`~wospp_des.engine.kernel.Phase` says where at that instant ``fn`` runs
+        (``BEFORE`` everything else, with the ``DELIVER`` phase, after the
+        broadcasts with the ``TIMER`` phase, or with the metric ``SAMPLE``); calls
+        for one time and phase run in the order they were scheduled.
+
+        Raises
+        ------
+        ValueError
+            If ``time`` is in the past, or ``phase`` is not a ``Phase`` other than
+            ``STOP`` (the horizon's own).
+        """
+        self.kernel.call_at(time, fn, phase)
 
     def _sample(self, now: float) -> None:
         for name, value in self.primitive.sample(self).items():
@@ -260,14 +277,30 @@ class Simulation:
         """Simulate up to and including time ``until`` (steps, or e.g. ``"20 tp_max"``).
 
         A simulation runs once; build a new one to run again.
+
+        Raises
+        ------
+        RuntimeError
+            If the simulation was started before.
         """
         self.start(until)
         with _quiet_gc():
             self.env.run(until=self._stop)
         return self.finish()
 
+    @property
+    def started(self) -> bool:
+        """``True`` once :meth:`run` or :meth:`start` was called (a run cannot be redone)."""
+        return self._ran
+
     def start(self, until: float | str) -> None:
-        """Prepare a run to ``until`` without running it (for driving with :meth:`step`)."""
+        """Prepare a run to ``until`` without running it (for driving with :meth:`step`).
+
+        Raises
+        ------
+        RuntimeError
+            If the simulation was started before.
+        """
         if self._ran:
             raise RuntimeError("this Simulation has already run; build a new one")
         self._ran = True
@@ -280,14 +313,30 @@ class Simulation:
         """Process one SimPy event; ``False`` once the horizon is reached.
 
         Lets a caller advance several simulations in lockstep (they share no state).
+
+        Raises
+        ------
+        RuntimeError
+            If the run was not prepared with :meth:`start`.
         """
-        if self._stop.processed:
+        stop = self._stop
+        if stop is None:
+            raise RuntimeError("step() needs a started run: call start(until) first")
+        if stop.processed:
             return False
         self.env.step()
         return True
 
     def finish(self) -> Result:
-        """Collect the :class:`Result` of a run driven to its horizon."""
+        """Collect the :class:`Result` of a run driven to its horizon.
+
+        Raises
+        ------
+        RuntimeError
+            If the run was not started (:meth:`run` or :meth:`start`).
+        """
+        if self._stop is None:
+            raise RuntimeError("finish() needs a started run: call start(until) first")
         wall = _time.perf_counter() - self._t0
         metrics = pd.DataFrame(self._rows, columns=["time", "metric", "value"])
         summary: dict[str, Any] = dict(self.primitive.summarize(self, metrics))

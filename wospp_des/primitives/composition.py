@@ -92,7 +92,7 @@ from typing import Any, ClassVar
 import numpy as np
 import pandas as pd
 
-from wospp_des.engine.kernel import PRIO_DELIVER, at
+from wospp_des.engine.kernel import Phase
 from wospp_des.engine.mobility import MobileChannel, centroid, disc_components, hull_area, r_rms
 from wospp_des.engine.params import Params
 from wospp_des.engine.primitive import Primitive
@@ -104,8 +104,6 @@ __all__ = ["Interleaved", "Part", "Sequential", "layer_seed", "parse_parts"]
 
 #: Timing keys a phase or layer may override.
 TIMING_KEYS = ("t_ref", "tp_max", "t_activate", "expiry")
-#: Phase switches run before everything else at their instant.
-PRIO_SWITCH = PRIO_DELIVER - 1
 COMPOSITIONS = ("sequential", "interleaved")
 
 
@@ -293,7 +291,8 @@ class Sequential(Primitive):
             if not self.opts["loop"]:
                 return
             nxt = 0
-        at(sim.env, part.duration, PRIO_SWITCH, lambda _ev: self._enter(nxt))
+        # The switch runs before everything else at its instant.
+        sim.call_at(sim.now + part.duration, lambda: self._enter(nxt), Phase.BEFORE)
 
     # -- code blocks: the running phase's ------------------------------------------------
     def setup(self, agent) -> None:
@@ -379,7 +378,7 @@ class Interleaved(Primitive):
         """The trace of layer ``i`` (needs the run's trace on)."""
         rec = self.layers[i].recorder
         if rec is None:
-            raise ConfigError("layer_trace() needs a trace: run with trace=True")
+            raise RuntimeError("layer_trace() needs a trace: run with trace=True")
         return rec.to_frame(getattr(self.sim, "horizon", math.inf))
 
     def sample(self, sim) -> dict[str, float]:

@@ -46,7 +46,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from wospp_des.engine import rng as keyed
-from wospp_des.engine.kernel import PRIO_TIMER, at
+from wospp_des.engine.kernel import Phase
 from wospp_des.engine.mobility import disc_components
 from wospp_des.errors import ConfigError
 from wospp_des.primitives.aggregation import series
@@ -149,7 +149,7 @@ class FollowLeader(Locomotion):
         )  # candidates of a preceding leader_election phase
         self.start_pos: dict[int, tuple[float, float]] = {}
         self.sim = sim
-        at(sim.env, 1, PRIO_TIMER, self._tick)
+        sim.call_at(sim.now + 1, self._tick, Phase.TIMER)
 
     def _is_leader_at_start(self, agent) -> bool:
         if self.fixed is not None:
@@ -181,7 +181,7 @@ class FollowLeader(Locomotion):
             self.leaders.discard(agent.index)
         self.towards(agent, pings)
 
-    def _tick(self, _event) -> None:
+    def _tick(self) -> None:
         """End of a step: every leader moves ``speed`` along the heading."""
         if self.ended:
             return
@@ -193,7 +193,7 @@ class FollowLeader(Locomotion):
                 agent = sim.agents[i]
                 if agent.alive:
                     agent.move(dx, dy)
-        at(sim.env, 1, PRIO_TIMER, self._tick)
+        sim.call_at(sim.now + 1, self._tick, Phase.TIMER)
 
     # -- measurement -----------------------------------------------------------------------
     def _leader_indices(self, sim) -> list[int]:

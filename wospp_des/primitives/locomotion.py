@@ -30,7 +30,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
-from wospp_des.engine.kernel import PRIO_TIMER, at
+from wospp_des.engine.kernel import Phase
 from wospp_des.engine.mobility import MobileChannel, centroid, mean_bearing, r_rms
 from wospp_des.engine.primitive import Primitive
 from wospp_des.errors import ConfigError
@@ -113,7 +113,7 @@ class Locomotion(Primitive):
         pr = self.opts["perception_range"]
         ch.set_range(float(pr) if pr is not None else self.r)
         self.ended = False
-        self.env = sim.env
+        self.sim = sim
         self._late = self.opts["move_at"] == "broadcast"
         self._moves: dict[float, list[tuple[Agent, float, float]]] = {}
 
@@ -146,11 +146,11 @@ class Locomotion(Primitive):
         if lst is None:
             lst = self._moves[t] = []
             # After the deliver phase of that instant, i.e. after the broadcast.
-            at(self.env, t - self.env.now, PRIO_TIMER, self._apply_moves)
+            self.sim.call_at(t, self._apply_moves, Phase.TIMER)
         lst.append((agent, step * math.cos(b), step * math.sin(b)))
 
-    def _apply_moves(self, _event: Any) -> None:
-        for agent, dx, dy in self._moves.pop(self.env.now):
+    def _apply_moves(self) -> None:
+        for agent, dx, dy in self._moves.pop(self.sim.now):
             if agent.alive:
                 agent.move(dx, dy)
 

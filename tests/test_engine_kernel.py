@@ -1,0 +1,110 @@
+"""The kernel's seams: phases of an instant, call_at, the process-wide GC state, keys.
+
+These pin down the contracts other modules rely on: the order of the phases at one
+instant (:class:`~wospp_des.engine.kernel.Phase`), that a run leaves Python's garbage
+collector as it found it, that the keyed streams and event kinds keep their values,
+and that using an object in the wrong state raises ``RuntimeError``.
+"""
+
+from __future__ import annotations
+
+import networkx as nx
+import pytest
+from test_engine_traces import OneShot
+
+from wospp_des import Params, Simulation
+from wospp_des.engine.faults import apply_faults
+from wospp_des.engine.kernel import Phase
+from wospp_des.primitives import Interleaved
+
+
+def _one_shot(start: dict, **kw) -> Simulation:
+    return Simulation(
+        nx.path_graph(3), OneShot, params=Params(t_ref=2), options={"start": start}, **kw
+    )
+
+
+# -- phases and call_at ------------------------------------------------------------------
+def test_phases_of_one_instant_run_in_the_documented_order():
+    # Agent 0's timer fires at 3 (TIMER phase) and its ping arrives at 1 and 2 at 4
+    # (DELIVER phase). Calls scheduled in reverse phase order must still run in phase
+    # order, and each must see the model state of its place in the instant.
+    sim = _one_shot({0: 3})
+    seen: list[tuple[float, str, str, str]] = []
+
+    def probe(phase: Phase):
+        def look():
+            seen.append((sim.now, phase.name, sim.agents[0].phase, sim.agents[1].phase))
+
+        return look
+
+    for t in (3, 4):
+        for phase in (Phase.SAMPLE, Phase.TIMER, Phase.DELIVER, Phase.BEFORE):
+            sim.call_at(t, probe(phase), phase)
+    sim.run(6)
+    assert seen == [
+        # at 3: the timer fires in TIMER. The kernel's timer phase was scheduled when
+        # the agent set its timer, before this call (first in, first out), so the
+        # call sees agent 0 active already.
+        (3.0, "BEFORE", "inactive", "inactive"),
+        (3.0, "DELIVER", "inactive", "inactive"),
+        (3.0, "TIMER", "active", "inactive"),
+        (3.0, "SAMPLE", "active", "inactive"),
+        # at 4: agent 0 broadcasts and agent 1 hears in DELIVER
+        (4.0, "BEFORE", "active", "inactive"),
+        (4.0, "DELIVER", "active", "inactive"),
+        (4.0, "TIMER", "refractory", "active"),
+        (4.0, "SAMPLE", "refractory", "active"),
+    ]
+
+
+def test_phase_values_are_increasing_simpy_priorities():
+    assert [p.name for p in sorted(Phase)] == ["BEFORE", "DELIVER", "TIMER", "SAMPLE", "STOP"]
+    assert len({p.value for p in Phase}) == len(Phase)
+
+
+def test_call_at_keeps_scheduling_order_within_a_phase():
+    sim = _one_shot({})
+    order: list[int] = []
+    for i in range(5):
+        sim.call_at(2.5, lambda i=i: order.append(i), Phase.TIMER)
+    sim.run(3)
+    assert order == [0, 1, 2, 3, 4]
+
+
+def test_call_at_rejects_the_past_and_the_stop_phase():
+    sim = _one_shot({})
+    with pytest.raises(ValueError, match="before now"):
+        sim.call_at(-1, lambda: None, Phase.TIMER)
+    with pytest.raises(ValueError, match="before now"):
+        sim.call_at(float("nan"), lambda: None, Phase.TIMER)
+    with pytest.raises(ValueError, match="STOP"):
+        sim.call_at(1, lambda: None, Phase.STOP)
+    with pytest.raises(ValueError):
+        sim.call_at(1, lambda: None, 17)
+
+
+# -- misuse of state --------------------------------------------------------------------
+def test_misusing_a_simulation_raises_runtime_error():
+    sim = _one_shot({})
+    with pytest.raises(RuntimeError, match="start"):
+        sim.step()
+    with pytest.raises(RuntimeError, match="start"):
+        sim.finish()
+    assert not sim.started
+    sim.run(5)
+    assert sim.started
+    with pytest.raises(RuntimeError, match="already run"):
+        sim.run(5)
+    with pytest.raises(RuntimeError, match="before it runs"):
+        apply_faults(sim, {"fail_rate": 0.1})
+
+
+def test_layer_trace_without_a_trace_raises_runtime_error():
+    layers = [{"primitive": "synchronization"}, {"primitive": "leader_election"}]
+    sim = Simulation(
+        nx.path_graph(4), Interleaved, params=Params(tp_max=20), options={"layers": layers}
+    )
+    sim.run(10)
+    with pytest.raises(RuntimeError, match="trace"):
+        sim.primitive.layer_trace(0)
