@@ -8,6 +8,8 @@ and that using an object in the wrong state raises ``RuntimeError``.
 
 from __future__ import annotations
 
+import gc
+
 import networkx as nx
 import pytest
 from test_engine_traces import OneShot
@@ -15,7 +17,7 @@ from test_engine_traces import OneShot
 from wospp_des import Params, Simulation
 from wospp_des.engine.faults import apply_faults
 from wospp_des.engine.kernel import Phase
-from wospp_des.primitives import Interleaved
+from wospp_des.primitives import Interleaved, SizeEstimation
 
 
 def _one_shot(start: dict, **kw) -> Simulation:
@@ -82,6 +84,60 @@ def test_call_at_rejects_the_past_and_the_stop_phase():
         sim.call_at(1, lambda: None, Phase.STOP)
     with pytest.raises(ValueError):
         sim.call_at(1, lambda: None, 17)
+
+
+# -- the garbage collector ------------------------------------------------------------------
+def _small_run() -> Simulation:
+    sim = Simulation(
+        nx.convert_node_labels_to_integers(nx.grid_2d_graph(6, 6)),
+        SizeEstimation,
+        params=Params(t_ref=3, tp_max=30),
+        seed=1,
+    )
+    sim.run(120)
+    return sim
+
+
+def test_a_run_freezes_only_for_its_duration_when_nothing_was_frozen():
+    assert gc.get_freeze_count() == 0
+    during: list[int] = []
+    sim = Simulation(
+        nx.convert_node_labels_to_integers(nx.grid_2d_graph(4, 4)),
+        SizeEstimation,
+        params=Params(t_ref=3, tp_max=30),
+        seed=1,
+    )
+    sim.call_at(10, lambda: during.append(gc.get_freeze_count()), Phase.SAMPLE)
+    sim.run(20)
+    assert during and during[0] > 0  # the speed-up applies
+    assert gc.get_freeze_count() == 0
+
+
+def test_a_run_leaves_the_garbage_collector_as_it_found_it():
+    old = gc.get_threshold()
+    keep = [[i] for i in range(100)]  # objects of the caller's, frozen below
+    gc.set_threshold(1234, 11, 12)
+    gc.freeze()
+    try:
+        # A frozen object that dies by reference counting leaves the permanent
+        # generation (the first run replaces a couple of cached objects), so the count
+        # to keep is taken after one run; a run that unfroze would leave 0.
+        _small_run()
+        frozen = gc.get_freeze_count()
+        assert frozen > 0
+        _small_run()
+        assert gc.get_threshold() == (1234, 11, 12)
+        assert gc.isenabled()
+        assert gc.get_freeze_count() == frozen  # the caller's objects stay frozen
+        gc.disable()
+        _small_run()
+        assert not gc.isenabled()
+        assert gc.get_freeze_count() == frozen
+    finally:
+        gc.enable()
+        gc.unfreeze()
+        gc.set_threshold(*old)
+    assert len(keep) == 100
 
 
 # -- misuse of state --------------------------------------------------------------------

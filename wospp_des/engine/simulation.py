@@ -74,17 +74,26 @@ def _quiet_gc() -> Iterator[None]:
     burst triggers a collection that traverses all live agents. Freezing the objects
     that exist at the start and raising the generation-0 threshold doubled throughput
     at N = 100,000 (35k -> 71k relays per CPU second) and gained a third at N = 10,000.
-    The previous thresholds are restored afterwards; collection is never switched off,
-    so cycles a user's code block creates are still collected.
+    Collection is never switched off, so cycles a user's code block creates are still
+    collected.
+
+    ``gc.freeze`` and the thresholds are process-wide, so the run leaves them as it
+    found them: the thresholds are restored, and the objects are frozen only if none
+    were frozen before (``gc.get_freeze_count() == 0``) and unfrozen again at the end.
+    A caller that froze objects of its own (or a run nested in another run) keeps them
+    frozen; the run then relies on the raised threshold alone.
     """
     old = gc.get_threshold()
-    gc.freeze()
+    freeze = gc.get_freeze_count() == 0
+    if freeze:
+        gc.freeze()
     gc.set_threshold(100_000, 50, 100)
     try:
         yield
     finally:
         gc.set_threshold(*old)
-        gc.unfreeze()
+        if freeze:
+            gc.unfreeze()
 
 
 @dataclass
