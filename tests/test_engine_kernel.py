@@ -11,12 +11,14 @@ from __future__ import annotations
 import gc
 
 import networkx as nx
+import pandas as pd
 import pytest
 from test_engine_traces import OneShot
 
 from wospp_des import Params, Simulation
 from wospp_des.engine.faults import apply_faults
 from wospp_des.engine.kernel import Phase
+from wospp_des.engine.trace import EVENT_KINDS, EventKind
 from wospp_des.primitives import Interleaved, SizeEstimation
 
 
@@ -138,6 +140,23 @@ def test_a_run_leaves_the_garbage_collector_as_it_found_it():
         gc.unfreeze()
         gc.set_threshold(*old)
     assert len(keep) == 100
+
+
+# -- keyed streams and event kinds ----------------------------------------------------------
+def test_event_kinds_are_strings_and_traces_store_plain_values(tmp_path):
+    assert tuple(k.value for k in EventKind) == EVENT_KINDS
+    assert EventKind.RELAY == "relay" and f"{EventKind.BUSY}" == "busy"
+    g = nx.convert_node_labels_to_integers(nx.grid_2d_graph(5, 5))
+    sim = Simulation(g, SizeEstimation, params=Params(t_ref=3, tp_max=30), seed=2, trace=True)
+    apply_faults(sim, {"fail_at": {"time": 40, "count": 3}, "join_at": {"time": 60, "count": 3}})
+    trace = sim.run(90).trace
+    assert trace["event"].notna().all()  # every kind recorded is a member
+    assert {"fail", "join", "relay", "hear", "busy"} <= set(trace["event"])
+    assert list(trace["event"].cat.categories) == list(EVENT_KINDS)
+    trace.to_parquet(tmp_path / "t.parquet")
+    back = pd.read_parquet(tmp_path / "t.parquet")
+    assert back["event"].astype(str).tolist() == trace["event"].astype(str).tolist()
+    assert all(type(v) is str for v in back["event"].cat.categories)
 
 
 # -- misuse of state --------------------------------------------------------------------

@@ -9,14 +9,14 @@ Schema (:data:`TRACE_COLUMNS`), one row per event:
 ==================  ==========================================================
 ``time``            simulation time (steps)
 ``agent``           the agent the event happened to (graph node id)
-``event``           one of :data:`EVENT_KINDS`
+``event``           one of :class:`EventKind` (a categorical of its values)
 ``sender``          the agent whose ping this is (ping events; for ``relay`` the
                     first ping heard), else missing
 ``wave_initiator``  the agent that started the wave the event belongs to
 ``wave_start``      the time that wave was started
 ==================  ==========================================================
 
-Event kinds:
+Event kinds (:class:`EventKind`; members are the strings below):
 
 ``initiate``   the agent's timer fired and it became active (Initiate block ran)
 ``hear``       an inactive agent heard a ping (one row per ping heard at once)
@@ -39,6 +39,7 @@ are ordered by sender index).
 from __future__ import annotations
 
 from collections.abc import Sequence
+from enum import StrEnum
 from typing import Any
 
 import numpy as np
@@ -47,25 +48,36 @@ import pandas as pd
 __all__ = [
     "EVENT_KINDS",
     "TRACE_COLUMNS",
+    "EventKind",
     "Recorder",
     "agent_timeline",
     "wave_table",
 ]
 
-EVENT_KINDS = (
-    "initiate",
-    "hear",
-    "relay",
-    "broadcast",
-    "inactive",
-    "lost",
-    "busy",
-    "deferred",
-    "skipped",
-    "silent",
-    "fail",
-    "join",
-)
+
+class EventKind(StrEnum):
+    """The kinds of trace events (the module docstring says what each means).
+
+    Members are strings: ``EventKind.RELAY == "relay"``, and a trace's ``event``
+    column holds the plain values, in this order as its categories.
+    """
+
+    INITIATE = "initiate"
+    HEAR = "hear"
+    RELAY = "relay"
+    BROADCAST = "broadcast"
+    INACTIVE = "inactive"
+    LOST = "lost"
+    BUSY = "busy"
+    DEFERRED = "deferred"
+    SKIPPED = "skipped"
+    SILENT = "silent"
+    FAIL = "fail"
+    JOIN = "join"
+
+
+#: The values of :class:`EventKind`, in order (the categories of the ``event`` column).
+EVENT_KINDS: tuple[str, ...] = tuple(kind.value for kind in EventKind)
 TRACE_COLUMNS = ("time", "agent", "event", "sender", "wave_initiator", "wave_start")
 
 
@@ -85,7 +97,11 @@ class Recorder:
     def event(
         self, time: float, agent: int, kind: str, wave: tuple | None, sender: int = -1
     ) -> int:
-        """Record an agent event; returns the row index (so it can be withdrawn)."""
+        """Record an agent event; returns the row index (so it can be withdrawn).
+
+        ``kind`` is an :class:`EventKind` or its value (the engine passes the values
+        as literals, which keeps the traced hot path free of enum look-ups).
+        """
         w0, w1 = wave if wave is not None else (-1, np.nan)
         self.rows.append((time, agent, kind, sender, w0, w1))
         return len(self.rows) - 1
