@@ -8,14 +8,17 @@ and that using an object in the wrong state raises ``RuntimeError``.
 
 from __future__ import annotations
 
+import dataclasses
 import gc
 
 import networkx as nx
+import numpy as np
 import pandas as pd
 import pytest
 from test_engine_traces import OneShot
 
 from wospp_des import Params, Simulation
+from wospp_des.engine import rng as keyed
 from wospp_des.engine.faults import apply_faults
 from wospp_des.engine.kernel import Phase
 from wospp_des.engine.trace import EVENT_KINDS, EventKind
@@ -143,6 +146,17 @@ def test_a_run_leaves_the_garbage_collector_as_it_found_it():
 
 
 # -- keyed streams and event kinds ----------------------------------------------------------
+def test_keys_hold_one_slot_per_purpose_with_the_spawned_seed_keys():
+    ss = np.random.SeedSequence(42, spawn_key=(3,))
+    keys = keyed.Keys(ss)
+    assert [f.name for f in dataclasses.fields(keyed.Keys)] == ["seed", *keyed.PURPOSES]
+    assert not hasattr(keys, "__dict__")
+    for i, purpose in enumerate(keyed.PURPOSES):
+        child = np.random.SeedSequence(42, spawn_key=(3, 1000 + i))
+        assert getattr(keys, purpose) == int(child.generate_state(1, dtype=np.uint64)[0])
+    assert keyed.Keys(7).timer == keyed.Keys(np.random.SeedSequence(7)).timer
+
+
 def test_event_kinds_are_strings_and_traces_store_plain_values(tmp_path):
     assert tuple(k.value for k in EventKind) == EVENT_KINDS
     assert EventKind.RELAY == "relay" and f"{EventKind.BUSY}" == "busy"

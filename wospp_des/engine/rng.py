@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 import zlib
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -104,13 +105,23 @@ def time_key(t: float) -> int:
     return int(np.float64(t).view(np.uint64)) | (1 << 63)
 
 
+@dataclass(slots=True, eq=False, init=False)
 class Keys:
     """The per-purpose 64-bit keys of one run, derived from its seed.
+
+    One attribute per entry of :data:`PURPOSES` (``timer``, ``loss``, ...): the key of
+    that purpose, from the seed's :class:`~numpy.random.SeedSequence` spawned with
+    ``1000 + i`` for the ``i``-th purpose.
 
     Parameters
     ----------
     seed
         Any non-negative integer or a :class:`numpy.random.SeedSequence`.
+
+    Attributes
+    ----------
+    seed
+        The seed as a :class:`~numpy.random.SeedSequence`.
 
     Examples
     --------
@@ -119,14 +130,23 @@ class Keys:
     True
     """
 
-    __slots__ = ("seed", *PURPOSES)
+    seed: np.random.SeedSequence
+    timer: int
+    loss: int
+    delay: int
+    noise: int
+    primitive: int
+    fault: int
 
     def __init__(self, seed: int | np.random.SeedSequence) -> None:
         ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
         self.seed = ss
-        for i, purpose in enumerate(PURPOSES):
-            child = np.random.SeedSequence(ss.entropy, spawn_key=(*ss.spawn_key, 1000 + i))
-            setattr(self, purpose, int(child.generate_state(1, dtype=np.uint64)[0]))
+        self.timer = _purpose_key(ss, "timer")
+        self.loss = _purpose_key(ss, "loss")
+        self.delay = _purpose_key(ss, "delay")
+        self.noise = _purpose_key(ss, "noise")
+        self.primitive = _purpose_key(ss, "primitive")
+        self.fault = _purpose_key(ss, "fault")
 
     def generator(self, purpose: str) -> np.random.Generator:
         """A numpy Generator for bulk draws made once, up front (e.g. building a topology)."""
@@ -135,6 +155,13 @@ class Keys:
         return np.random.default_rng(
             np.random.SeedSequence(ss.entropy, spawn_key=(*ss.spawn_key, idx))
         )
+
+
+def _purpose_key(ss: np.random.SeedSequence, purpose: str) -> int:
+    """The 64-bit key of ``purpose`` (an entry of :data:`PURPOSES`) under seed ``ss``."""
+    i = PURPOSES.index(purpose)
+    child = np.random.SeedSequence(ss.entropy, spawn_key=(*ss.spawn_key, 1000 + i))
+    return int(child.generate_state(1, dtype=np.uint64)[0])
 
 
 def topology_rng(seed: int | np.random.SeedSequence) -> np.random.Generator:
