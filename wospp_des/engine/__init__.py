@@ -13,6 +13,7 @@ never a name (names are resolved by :mod:`wospp_des.primitives`).
 """
 
 from wospp_des.engine.channel import ChannelSpec, DelayDistribution, Ping
+from wospp_des.engine.kernel import Phase
 from wospp_des.engine.params import Params
 from wospp_des.engine.primitive import Primitive
 from wospp_des.engine.simulation import Result, Simulation, parse_horizon
@@ -21,6 +22,7 @@ __all__ = [
     "ChannelSpec",
     "DelayDistribution",
     "Params",
+    "Phase",
     "Ping",
     "Primitive",
     "Result",

@@ -250,6 +250,9 @@ class Channel:
         self.directed = graph.is_directed()
         adj = graph.succ if self.directed else graph.adj
         self.out: list[list[int]] = [[index[u] for u in adj[v]] for v in nodes]
+        # The class's value, copied to the instance: transmit reads it once per
+        # broadcast, and an instance attribute is the faster look-up.
+        self.static_targets = self.static_targets
         self._out_arr = (
             [np.array(o, dtype=np.uint64) for o in self.out] if self.static_targets else None
         )
