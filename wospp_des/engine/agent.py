@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any
 
 from wospp_des.engine import rng as keyed
 from wospp_des.engine.channel import BLANK_PING
-from wospp_des.engine.kernel import WakeUp
+from wospp_des.engine.kernel import PhaseEvent
 from wospp_des.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -102,7 +102,7 @@ class Agent:
         self.alive = True
         self.payload: Any = None
         self.mem: Any = None
-        self._wake = WakeUp(self.env)
+        self._wake = PhaseEvent(self.env)
         self.env.process(self._loop())
 
     # -- the loop ----------------------------------------------------------------
@@ -114,7 +114,7 @@ class Agent:
         direction = prim.needs_direction
         while True:
             cause = yield self._wake
-            self._wake = WakeUp(env)
+            self._wake = PhaseEvent(env)
             if cause == _RELAY:
                 raw = self._raw
                 self._raw = None

@@ -24,8 +24,8 @@ Primitives and faults schedule their own work with
 :meth:`~wospp_des.engine.simulation.Simulation.call_at` and a :class:`Phase`; the raw
 priorities (``PRIO_*``) and :func:`at` are the kernel's own.
 
-An idle agent costs nothing: it sits in its process waiting on one :class:`WakeUp`
-event, which the kernel's phases trigger when it hears or its timer fires.
+An idle agent costs nothing: it sits in its process waiting on one pending
+:class:`PhaseEvent`, which the kernel's phases fire when it hears or its timer expires.
 """
 
 from __future__ import annotations
@@ -46,7 +46,6 @@ __all__ = [
     "Kernel",
     "Phase",
     "PhaseEvent",
-    "WakeUp",
 ]
 
 
@@ -77,18 +76,22 @@ PRIO_STOP = Phase.STOP.value
 
 
 class PhaseEvent(simpy.Event):
-    """An event triggered when created and processed ``delay`` from now in one phase.
+    """The kernel's events: phase events, triggered when created, and agent wake-ups.
 
-    The equivalent of :class:`simpy.Timeout` with an explicit priority (a timeout is
-    always processed at normal priority): like it, the event sets its own state as
-    triggered in its constructor and schedules itself.
+    ``PhaseEvent(env, delay, priority, callback)`` is the equivalent of
+    :class:`simpy.Timeout` with an explicit priority (a timeout is always processed
+    at normal priority): like it, the event sets its own state as triggered in its
+    constructor and schedules itself ``delay`` from now. ``PhaseEvent(env)`` is
+    pending, like a plain :class:`simpy.Event`: an agent's process waits on it and
+    :meth:`fire` triggers it. One class for both keeps SimPy's event loop, which
+    reads every processed event's state, on one event type.
 
     Parameters
     ----------
     env
         The SimPy environment.
     delay
-        Time from now until the event is processed (>= 0).
+        Time from now until the event is processed (>= 0); ``None``: a pending event.
     priority
         SimPy priority (a :class:`Phase` value).
     callback
@@ -98,30 +101,25 @@ class PhaseEvent(simpy.Event):
     def __init__(
         self,
         env: simpy.Environment,
-        delay: float,
-        priority: int,
+        delay: float | None = None,
+        priority: int = NORMAL,
         callback: Callable[[simpy.Event], None] | None = None,
     ) -> None:
         # Inlined from simpy.Event.__init__, as simpy.Timeout does, for speed.
         self.env = env
+        if delay is None:
+            self.callbacks = []
+            return
         self.callbacks = [callback] if callback is not None else []
+        self._ok = True  # the same attribute order as fire(), one dict layout
         self._value = None
-        self._ok = True
         env.schedule(self, priority, delay)
 
-
-class WakeUp(simpy.Event):
-    """The event an agent's process waits on; the kernel's phases trigger it.
-
-    Created pending (plain :class:`simpy.Event` construction); :meth:`fire` triggers
-    it with the cause of the wake-up.
-    """
-
     def fire(self, cause: int) -> None:
-        """Trigger the event now with value ``cause`` (in the deliver phase's priority).
+        """Trigger a pending event now with value ``cause`` (the deliver phase's priority).
 
-        ``succeed(cause)`` without the check that the event is still pending: the agent
-        fires its own wake-up at most once, since it is active from then until the
+        ``succeed(cause)`` without the check that the event is still pending: an agent
+        fires its own wake-up at most once, since it is active from then until its
         process resumes and waits on a fresh one.
         """
         self._ok = True
