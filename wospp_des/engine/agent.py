@@ -15,8 +15,8 @@ triggers when the agent hears or its timer fires, and then runs the code block. 
 kernel's phase order (see :mod:`wospp_des.engine.kernel`) makes "refractory ends, then pings
 are heard, then timers fire" hold at every instant.
 
-Where an agent adopts a wave (a relay in :meth:`Agent._hear`, an initiation in
-:meth:`Agent._expire`) it also enters itself in the wave's member set, which the pings
+Where an agent adopts a wave (a relay in :meth:`Agent.hear`, an initiation in
+:meth:`Agent.expire`) it also enters itself in the wave's member set, which the pings
 of the wave carry; the kernel's :class:`~wospp_des.engine.kernel.WaveLedger` counts
 re-entries: activations for a wave the agent had already taken part in (a wave that
 came back after the refractory period, ``docs/waves.md``).
@@ -27,10 +27,9 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING, Any
 
-import simpy
-
 from wospp_des.engine import rng as keyed
 from wospp_des.engine.channel import BLANK_PING
+from wospp_des.engine.kernel import PhaseEvent
 from wospp_des.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -54,6 +53,10 @@ class Agent:
     :meth:`random_timer`, :meth:`deactivate_timer`), keyed random draws
     (:meth:`uniform`, :meth:`randint`), :meth:`go_silent`, :attr:`pos` and
     :meth:`move` (mobile channels), and :attr:`payload` for multi-bit variants.
+
+    The kernel drives the loop through :meth:`hear`, :meth:`expire` and
+    :meth:`broadcast_due`, and a simulation switches timing with :meth:`set_timing`;
+    code blocks do not call these.
     """
 
     __slots__ = (
@@ -109,7 +112,7 @@ class Agent:
         self.alive = True
         self.payload: Any = None
         self.mem: Any = None
-        self._wake = simpy.Event(self.env)
+        self._wake = PhaseEvent(self.env)
         self.env.process(self._loop())
 
     # -- the loop ----------------------------------------------------------------
@@ -121,11 +124,11 @@ class Agent:
         direction = prim.needs_direction
         while True:
             cause = yield self._wake
-            self._wake = simpy.Event(env)
+            self._wake = PhaseEvent(env)
             if cause == _RELAY:
                 raw = self._raw
                 self._raw = None
-                if direction or channel._payloads:
+                if direction or channel.carries_payloads:
                     prim.relay(self, channel.pings(self.index, raw, env.now, direction))
                 else:
                     prim.relay(self, [BLANK_PING] * len(raw))
@@ -140,12 +143,23 @@ class Agent:
         self._active = True
         self._busy[self.index] = now + self._t_act + self._t_ref
 
-    # -- called by the kernel --------------------------------------------------------
-    def _hear(self, raw: list[tuple], now: float, ordered: bool) -> None:
+    # -- called by the kernel and the simulation -------------------------------------
+    def set_timing(self, t_activate: float, t_ref: float) -> None:
+        """Use ``t_activate`` and ``t_ref`` for activations from now on.
+
+        Called by :meth:`~wospp_des.engine.simulation.Simulation.set_params`; an
+        activation already under way keeps its broadcast time and refractory end.
+        """
+        self._t_act = t_activate
+        self._t_ref = t_ref
+
+    def hear(self, raw: list[tuple], now: float, ordered: bool) -> None:
         """Pings arrive now. Inactive: hear them all and relay. Busy: hear nothing.
 
-        ``ordered`` tells whether ``raw`` is already in sender order (the kernel
-        guarantees it when every ping of the instant was sent at one time).
+        Called by the kernel's deliver phase once per receiver and instant. ``raw``
+        holds the kernel's ping tuples ``(sender, wave, x, y, payload)``; ``ordered``
+        tells whether it is already in sender order (the kernel guarantees it when
+        every ping of the instant was sent at one time).
         """
         rec = self._rec
         i = self.index
@@ -172,10 +186,13 @@ class Agent:
                 rec.ping_event(now, i, "hear", p[0], p[1])
             rec.event(now, i, "relay", self._wave, raw[0][0])
         self._raw = raw
-        self._kernel.wake(self._wake, _RELAY)
+        self._wake.fire(_RELAY)
 
-    def _expire(self, gen: int) -> None:
-        """The timer of generation ``gen`` expires now (stale generations are ignored)."""
+    def expire(self, gen: int) -> None:
+        """The timer of generation ``gen`` expires now (stale generations are ignored).
+
+        Called by the kernel's timer phase for every timer registered for now.
+        """
         if gen != self._gen or not self.alive:
             return
         now = self.env.now
@@ -188,7 +205,7 @@ class Agent:
             self._members = {self.index}
             if rec is not None:
                 rec.event(now, self.index, "initiate", self._wave)
-            self._kernel.wake(self._wake, _INITIATE)
+            self._wake.fire(_INITIATE)
             return
         rule = self.sim.params.expiry
         if rule == "defer":
@@ -202,7 +219,7 @@ class Agent:
         if rule == "skip":
             if rec is not None:
                 rec.event(now, self.index, "skipped", self._wave)
-            self._kernel.wake(self._wake, _INITIATE)
+            self._wake.fire(_INITIATE)
             return
         # literal: initiate anyway. Active already: both blocks run, one broadcast.
         self._kernel.n_initiations += 1
@@ -214,10 +231,15 @@ class Agent:
             self._members = {self.index}
         if rec is not None:
             rec.event(now, self.index, "initiate", (self.index, now))
-        self._kernel.wake(self._wake, _INITIATE)
+        self._wake.fire(_INITIATE)
 
-    def _broadcast(self, now: float) -> None:
-        """Send the ping of this activation and become refractory."""
+    def broadcast_due(self, now: float) -> None:
+        """The broadcast scheduled for ``now`` is due: send the ping, become refractory.
+
+        Called by the kernel's deliver phase for every broadcast queued for now; a
+        broadcast withdrawn since (:meth:`go_silent`, a failure) or superseded sends
+        nothing.
+        """
         if self._bpending != now:  # withdrawn (go_silent, a fault) or superseded
             return
         self._active = False

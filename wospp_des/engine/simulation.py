@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import gc
 import time as _time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
 
@@ -21,7 +21,7 @@ import simpy
 from wospp_des.engine import rng as keyed
 from wospp_des.engine.agent import Agent
 from wospp_des.engine.channel import Channel, ChannelSpec
-from wospp_des.engine.kernel import Kernel
+from wospp_des.engine.kernel import Kernel, Phase
 from wospp_des.engine.params import Params
 from wospp_des.engine.primitive import Primitive
 from wospp_des.engine.result import Result, parse_horizon
@@ -80,17 +80,26 @@ def _quiet_gc() -> Iterator[None]:
     burst triggers a collection that traverses all live agents. Freezing the objects
     that exist at the start and raising the generation-0 threshold doubled throughput
     at N = 100,000 (35k -> 71k relays per CPU second) and gained a third at N = 10,000.
-    The previous thresholds are restored afterwards; collection is never switched off,
-    so cycles a user's code block creates are still collected.
+    Collection is never switched off, so cycles a user's code block creates are still
+    collected.
+
+    ``gc.freeze`` and the thresholds are process-wide, so the run leaves them as it
+    found them: the thresholds are restored, and the objects are frozen only if none
+    were frozen before (``gc.get_freeze_count() == 0``) and unfrozen again at the end.
+    A caller that froze objects of its own (or a run nested in another run) keeps them
+    frozen; the run then relies on the raised threshold alone.
     """
     old = gc.get_threshold()
-    gc.freeze()
+    freeze = gc.get_freeze_count() == 0
+    if freeze:
+        gc.freeze()
     gc.set_threshold(100_000, 50, 100)
     try:
         yield
     finally:
         gc.set_threshold(*old)
-        gc.unfreeze()
+        if freeze:
+            gc.unfreeze()
 
 
 class Simulation:
@@ -184,6 +193,7 @@ class Simulation:
         self._rows: list[tuple[float, str, float]] = []
         self._pos_rows: list[tuple] = []
         self._ran = False
+        self._stop: simpy.Event | None = None
 
     def _make_channel(self, proto: Primitive) -> Channel:
         args = (
@@ -214,8 +224,24 @@ class Simulation:
         """
         self.params = params
         for agent in self.agents:
-            agent._t_ref = params.t_ref
-            agent._t_act = params.t_activate
+            agent.set_timing(params.t_activate, params.t_ref)
+
+    def call_at(self, time: float, fn: Callable[[], Any], phase: Phase) -> None:
+        """Call ``fn()`` at simulation time ``time`` (now or later), in ``phase``.
+
+        The way primitives and faults schedule work of their own: a
+        :class:`~wospp_des.engine.kernel.Phase` says where at that instant ``fn`` runs
+        (``BEFORE`` everything else, with the ``DELIVER`` phase, after the
+        broadcasts with the ``TIMER`` phase, or with the metric ``SAMPLE``); calls
+        for one time and phase run in the order they were scheduled.
+
+        Raises
+        ------
+        ValueError
+            If ``time`` is in the past, or ``phase`` is not a ``Phase`` other than
+            ``STOP`` (the horizon's own).
+        """
+        self.kernel.call_at(time, fn, phase)
 
     def _sample(self, now: float) -> None:
         for name, value in self.primitive.sample(self).items():
@@ -233,14 +259,30 @@ class Simulation:
         """Simulate up to and including time ``until`` (steps, or e.g. ``"20 tp_max"``).
 
         A simulation runs once; build a new one to run again.
+
+        Raises
+        ------
+        RuntimeError
+            If the simulation was started before.
         """
         self.start(until)
         with _quiet_gc():
             self.env.run(until=self._stop)
         return self.finish()
 
+    @property
+    def started(self) -> bool:
+        """``True`` once :meth:`run` or :meth:`start` was called (a run cannot be redone)."""
+        return self._ran
+
     def start(self, until: float | str) -> None:
-        """Prepare a run to ``until`` without running it (for driving with :meth:`step`)."""
+        """Prepare a run to ``until`` without running it (for driving with :meth:`step`).
+
+        Raises
+        ------
+        RuntimeError
+            If the simulation was started before.
+        """
         if self._ran:
             raise RuntimeError("this Simulation has already run; build a new one")
         self._ran = True
@@ -253,14 +295,30 @@ class Simulation:
         """Process one SimPy event; ``False`` once the horizon is reached.
 
         Lets a caller advance several simulations in lockstep (they share no state).
+
+        Raises
+        ------
+        RuntimeError
+            If the run was not prepared with :meth:`start`.
         """
-        if self._stop.processed:
+        stop = self._stop
+        if stop is None:
+            raise RuntimeError("step() needs a started run: call start(until) first")
+        if stop.processed:
             return False
         self.env.step()
         return True
 
     def finish(self) -> Result:
-        """Collect the :class:`Result` of a run driven to its horizon."""
+        """Collect the :class:`Result` of a run driven to its horizon.
+
+        Raises
+        ------
+        RuntimeError
+            If the run was not started (:meth:`run` or :meth:`start`).
+        """
+        if self._stop is None:
+            raise RuntimeError("finish() needs a started run: call start(until) first")
         wall = _time.perf_counter() - self._t0
         metrics = pd.DataFrame(self._rows, columns=["time", "metric", "value"])
         summary: dict[str, Any] = dict(self.primitive.summarize(self, metrics))
