@@ -12,7 +12,7 @@ import pytest
 
 pytest.importorskip("matplotlib")
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
+REPO_ROOT = Path(__file__).resolve().parents[2]
 
 
 def load_script():

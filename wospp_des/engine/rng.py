@@ -158,6 +158,7 @@ class Keys:
     noise: int
     primitive: int
     fault: int
+    burst: int
 
     def __init__(self, seed: int | np.random.SeedSequence) -> None:
         ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
@@ -168,6 +169,7 @@ class Keys:
         self.noise = _purpose_key(ss, "noise")
         self.primitive = _purpose_key(ss, "primitive")
         self.fault = _purpose_key(ss, "fault")
+        self.burst = _purpose_key(ss, "burst")
 
     def generator(self, purpose: str) -> np.random.Generator:
         """A numpy Generator for bulk draws made once, up front (e.g. building a topology)."""
