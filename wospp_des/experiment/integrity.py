@@ -1,0 +1,363 @@
+"""Integrity of a results directory: checking its parts, setting bad ones aside, rebuilding.
+
+Every part is read back (:func:`scan_table`); an unreadable one, or one holding rows of
+another run, is moved to ``DIR/corrupt/`` (:func:`move_aside`; never deleted, and its
+run is redone). A lost schema part or manifest is rebuilt from the parts. A resumed
+sweep does this when it opens the directory
+(:meth:`wospp_des.experiment.store.ResultStore.open`); :func:`check_results` and
+:func:`repair_results` do it for ``wospp check``. The manifest is read here
+(:func:`read_manifest`), since a check starts from it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import tomllib
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from wospp_des.errors import ConfigError
+from wospp_des.experiment.lock import LOCK_FILE, lock_holder, lock_results
+from wospp_des.experiment.parts import (
+    BOOKKEEPING_TYPES,
+    METRICS_TYPES,
+    SCHEMA_PART,
+    TABLES,
+    TMP_PREFIX,
+    TRACES_TYPES,
+    PartTable,
+    part_name,
+    write_text,
+)
+
+__all__ = [
+    "CONFIG_COPY",
+    "CORRUPT",
+    "MANIFEST",
+    "Problem",
+    "TableScan",
+    "check_results",
+    "move_aside",
+    "print_warning",
+    "read_manifest",
+    "repair_results",
+    "scan_table",
+]
+
+#: File name of the manifest in a results directory.
+MANIFEST = "manifest.json"
+#: File name of the copy of the config in a results directory.
+CONFIG_COPY = "experiment.toml"
+#: Folder of a results directory that bad parts are moved to.
+CORRUPT = "corrupt"
+
+
+def read_manifest(root: str | Path) -> dict[str, Any] | None:
+    """``root/manifest.json`` as a dict, or None if absent.
+
+    Raises
+    ------
+    ConfigError
+        The manifest exists but is not a JSON object.
+    """
+    path = Path(root) / MANIFEST
+    if not path.is_file():
+        return None
+    try:
+        manifest = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"cannot read manifest: {exc}", source=str(path)) from None
+    if not isinstance(manifest, dict):
+        raise ConfigError("manifest must be a JSON object", source=str(path))
+    return manifest
+
+
+@dataclass
+class TableScan:
+    """The parts of one table folder, each checked.
+
+    Attributes
+    ----------
+    good
+        Readable part name (run id) -> its schema.
+    bad
+        Unreadable parts and why (path, reason).
+    rows
+        For ``runs``: run id -> ``(status, config_hash)`` of its readable part.
+    schema_ok
+        False when the schema part exists but cannot be read.
+    """
+
+    good: dict[str, pa.Schema] = field(default_factory=dict)
+    bad: list[tuple[Path, str]] = field(default_factory=list)
+    rows: dict[str, tuple[Any, Any]] = field(default_factory=dict)
+    schema_ok: bool = True
+
+
+def _check_part(table: str, path: Path, scan: TableScan) -> None:
+    """Read one part (``runs`` and ``metrics`` fully, ``traces`` its footer) into ``scan``."""
+    name = part_name(path)
+    if path.is_symlink() or not path.is_file():
+        scan.bad.append((path, "not a regular file"))
+        return
+    try:
+        if table == "traces":
+            schema = pq.ParquetFile(path).schema_arrow
+        else:
+            data = pq.read_table(path)
+            schema = data.schema
+            ids = set(data.column("run_id").to_pylist()) if "run_id" in data.column_names else None
+            if table == "runs":
+                if data.num_rows != 1 or ids != {name}:
+                    scan.bad.append((path, f"does not hold exactly the row of run {name}"))
+                    return
+                row = data.select(
+                    [c for c in ("status", "config_hash") if c in data.column_names]
+                ).to_pylist()[0]
+                scan.rows[name] = (row.get("status"), row.get("config_hash"))
+            elif ids is None or (data.num_rows and ids != {name}):
+                scan.bad.append((path, f"holds rows of another run than {name}"))
+                return
+    except Exception as exc:  # pyarrow raises several unrelated types
+        scan.bad.append((path, f"unreadable ({type(exc).__name__}: {' '.join(str(exc).split())})"))
+        return
+    scan.good[name] = schema
+
+
+def scan_table(folder: Path, table: str) -> TableScan:
+    """Check every part of one table folder (see :class:`TableScan`)."""
+    scan = TableScan()
+    if not folder.is_dir():
+        return scan
+    schema_path = folder / SCHEMA_PART
+    if schema_path.exists():
+        try:
+            if schema_path.is_symlink():
+                raise OSError("a symlink")
+            pq.read_schema(schema_path)
+        except Exception as exc:
+            scan.schema_ok = False
+            scan.bad.append((schema_path, f"unreadable schema part ({type(exc).__name__})"))
+    for path in sorted(folder.glob("part-*.parquet")):
+        if path.name != SCHEMA_PART:
+            _check_part(table, path, scan)
+    return scan
+
+
+def move_aside(root: Path, path: Path) -> Path:
+    """Move ``path`` (a part or the manifest of ``root``) to ``root/corrupt/``; never delete.
+
+    Returns the new path (``corrupt/<table>/<name>``, with a numeric suffix if taken).
+    """
+    rel = path.relative_to(root)
+    dest_dir = root / CORRUPT / rel.parent
+    dest_dir.mkdir(parents=True, exist_ok=True)
+    dest = dest_dir / rel.name
+    k = 1
+    while dest.exists() or dest.is_symlink():
+        dest = dest_dir / f"{rel.name}.{k}"
+        k += 1
+    os.rename(path, dest)
+    return dest
+
+
+def print_warning(message: str) -> None:
+    """Say ``message`` on standard error (the default ``warn`` of a repair or a sweep)."""
+    print(f"wospp: warning: {message}", file=sys.stderr)
+
+
+@dataclass(frozen=True)
+class Problem:
+    """One thing wrong with a results directory.
+
+    Attributes
+    ----------
+    path
+        The file or folder concerned.
+    message
+        What is wrong.
+    fix
+        What :func:`repair_results` does about it: ``"move"`` (to ``corrupt/``, the run
+        is then redone by a rerun), ``"remove"`` (a stale temporary file),
+        ``"schema"`` (rebuild the schema part), ``"manifest"`` (rebuild the manifest),
+        or None (it cannot: the message says what to do).
+    """
+
+    path: Path
+    message: str
+    fix: str | None
+
+
+_BASE_TYPES: Mapping[str, Mapping[str, pa.DataType]] = {
+    "runs": BOOKKEEPING_TYPES,
+    "metrics": METRICS_TYPES,
+    "traces": TRACES_TYPES,
+}
+
+
+def check_results(root: str | Path, *, locked: bool = False) -> list[Problem]:
+    """Everything wrong with results directory ``root``, without changing anything.
+
+    Checks the manifest, each table's schema part, that every part is readable and
+    holds only its own run, that every ``ok`` run has its metrics (and trace) part and
+    every metrics or trace part its run, that the runs belong to the manifest's config,
+    and that no entry is a symlink and no temporary file is left over.
+
+    While another process holds the directory's lock (a sweep is writing), temporary
+    files and parts without their run are expected and not reported; ``locked`` says
+    that the caller holds the lock itself.
+
+    Raises
+    ------
+    ConfigError
+        ``root`` is not a results directory (neither ``manifest.json`` nor
+        ``runs.parquet``).
+    """
+    root = Path(root)
+    if not root.is_dir() or not ((root / MANIFEST).exists() or (root / "runs.parquet").exists()):
+        raise ConfigError(
+            "not a results directory (no manifest.json, no runs.parquet)", source=str(root)
+        )
+    problems: list[Problem] = []
+    for name in [*(f"{t}.parquet" for t in TABLES), MANIFEST, CONFIG_COPY, LOCK_FILE, CORRUPT]:
+        if (root / name).is_symlink():
+            problems.append(Problem(root / name, "is a symlink", None))
+    if problems:
+        return problems
+    manifest = None
+    try:
+        manifest = read_manifest(root)
+        if manifest is None:
+            problems.append(Problem(root / MANIFEST, "missing", "manifest"))
+    except ConfigError as exc:
+        problems.append(Problem(root / MANIFEST, f"unreadable ({exc})", "move"))
+        problems.append(Problem(root / MANIFEST, "missing", "manifest"))
+    scans = {t: scan_table(root / f"{t}.parquet", t) for t in TABLES}
+    writing = not locked and lock_holder(root) is not None
+    for t, scan in scans.items():
+        folder = root / f"{t}.parquet"
+        if not folder.exists():
+            if t != "traces":
+                problems.append(Problem(folder, "missing", "schema"))
+            continue
+        for path, why in scan.bad:
+            problems.append(Problem(path, why, "move"))
+        if not (folder / SCHEMA_PART).exists():
+            problems.append(Problem(folder / SCHEMA_PART, "schema part missing", "schema"))
+        if not writing:
+            for tmp in sorted(folder.glob(f"{TMP_PREFIX}*")):
+                problems.append(Problem(tmp, "stale temporary file", "remove"))
+    runs = scans["runs"].rows
+    hashes = {h for _, h in runs.values()}
+    expected = manifest.get("config_hash") if manifest else None
+    if expected is not None:
+        for rid, (_, h) in sorted(runs.items()):
+            if h != expected:
+                problems.append(
+                    Problem(
+                        root / "runs.parquet" / f"part-{rid}.parquet",
+                        f"run of another config (config_hash {h}; the manifest has {expected})",
+                        None,
+                    )
+                )
+    elif len(hashes) > 1:
+        problems.append(
+            Problem(
+                root / "runs.parquet",
+                f"runs of several configs ({', '.join(sorted(map(str, hashes)))}); "
+                "cannot rebuild the manifest",
+                None,
+            )
+        )
+    paired = ["metrics"] + (["traces"] if (root / "traces.parquet").is_dir() else [])
+    for t in paired:
+        good = scans[t].good
+        for rid, (status, _) in sorted(runs.items()):
+            if status == "ok" and rid not in good:
+                problems.append(
+                    Problem(
+                        root / "runs.parquet" / f"part-{rid}.parquet",
+                        f"ok run without a readable {t} part",
+                        "move",
+                    )
+                )
+        if not writing:
+            for rid in sorted(set(good) - set(runs)):
+                problems.append(
+                    Problem(
+                        root / f"{t}.parquet" / f"part-{rid}.parquet",
+                        "part of an unfinished run (no runs part)",
+                        "move",
+                    )
+                )
+    return problems
+
+
+def repair_results(root: str | Path, warn: Callable[[str], None] = print_warning) -> list[Problem]:
+    """Repair what :func:`check_results` finds; return the problems left.
+
+    Holding the directory's lock, moves bad, unpaired and orphan parts to
+    ``root/corrupt/`` (never deletes them; a rerun of the sweep redoes their runs),
+    removes stale temporary files, and rebuilds the schema parts and a lost manifest
+    from the parts (a rebuilt manifest has ``name``, ``config_hash`` and ``version``; a
+    rerun of the config writes it in full).
+
+    Raises
+    ------
+    ConfigError
+        Not a results directory, or another process is writing to it.
+    """
+    root = Path(root)
+    problems = check_results(root)
+    if any(p.message == "is a symlink" for p in problems):
+        return problems
+    lock = lock_results(root)
+    try:
+        for _ in range(len(TABLES) + 1):  # moving a runs part aside orphans its other parts
+            todo = [p for p in check_results(root, locked=True) if p.fix in ("move", "remove")]
+            if not todo:
+                break
+            for p in todo:
+                if not (p.path.exists() or p.path.is_symlink()):
+                    continue
+                if p.fix == "remove":
+                    p.path.unlink()
+                    warn(f"{p.path}: {p.message}; removed")
+                else:
+                    dest = move_aside(root, p.path)
+                    warn(f"{p.path}: {p.message}; moved to {dest.relative_to(root)}")
+        for t in TABLES:
+            folder = root / f"{t}.parquet"
+            if t == "traces" and not folder.is_dir():
+                continue
+            scan = scan_table(folder, t)
+            if not scan.schema_ok:
+                move_aside(root, folder / SCHEMA_PART)
+            existed = (folder / SCHEMA_PART).exists()
+            PartTable(folder, _BASE_TYPES[t], part_schemas=scan.good.values(), clean=True)
+            if not existed:
+                warn(f"{folder / SCHEMA_PART}: rebuilt from {len(scan.good)} part(s)")
+        if read_manifest(root) is None:
+            hashes = {h for _, h in scan_table(root / "runs.parquet", "runs").rows.values()}
+            if len(hashes) == 1:
+                from wospp_des.version import __version__
+
+                name = root.name
+                try:
+                    config = tomllib.loads((root / CONFIG_COPY).read_text(encoding="utf-8"))
+                    name = str(config.get("experiment", {}).get("name") or name)
+                except (OSError, ValueError):
+                    pass
+                record = {"name": name, "config_hash": hashes.pop(), "version": __version__}
+                write_text(root / MANIFEST, json.dumps(record, indent=2) + "\n")
+                warn(f"{root / MANIFEST}: rebuilt from the runs parts")
+    finally:
+        os.close(lock)
+    return check_results(root)
