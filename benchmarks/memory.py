@@ -5,7 +5,7 @@ generation reaches only rarely, so without a collection between runs the driver'
 resident memory grows with every run. This runs a tiny config for 50, 200 and 500 runs,
 each count in a fresh process, and prints the resident set size (``VmRSS``) after the
 sweep minus before it, with the collection between runs (``after``, the runner as it
-is) and without it (``before``, ``gc.collect`` in the runner replaced by a no-op), and
+is) and without it (``before``, ``gc.collect`` of the in-process executor replaced by a no-op), and
 the ratio of the sweep's CPU time with and without, to show what the collections cost
 (CPU time, not wall time, so that other work on the machine does not blur it).
 
@@ -52,11 +52,12 @@ def rss_kb() -> int:
 
 
 def case(runs: int, collect: bool, queue: mp.Queue) -> None:
+    import wospp_des.experiment.executors as executors
     import wospp_des.experiment.runner as runner
     from wospp_des.experiment.validate import load_config
 
     if not collect:
-        runner.gc = type("NoGC", (), {"collect": staticmethod(lambda: 0)})
+        executors.gc = type("NoGC", (), {"collect": staticmethod(lambda: 0)})
     with tempfile.TemporaryDirectory() as tmp:
         config = Path(tmp) / "tiny.toml"
         config.write_text(CONFIG.format(seeds=runs), encoding="utf-8")

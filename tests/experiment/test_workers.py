@@ -162,7 +162,7 @@ def test_killing_a_pool_worker_from_outside_neither_hangs_nor_loses_runs(tmp_pat
 
 
 def test_in_process_runs_leave_no_simulation_behind(tmp_path, monkeypatch):
-    import wospp_des.experiment.runner as runner
+    import wospp_des.experiment.executors as executors
     from wospp_des.engine.simulation import Simulation
 
     def simulations() -> int:
@@ -172,7 +172,7 @@ def test_in_process_runs_leave_no_simulation_behind(tmp_path, monkeypatch):
     exp = load_config(write_small(tmp_path, seeds=10))
     gc.collect()
     # every collection is affordable: the finished runs' simulations never pile up
-    monkeypatch.setattr(runner, "GC_SHARE", 1e9)
+    monkeypatch.setattr(executors, "GC_SHARE", 1e9)
     run_experiment(
         exp,
         tmp_path / "a",
@@ -182,7 +182,7 @@ def test_in_process_runs_leave_no_simulation_behind(tmp_path, monkeypatch):
     )
     assert max(alive) <= 1, alive
     # none is collectable: they are collected at the end of the sweep at the latest
-    monkeypatch.setattr(runner, "GC_SHARE", 1e-9)
+    monkeypatch.setattr(executors, "GC_SHARE", 1e-9)
     run_experiment(exp, tmp_path / "b", workers=1, progress=False)
     assert simulations() == 0
 

@@ -1,0 +1,259 @@
+"""Where the runs of a sweep are done: in this process, a process pool, or Dask.
+
+Each executor takes the run specs still to do and yields their
+:class:`~wospp_des.experiment.one_run.RunOutput` as they finish, with a bounded number of
+runs in flight, so that the driver (:func:`wospp_des.experiment.runner.run_experiment`)
+stores each output as soon as it arrives and never holds more than a few runs' results.
+In-process runs are followed by bounded garbage collections (:class:`_Collector`); pool
+workers write their runs' metrics and trace parts themselves, and a pool whose worker
+died is replaced (see :func:`_pooled`); Dask runs on a local or a remote cluster.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import gc
+import multiprocessing
+import os
+import signal
+import threading
+import time
+from collections import deque
+from collections.abc import Iterator, Mapping, Sequence
+from concurrent.futures.process import BrokenProcessPool
+from typing import Any
+
+from wospp_des.errors import ConfigError
+from wospp_des.experiment.one_run import RunOutput, run_one, run_row
+from wospp_des.experiment.parts import frame_table, stage_part
+from wospp_des.experiment.spec import RunSpec
+
+__all__ = ["GC_SHARE", "run_dask", "run_local"]
+
+
+def _staged_run(spec: RunSpec, folders: Mapping[str, str]) -> RunOutput:
+    """Pool task: do one run, write its metrics and trace parts, return the small row.
+
+    The parts are staged under hidden names in the table folders (``folders``: table ->
+    folder) and the driver moves them into place; only the ``runs`` row and two paths
+    travel back through the pool's result pipe.
+    """
+    out = run_one(spec)
+    metrics = trace = None
+    if out.metrics is not None:
+        metrics = stage_part(folders["metrics"], spec.run_id, frame_table(out.metrics))
+    if out.trace is not None and "traces" in folders:
+        trace = stage_part(folders["traces"], spec.run_id, frame_table(out.trace))
+    return RunOutput(out.run_id, out.row, metrics, trace)
+
+
+def _exit_with_parent(parent: int) -> None:
+    """Pool initializer: end this worker once the driver is gone (killed, not shut down).
+
+    A killed driver never tells its pool to stop; without this its idle workers would
+    linger. A daemon thread checks once a second whether the worker was re-parented.
+    """
+
+    def watch() -> None:
+        while True:
+            time.sleep(1.0)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="wospp-parent-watch", daemon=True).start()
+
+
+def _new_pool(workers: int) -> cf.ProcessPoolExecutor:
+    return cf.ProcessPoolExecutor(
+        max_workers=workers,
+        mp_context=multiprocessing.get_context("spawn"),
+        initializer=_exit_with_parent,
+        initargs=(os.getpid(),),
+    )
+
+
+def _death_cause(processes: Mapping[int, Any]) -> str:
+    """How a broken pool's worker died, from the exit codes of its (joined) processes.
+
+    The pool terminates its other workers (SIGTERM) once one has died, so the first exit
+    code that is not SIGTERM's is the dead worker's.
+    """
+    codes = [p.exitcode for p in processes.values() if p.exitcode not in (None, 0)]
+    codes.sort(key=lambda c: c == -signal.SIGTERM)
+    if not codes:
+        return "worker process died"
+    code = codes[0]
+    return f"worker process died: {f'signal {-code}' if code < 0 else f'exit status {code}'}"
+
+
+def _pooled(
+    specs: Sequence[RunSpec], workers: int, folders: Mapping[str, str]
+) -> Iterator[RunOutput]:
+    """Outputs of a process pool as they finish; survives workers that die.
+
+    At most ``2 * workers`` runs are in flight. When a worker dies (killed, out of
+    memory, a crash in native code) the pool breaks and every run in flight fails with
+    :class:`~concurrent.futures.process.BrokenProcessPool`: the pool is replaced and
+    those runs are retried, each alone in the pool, so that a second death is surely
+    the run's own; a run whose worker died twice is recorded ``failed`` with the cause
+    (``worker process died: signal 9``). The other runs go on.
+
+    Workers write their metrics and trace parts themselves (:func:`_staged_run`) and
+    send back only the ``runs`` row. Large results pickled through the pool's shared
+    result pipe could hang the driver: a worker killed in the middle of sending one
+    leaves the pool's reader waiting forever for the rest of the message (and the
+    pipe's write lock taken from every other worker). A row of a few kilobytes fits in
+    the pipe's buffer and goes in one write, so a worker is all but never killed in the
+    middle of one; the pool then sees the dead worker and breaks instead of hanging.
+    (A timeout on collecting results was the alternative; it cannot tell a long run
+    from a stuck pool, and the stuck pool's reader thread would still block the exit.)
+    """
+    todo = deque(specs)
+    suspects: deque[RunSpec] = deque()
+    deaths: dict[str, int] = {}
+    window = 2 * workers
+    pool = _new_pool(workers)
+    pending: dict[cf.Future, tuple[RunSpec, float]] = {}
+    processes: dict[int, Any] = {}
+
+    def submit(spec: RunSpec) -> None:
+        pending[pool.submit(_staged_run, spec, folders)] = (spec, time.perf_counter())
+        processes.update(getattr(pool, "_processes", None) or {})
+
+    try:
+        while todo or suspects or pending:
+            if suspects:
+                if not pending:
+                    submit(suspects.popleft())
+            else:
+                while todo and len(pending) < window:
+                    submit(todo.popleft())
+            done, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
+            broken: list[tuple[RunSpec, float]] = []
+            for fut in done:
+                entry = pending.pop(fut)
+                try:
+                    output = fut.result()
+                except BrokenProcessPool:
+                    broken.append(entry)
+                    continue
+                yield output
+            if not broken:
+                continue
+            cf.wait(pending)
+            for fut, entry in list(pending.items()):
+                try:
+                    output = fut.result()
+                except BrokenProcessPool:
+                    broken.append(entry)
+                else:
+                    yield output
+            pending.clear()
+            pool.shutdown(wait=True, cancel_futures=True)
+            cause = _death_cause(processes)
+            processes.clear()
+            pool = _new_pool(workers)
+            for spec, started in broken:
+                deaths[spec.run_id] = deaths.get(spec.run_id, 0) + 1
+                if deaths[spec.run_id] < 2:
+                    suspects.append(spec)
+                    continue
+                row = run_row(spec)
+                row.update(status="failed", error=cause, wall_s=time.perf_counter() - started)
+                yield RunOutput(spec.run_id, row, None, None)
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def run_local(
+    specs: Sequence[RunSpec], workers: int, folders: Mapping[str, str]
+) -> Iterator[RunOutput]:
+    """Outputs of ``specs`` done on this machine: in this process, or a pool of ``workers``.
+
+    ``folders`` (table -> folder) is where pool workers stage their parts.
+    """
+    if workers > 1:
+        yield from _pooled(specs, workers, folders)
+        return
+    collect = _Collector()
+    try:
+        for spec in specs:
+            yield run_one(spec)
+            collect()
+    finally:
+        gc.collect()
+
+
+#: Largest share of an in-process sweep's wall time spent in full garbage collections.
+GC_SHARE = 0.1
+
+
+class _Collector:
+    """Full cyclic garbage collections between in-process runs, at a bounded cost.
+
+    A finished simulation is a web of reference cycles (agents, their SimPy processes,
+    the environment). The engine freezes the collector's objects for the duration of
+    :meth:`Simulation.run`, and a simulation built before ``run`` is frozen with them;
+    unfrozen afterwards, it lands in the oldest generation, which only a full
+    collection reaches, and those are rare: the driver grew by some 20-60 KB per run.
+    A full collection traverses every object of the process (about 0.2 s with pandas
+    and the engine loaded, ten times a tiny run), so one is made after a run only once
+    the time since the previous one is at least ``1 / GC_SHARE`` times what that one
+    took: memory stays bounded (by the runs of a few seconds), the cost below
+    ``GC_SHARE``. ``benchmarks/memory.py`` measures both.
+    """
+
+    def __init__(self) -> None:
+        self.cost = 0.0
+        self.last = time.perf_counter()
+
+    def __call__(self) -> None:
+        start = time.perf_counter()
+        if (start - self.last) * GC_SHARE >= self.cost:
+            gc.collect()
+            self.last = time.perf_counter()
+            self.cost = self.last - start
+
+
+def run_dask(specs: Sequence[RunSpec], workers: int, scheduler: str | None) -> Iterator[RunOutput]:
+    """Outputs of ``specs`` done on a Dask cluster: ``scheduler``'s, or a local one."""
+    try:
+        import distributed
+    except ImportError:
+        raise ConfigError(
+            "--executor dask needs the 'distributed' package (pip install 'wospp-des[dask]')"
+        ) from None
+    cluster = None
+    if scheduler is None:
+        cluster = distributed.LocalCluster(
+            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
+        )
+        client = distributed.Client(cluster)
+    else:
+        try:
+            client = distributed.Client(scheduler, timeout="20s")
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise ConfigError(f"--scheduler {scheduler}: cannot connect: {exc}") from None
+    try:
+        window = 2 * max(workers, sum(client.nthreads().values()) or 1)
+        todo = iter(specs)
+        queue = distributed.as_completed()
+
+        def submit(spec: RunSpec) -> None:
+            queue.add(client.submit(run_one, spec, key=f"wospp-run-{spec.run_id}", pure=False))
+
+        for spec in todo:
+            submit(spec)
+            if queue.count() >= window:
+                break
+        for fut in queue:
+            out = fut.result()
+            fut.release()
+            yield out
+            nxt = next(todo, None)
+            if nxt is not None:
+                submit(nxt)
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
