@@ -117,7 +117,14 @@ def _pooled(
     processes: dict[int, Any] = {}
 
     def submit(spec: RunSpec) -> None:
-        pending[pool.submit(_staged_run, spec, folders)] = (spec, time.perf_counter())
+        # The pool may have broken since the last wait (a worker died while the caller
+        # stored an output): the run then fails as the runs in flight do, and is retried.
+        try:
+            fut = pool.submit(_staged_run, spec, folders)
+        except BrokenProcessPool as exc:
+            fut = cf.Future()
+            fut.set_exception(exc)
+        pending[fut] = (spec, time.perf_counter())
         processes.update(getattr(pool, "_processes", None) or {})
 
     try:
