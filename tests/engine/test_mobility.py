@@ -16,6 +16,7 @@ from wospp_des.engine.channel import ChannelSpec
 from wospp_des.engine.kernel import Kernel
 from wospp_des.engine.mobility import (
     MobileChannel,
+    SpatialHash,
     centroid,
     disc_components,
     hull_area,
@@ -202,3 +203,12 @@ def test_nearest_neighbour_mean_and_mean_bearing():
     assert mean_bearing([0.0, math.pi]) is None  # cancel out: no move
     assert mean_bearing([None]) is None
     assert mean_bearing([3.0, -3.0]) == pytest.approx(math.pi)  # across the branch cut
+
+
+def test_points_exactly_one_range_apart_across_two_cell_boundaries_see_each_other():
+    # 0.3 / 0.3 lands on a cell boundary and -1e-99 / 0.3 just below the next one down:
+    # with cells of side exactly r the two points fell in cells two apart.
+    x, y = [0.0, 0.0], [0.3, -6.558291235806265e-99]
+    grid = SpatialHash(x, y, 0.3)
+    assert grid.within(0, 0.3) == [1]
+    assert grid.within(1, 0.3) == [0]

@@ -64,8 +64,10 @@ class SpatialHash:
     x, y
         The position lists (shared, not copied; the owner updates them).
     cell
-        Cell side; queries of radius up to ``cell`` look at the 3 x 3 cells around
-        the query point.
+        Queries of radius up to ``cell`` look at the 3 x 3 cells around the query
+        point. The cells' side is a hair larger (by a factor ``1 + 1e-9``): two points
+        exactly ``cell`` apart, one on a cell boundary, would otherwise fall in cells two
+        apart and miss each other (``floor(0.3 / 0.3) - floor(-1e-99 / 0.3) == 2``).
     """
 
     __slots__ = ("cell", "cells", "of", "x", "y")
@@ -75,7 +77,7 @@ class SpatialHash:
             raise ConfigError(f"perception range must be a finite number > 0, got {cell!r}")
         self.x = x
         self.y = y
-        self.cell = float(cell)
+        self.cell = float(cell) * (1.0 + 1e-9)
         self.cells: dict[tuple[int, int], set[int]] = {}
         self.of: list[tuple[int, int]] = []
         for i in range(len(x)):
