@@ -13,13 +13,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import textwrap
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     import networkx as nx
 
-__all__ = ["cmd_export", "cmd_info", "cmd_plot", "load_source", "register_cli"]
+__all__ = ["cmd_export", "cmd_info", "cmd_plot", "kinds_help", "load_source", "register_cli"]
 
 _SOURCE_HELP = (
     "topology file (.graphml, .gml, .csv, .edgelist/.txt), shipped dataset name "
@@ -160,6 +161,55 @@ def _common(p: argparse.ArgumentParser) -> None:
     )
 
 
+def kinds_help() -> str:
+    """The kinds and their keys, as listed by ``wospp topology --help``.
+
+    Generated from :data:`KINDS` (each builder's signature), :data:`COMMON_KEYS` and
+    :data:`LINK_KEYS`, so it cannot fall behind them. Keys without a default are
+    required; ``key=value`` shows a default.
+    """
+    from wospp_des.topology.kinds import KINDS, kind_parameters
+    from wospp_des.topology.link_models import LOG_NORMAL_KEYS
+
+    def show(value: object) -> str:
+        return (
+            "none"
+            if value is None
+            else str(value).lower()
+            if isinstance(value, bool)
+            else str(value)
+        )
+
+    width = max(map(len, KINDS))
+    lines = [
+        "kinds and their keys (the same keys as a config's [topology] table; a SOURCE",
+        "spec is kind:key=value,key=value):",
+    ]
+    for kind in KINDS:
+        optional, required = kind_parameters(kind)
+        keys = [*required, *(f"{k}={show(v)}" for k, v in optional.items())]
+        lines += textwrap.wrap(
+            ", ".join(keys) or "(no keys)",
+            width=88,
+            initial_indent=f"  {kind:<{width}}  ",
+            subsequent_indent=" " * (width + 4),
+        )
+    link = ", ".join(f"{k}={show(v)}" if v is not None else k for k, v in LOG_NORMAL_KEYS.items())
+    lines += [
+        "every kind: on_disconnected=fail|largest|keep (keep for info/plot/export), seed",
+        "kinds with positions: link_model=unit_disc|log_normal; log_normal takes",
+        *textwrap.wrap(
+            f"{link} (d50 required; r defaults to d50)",
+            86,
+            initial_indent="  ",
+            subsequent_indent="  ",
+        ),
+        "a position-only input (positions_csv, graphml without edges) needs r or d50,",
+        "in the file's units",
+    ]
+    return "\n".join(lines)
+
+
 def register_cli(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Add ``topology info`` and ``topology plot`` to a ``wospp`` sub-command set.
 
@@ -184,8 +234,6 @@ def register_cli(subparsers: argparse._SubParsersAction) -> argparse.ArgumentPar
 
     def format_help() -> str:
         # The kinds' keys come from the topology package, imported only for --help.
-        from wospp_des.topology.kinds import kinds_help
-
         top.epilog = kinds_help()
         return plain_help()
 

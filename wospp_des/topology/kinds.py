@@ -5,7 +5,6 @@ from __future__ import annotations
 import difflib
 import inspect
 import os
-import textwrap
 import types
 import typing
 from collections.abc import Callable, Mapping, Sequence
@@ -47,7 +46,6 @@ __all__ = [
     "build_topology",
     "check_spec",
     "kind_parameters",
-    "kinds_help",
     "parse_source",
 ]
 
@@ -290,53 +288,6 @@ def check_spec(spec: Mapping[str, object]) -> str:
         words = " or ".join(dict.fromkeys(_describe(hints[key])))
         raise TopologyError(f"topology.{key} must be {words}, got {value!r}", key=f"topology.{key}")
     return kind
-
-
-def kinds_help() -> str:
-    """The kinds and their keys, as listed by ``wospp topology --help``.
-
-    Generated from :data:`KINDS` (each builder's signature), :data:`COMMON_KEYS` and
-    :data:`LINK_KEYS`, so it cannot fall behind them. Keys without a default are
-    required; ``key=value`` shows a default.
-    """
-
-    def show(value: object) -> str:
-        return (
-            "none"
-            if value is None
-            else str(value).lower()
-            if isinstance(value, bool)
-            else str(value)
-        )
-
-    width = max(map(len, KINDS))
-    lines = [
-        "kinds and their keys (the same keys as a config's [topology] table; a SOURCE",
-        "spec is kind:key=value,key=value):",
-    ]
-    for kind in KINDS:
-        optional, required = kind_parameters(kind)
-        keys = [*required, *(f"{k}={show(v)}" for k, v in optional.items())]
-        lines += textwrap.wrap(
-            ", ".join(keys) or "(no keys)",
-            width=88,
-            initial_indent=f"  {kind:<{width}}  ",
-            subsequent_indent=" " * (width + 4),
-        )
-    link = ", ".join(f"{k}={show(v)}" if v is not None else k for k, v in LOG_NORMAL_KEYS.items())
-    lines += [
-        "every kind: on_disconnected=fail|largest|keep (keep for info/plot/export), seed",
-        "kinds with positions: link_model=unit_disc|log_normal; log_normal takes",
-        *textwrap.wrap(
-            f"{link} (d50 required; r defaults to d50)",
-            86,
-            initial_indent="  ",
-            subsequent_indent="  ",
-        ),
-        "a position-only input (positions_csv, graphml without edges) needs r or d50,",
-        "in the file's units",
-    ]
-    return "\n".join(lines)
 
 
 def _suggest(word: str, choices: list[str]) -> str:
