@@ -192,6 +192,16 @@ class _Drifted(Synchronization):
         ({"channel": ChannelSpec(delay=1.5)}, {}, "channel.delay"),
         ({"channel": ChannelSpec(delay=1.0)}, {}, "channel.delay"),
         ({}, {"delay": 0.5}, "channel.delay.*edge"),
+        (
+            {
+                "channel": ChannelSpec(
+                    loss_model="gilbert_elliott",
+                    gilbert_elliott={"p_good_bad": 0.1, "p_bad_good": 0.5},
+                )
+            },
+            {},
+            "channel.loss_model.*gilbert_elliott",
+        ),
         ({"params": Params(t_ref=5.0)}, {}, "params.t_ref"),
         ({"params": Params(t_activate=0.5)}, {}, "params.t_activate"),
     ],
@@ -271,3 +281,49 @@ def test_step_by_step_driving_is_refused():
         sim.start(10)
     with pytest.raises(ConfigError, match="one go"):
         sim.step()
+
+
+@pytest.mark.parametrize("name", ["synchronization", "leader_election", "size_estimation"])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_reentries_match_on_a_directed_ring_with_delay(name, seed):
+    """A wave outruns its refractory period around a 4-node one-way ring and re-enters.
+
+    The ring's round trip (4 hops of delay 2) exceeds t_ref + t_activate = 2, so every
+    wave comes back to its initiator: both engines must count the same re-entries.
+    """
+    g = nx.DiGraph([(0, 1), (1, 2), (2, 3), (3, 0)])
+    prim, opts = PRIMITIVES[name]
+    a, b = both(
+        g,
+        prim,
+        "10 tp_max",
+        params=Params(tp_max=20, t_ref=1, t_activate=1),
+        channel=ChannelSpec(delay=2),
+        seed=seed,
+        options=opts,
+        trace=True,
+    )
+    assert a.summary["reentries"] > 0
+    assert a.summary["waves_reentrant"] > 0
+    assert_same_result(a, b)
+
+
+@pytest.mark.parametrize("name", ["synchronization", "leader_election"])
+def test_reentries_match_on_intel_lab_with_delay(name):
+    """Intel Lab's one-way links with delay 1 let waves come back; the counts agree."""
+    from wospp_des.topology import load_dataset
+
+    g = load_dataset("intel_lab")
+    prim, opts = PRIMITIVES[name]
+    a, b = both(
+        g,
+        prim,
+        "10 tp_max",
+        params=Params(tp_max=20, t_ref=1, t_activate=1),
+        channel=ChannelSpec(delay=1),
+        seed=3,
+        options=opts,
+    )
+    assert a.summary["reentries"] > 0
+    assert a.summary["waves_reentrant"] > 0
+    assert_same_result(a, b)

@@ -148,6 +148,11 @@ def check_supported(primitive: Primitive, params: Params, channel: ChannelSpec) 
         raise _refuse("channel.delay", f"a random delay distribution ({model.dist})")
     if not _is_int(model):
         raise _refuse("channel.delay", f"a non-integer delay ({model!r})")
+    if channel.loss_model != "bernoulli":
+        raise _refuse(
+            "channel.loss_model",
+            f"{channel.loss_model!r} loss (a link state per directed link over time)",
+        )
     for f in dataclasses.fields(ChannelSpec):
         if f.init and f.name not in _CHANNEL_MODELLED and getattr(channel, f.name) != f.default:
             raise _refuse(f"channel.{f.name}", f"{getattr(channel, f.name)!r}")
@@ -204,14 +209,68 @@ class PingBatch:
         return self._snd[self._order[idx]]
 
 
+class _WaveMembers:
+    """Re-entry bookkeeping of :class:`~wospp_des.engine.kernel.WaveLedger` on arrays.
+
+    A wave is its initiator and start time; its members are the agents that became
+    active for it. Each membership is one integer key ``(start * n + initiator) * n +
+    agent`` in a set, so a batch of relays is tested and recorded with one set
+    operation each. A relay whose key is already there is a re-entry; the wave keys
+    that re-entered are kept to count distinct waves. Memory grows with the run's
+    activations (the SimPy engine frees a wave's set when the wave dies out).
+    """
+
+    __slots__ = ("_members", "_n", "_reentered", "_small", "reentries", "waves_reentrant")
+
+    def __init__(self, n: int, horizon_bound: int) -> None:
+        self.reentries = 0
+        self.waves_reentrant = 0
+        self._n = n
+        self._members: set[int] = set()
+        self._reentered: set[int] = set()
+        # int64 keys when they cannot overflow, Python integers otherwise
+        self._small = (horizon_bound + 1) * n * n < 2**62
+
+    def _keys(self, agents: np.ndarray, w0: np.ndarray, w1: np.ndarray) -> list[int]:
+        n = self._n
+        if self._small:
+            return ((w1 * n + w0) * n + agents).tolist()
+        return [
+            (t * n + i) * n + a
+            for a, i, t in zip(agents.tolist(), w0.tolist(), w1.tolist(), strict=True)
+        ]
+
+    def initiate(self, agents: np.ndarray, t: int) -> None:
+        """``agents`` (distinct) start waves of their own at time ``t``."""
+        if agents.size:
+            self._members.update(self._keys(agents, agents, np.full(agents.size, t)))
+
+    def relay(self, agents: np.ndarray, w0: np.ndarray, w1: np.ndarray) -> None:
+        """``agents`` (distinct) become active for the waves ``(w0, w1)``."""
+        members = self._members
+        keys = self._keys(agents, w0, w1)
+        again = [j for j, k in enumerate(keys) if k in members]
+        members.update(keys)
+        if not again:
+            return
+        self.reentries += len(again)
+        n = self._n
+        for j in again:
+            wk = keys[j] // n
+            if wk not in self._reentered:
+                self._reentered.add(wk)
+                self.waves_reentrant += 1
+
+
 class _Counters:
     """The kernel's and channel's event counts (what ``Primitive.counters`` reads)."""
 
-    def __init__(self) -> None:
+    def __init__(self, n: int) -> None:
         self.n_instants = 0
         self.n_initiations = 0
         self.n_relays = 0
         self.n_broadcasts = 0
+        self.waves = _WaveMembers(n, 0)
 
 
 class _ChannelView:
@@ -365,7 +424,7 @@ class VectorSimulation:
                 f"primitive {proto.name!r} needs direction of arrival, but the topology has "
                 "no node positions ('pos')"
             )
-        self.kernel = _Counters()
+        self.kernel = _Counters(n)
         self.alive = np.ones(n, dtype=bool)
         self.active = np.zeros(n, dtype=bool)
         self.busy = np.zeros(n, dtype=np.int64)
@@ -603,8 +662,9 @@ class VectorSimulation:
         self.active[hearers] = True
         self.busy[hearers] = t + p.t_activate + p.t_ref
         self.kernel.n_relays += hearers.size
-        self.wave_i[hearers] = w0[fpos]
-        self.wave_t[hearers] = w1[fpos]
+        self.wave_i[hearers] = hw0 = w0[fpos]
+        self.wave_t[hearers] = hw1 = w1[fpos]
+        self.kernel.waves.relay(hearers, hw0, hw1)
         pings = PingBatch(counts[g], starts[g], order, snd)
         if self._per_agent:
             self._relay_agents(hearers, pings)
@@ -776,6 +836,7 @@ class VectorSimulation:
         self.kernel.n_initiations += fa.size
         self.wave_i[fa] = fa
         self.wave_t[fa] = t
+        self.kernel.waves.initiate(fa, t)
         if rule == "defer":
             if busy_agents.size:
                 self._add_timers(busy_agents, self.busy[busy_agents].copy())
@@ -798,6 +859,7 @@ class VectorSimulation:
             self.busy[ref] = t + p.t_activate + p.t_ref
             self.wave_i[ref] = ref
             self.wave_t[ref] = t
+            self.kernel.waves.initiate(ref, t)
             woken = due
         if self._trace:
             own = free | (rule == "literal")
@@ -820,6 +882,8 @@ class VectorSimulation:
             raise RuntimeError("this Simulation has already run; build a new one")
         self._ran = True
         self.horizon = horizon = parse_horizon(until, self.params.tp_max)
+        bound = math.ceil(horizon) if math.isfinite(horizon) else 2**63
+        self.kernel.waves = _WaveMembers(self.n, bound)
         t0 = _time.perf_counter()
         interval = self.sample_every
         next_sample: int | float | None = 0

@@ -75,7 +75,7 @@ class LeaderElection(Primitive):
     # -- vector form (wospp_des.engine.vector): the same blocks on arrays of agents ----
     def vector_setup(self, vs) -> None:
         self.candidate = np.ones(vs.n, dtype=bool)
-        self.candidates += vs.n
+        self._count(vs.n, vs.now)
         vs.random_timer(np.arange(vs.n))
 
     def vector_initiate(self, vs, agents) -> None:
@@ -84,22 +84,22 @@ class LeaderElection(Primitive):
     def vector_relay(self, vs, agents, pings) -> None:
         vs.deactivate_timer(agents)
         leaving = agents[self.candidate[agents]]
-        before = self.candidates
         self.candidate[leaving] = False
-        self.candidates -= leaving.size
-        # one at a time, the count passes through 1 when it goes from >= 2 to <= 1
-        if before >= 2 and self.candidates <= 1 and math.isnan(self.time_to_one):
-            self.time_to_one = vs.now
+        if leaving.size:
+            # one at a time, as the SimPy engine counts: the last change decides
+            self._count(-leaving.size, vs.now)
 
     def vector_sample(self, vs) -> dict[str, float]:
         return {"candidates": float(np.count_nonzero(vs.alive & self.candidate))}
 
     def vector_summarize(self, vs, metrics) -> dict[str, Any]:
         left = [vs.labels[i] for i in np.flatnonzero(vs.alive & self.candidate).tolist()]
+        found = len(left) == 1
         return {
             "candidates_final": len(left),
-            "time_to_one_leader": self.time_to_one,
-            "leader": left[0] if len(left) == 1 else None,
+            "leader_found": found,
+            "time_to_one_leader": self.one_since if found else math.nan,
+            "leader": left[0] if found else None,
         }
 
     def vector_agent_table(self, vs) -> dict[str, list]:
