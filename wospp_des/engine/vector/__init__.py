@@ -1,0 +1,54 @@
+"""The vector engine: the agent loop of Algorithm 1 as array operations per instant.
+
+``Simulation(..., engine="vector")`` (or ``experiment.engine = "vector"``) runs the same
+model as the SimPy engine (:mod:`wospp_des.engine.agent`, :mod:`wospp_des.engine.kernel`)
+on numpy arrays: agent state (active, refractory end, pending broadcast, timer, wave
+tag) lives in arrays, the graph in a CSR adjacency, and only instants with work are
+visited. At one instant, in the kernel's phase order:
+
+1. the broadcasts due now go out (in agent-index order): each sender's out-neighbours
+   are one CSR slice; loss is the keyed draw ``uniform(keys.loss, sender, time_key(now),
+   receiver)`` over all of them at once; pings that reach a busy receiver are dropped,
+   the others are filed under their arrival time;
+2. the pings arriving now are heard by the receivers that are inactive and not
+   refractory; a receiver adopts the wave of its lowest-index sender; the primitive's
+   vector Relay block runs on all of them at once;
+3. the timers expiring now fire, with the expiry rules ``defer``, ``literal`` and
+   ``skip``; the primitive's vector Initiate block runs;
+4. metrics are sampled.
+
+The draws are the SimPy engine's keyed draws (:mod:`wospp_des.engine.rng`), and the
+order in which the SimPy engine records trace rows and registers timers is reproduced
+(each ping and each timer carries the sequence number of the moment it was created),
+so traces, metric series and summaries are identical bit for bit. Tests compare the
+two engines on generated graphs and on the shipped configs.
+
+A primitive runs here only if it declares its vector form next to its code blocks
+(in its own module): ``vector_setup(vs)``, ``vector_initiate(vs, agents)``,
+``vector_relay(vs, agents, pings)``, ``vector_sample(vs)``,
+``vector_summarize(vs, metrics)`` and ``vector_agent_table(vs)``, where ``vs`` is the
+:class:`VectorSimulation` and ``agents`` an integer array of agent indices in the order
+the SimPy engine runs their code blocks. A subclass that overrides a code block without
+overriding its vector form is refused (:func:`vector_form_problem`), so the two forms
+cannot drift apart silently. A class that sets ``vector_agents = True`` instead (the
+directional primitives, whose blocks sum per-ping floats) has its own code blocks run
+agent by agent, in the SimPy engine's order, on :class:`AgentView` objects, with the
+SimPy engine's bearing code (:meth:`Channel.bearing`). Whatever else the engine does not model (locomotion,
+faults, random or non-integer delays, shared clocks of compositions, any other channel
+option) is refused with a :class:`~wospp_des.errors.ConfigError` that names it.
+"""
+
+from __future__ import annotations
+
+from wospp_des.engine.vector.simulation import VectorSimulation
+from wospp_des.engine.vector.support import VECTOR_METHODS, check_supported, vector_form_problem
+from wospp_des.engine.vector.views import AgentView, PingBatch
+
+__all__ = [
+    "VECTOR_METHODS",
+    "AgentView",
+    "PingBatch",
+    "VectorSimulation",
+    "check_supported",
+    "vector_form_problem",
+]

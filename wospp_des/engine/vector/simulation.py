@@ -1,0 +1,344 @@
+"""The vector engine's simulation driver: state arrays, inputs, the run loop, results.
+
+:class:`VectorSimulation` holds the agent state in arrays and the graph as a CSR
+adjacency, offers the array API the primitives' vector forms call (timers, draws),
+and runs instants in the kernel's phase order (:mod:`.phases`) up to the horizon.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import math
+import time as _time
+from typing import Any
+
+import networkx as nx
+import numpy as np
+import pandas as pd
+
+from wospp_des.engine import rng as keyed
+from wospp_des.engine.channel import BLANK_PING, Channel, ChannelSpec, Ping
+from wospp_des.engine.params import Params
+from wospp_des.engine.primitive import Primitive
+from wospp_des.engine.result import Result, parse_horizon, primitive_instance
+from wospp_des.engine.vector.phases import Phases
+from wospp_des.engine.vector.support import _is_int, _refuse, check_supported
+from wospp_des.engine.vector.tracing import TraceRows
+from wospp_des.engine.vector.views import (
+    AgentView,
+    PingBatch,
+    _ChannelView,
+    _Counters,
+    _WaveMembers,
+)
+from wospp_des.errors import ConfigError
+
+__all__ = ["VectorSimulation"]
+
+
+class VectorSimulation(Phases, TraceRows):
+    """A WOSPP swarm on a static graph, run with array operations per instant.
+
+    Built by ``Simulation(..., engine="vector")`` with the same arguments; ``run``
+    returns the same :class:`~wospp_des.engine.result.Result` as the SimPy engine.
+    Primitives' vector forms use the array state and the timer methods below.
+
+    Attributes
+    ----------
+    n
+        Number of agents.
+    labels
+        Node ids, in agent-index order.
+    timer_at
+        Expiry time of each agent's timer (-1: no timer).
+    """
+
+    engine = "vector"
+
+    def __init__(
+        self,
+        graph: nx.Graph,
+        primitive: Primitive | type[Primitive],
+        *,
+        params: Params | None = None,
+        channel: ChannelSpec | None = None,
+        seed: int | np.random.SeedSequence = 0,
+        trace: bool = False,
+        sample_every: float | None = None,
+        options: dict[str, Any] | None = None,
+        env: Any = None,
+    ) -> None:
+        if graph.number_of_nodes() == 0:
+            raise ConfigError("topology: the graph has no nodes")
+        if env is not None:
+            raise ConfigError(
+                "experiment.engine: the vector engine runs on its own clock; a shared "
+                "SimPy environment (an interleaved composition) needs engine 'simpy'"
+            )
+        self.graph = graph
+        self.params = params if params is not None else Params()
+        self.channel_spec = channel if channel is not None else ChannelSpec()
+        self.seed = seed
+        self.keys = keyed.Keys(seed)
+        if sample_every is None:
+            sample_every = max(1, self.params.tp_max // 10)
+        if isinstance(sample_every, bool) or not (
+            isinstance(sample_every, int | float) and sample_every > 0
+        ):
+            raise ConfigError(f"experiment.sample_every must be > 0 steps, got {sample_every!r}")
+        self.sample_every = sample_every
+        proto = primitive_instance(primitive, options or {})
+        check_supported(proto, self.params, self.channel_spec)
+        labels = list(graph.nodes)
+        self.labels = labels
+        n = self.n = len(labels)
+        self._build_graph(graph, labels)
+        if proto.needs_direction and self.channel.x is None:
+            raise ConfigError(
+                f"primitive {proto.name!r} needs direction of arrival, but the topology has "
+                "no node positions ('pos')"
+            )
+        self.kernel = _Counters(n)
+        self.alive = np.ones(n, dtype=bool)
+        self.active = np.zeros(n, dtype=bool)
+        self.busy = np.zeros(n, dtype=np.int64)
+        self.bpending = np.full(n, -1, dtype=np.int64)
+        self.wave_i = np.full(n, -1, dtype=np.int64)
+        self.wave_t = np.full(n, -1, dtype=np.int64)
+        self.draws = np.zeros(n, dtype=np.int64)
+        self.timer_at = np.full(n, -1, dtype=np.int64)
+        self._tkey = np.full(n, -1, dtype=np.int64)
+        self._tcount = 0
+        self._seq = 0
+        self._now: int | float = 0
+        self._bc: dict[int, list[np.ndarray]] = {}
+        self._dl: dict[int, list[tuple[np.ndarray, ...]]] = {}
+        self._tm: dict[int, tuple[list[int], list[int]]] = {}
+        self._heap: list[int] = []
+        self._trace = bool(trace)
+        self._rows: list[tuple[np.ndarray, ...]] = []
+        self._n_rows = 0
+        self._withdrawn: list[int] = []
+        self._inactive_row = np.full(n, -1, dtype=np.int64)
+        self._metric_rows: list[tuple[float, str, float]] = []
+        self._ran = False
+        self._per_agent = bool(vars(type(proto)).get("vector_agents", False))
+        self.agents = (
+            [AgentView(self, i, v) for i, v in enumerate(labels)] if self._per_agent else []
+        )
+        self.primitive = proto.bind(self)
+        if self._per_agent:
+            for agent in self.agents:
+                self.primitive.setup(agent)
+        else:
+            self.primitive.vector_setup(self)
+
+    # -- inputs --------------------------------------------------------------------
+    def _build_graph(self, graph: nx.Graph, labels: list) -> None:
+        # the graph's own dicts of neighbours: iterating them avoids networkx's views
+        raw = graph._succ if graph.is_directed() else graph._adj
+        adj = graph.succ if graph.is_directed() else graph.adj
+        n = len(labels)
+        lens = np.fromiter(map(len, (raw[v] for v in labels)), dtype=np.int64, count=n)
+        self.indptr = np.zeros(n + 1, dtype=np.int64)
+        np.cumsum(lens, out=self.indptr[1:])
+        flat = itertools.chain.from_iterable(raw[v] for v in labels)
+        if labels != list(range(n)):
+            flat = map({v: i for i, v in enumerate(labels)}.__getitem__, flat)
+        self.indices = np.fromiter(flat, dtype=np.int64, count=int(lens.sum()))
+        attrs = set()
+        for nbrs in raw.values():
+            for d in nbrs.values():
+                if d:
+                    attrs.update(d)
+        spec = self.channel_spec
+        ploss = Channel._link_loss(graph, labels, adj, spec) if "p_loss" in attrs else None
+        self._ploss: np.ndarray | float | None
+        if ploss is not None:
+            self._ploss = np.concatenate([np.asarray(r, dtype=float) for r in ploss] + [[]])
+        elif spec.p_loss > 0.0:
+            self._ploss = float(spec.p_loss)
+        else:
+            self._ploss = None
+        self._d0 = int(spec.delay_model)
+        delays = (
+            Channel._edge_values(graph, labels, adj, "delay", None) if "delay" in attrs else None
+        )
+        self._delay: np.ndarray | None = None
+        if delays is not None:
+            flat = []
+            for v, row in zip(labels, delays, strict=True):
+                for u, d in zip(adj[v], row, strict=True):
+                    if d is not None and not _is_int(d):
+                        raise _refuse("channel.delay", f"edge {v!r}->{u!r} has delay {d!r}")
+                    flat.append(self._d0 if d is None else int(d))
+            self._delay = np.asarray(flat, dtype=np.int64)
+        pos = nx.get_node_attributes(graph, "pos")
+        if len(pos) == len(labels) and labels:
+            x = [float(pos[v][0]) for v in labels]
+            y = [float(pos[v][1]) for v in labels]
+            self.channel = _ChannelView(x, y, spec, self.keys)
+        else:
+            self.channel = _ChannelView(None, None, spec, self.keys)
+
+    # -- what code blocks use ------------------------------------------------------
+    @property
+    def now(self) -> int | float:
+        """Current simulation time (steps)."""
+        return self._now
+
+    def set_timer(self, agents: np.ndarray, steps: int | np.ndarray) -> None:
+        """Set the timers of ``agents`` (in call order) to expire ``steps`` from now."""
+        agents = np.asarray(agents, dtype=np.int64)
+        if agents.size == 0:
+            return
+        steps = np.asarray(steps)
+        if not np.issubdtype(steps.dtype, np.integer):
+            raise ConfigError("the vector engine sets timers to whole numbers of steps")
+        if (steps <= 0).any():
+            bad = steps[steps <= 0].flat[0]
+            raise ConfigError(f"timer must be set to a positive number of steps, got {bad!r}")
+        times = np.broadcast_to(self._now + steps.astype(np.int64), agents.shape).copy()
+        self._add_timers(agents, times)
+
+    def random_timer(self, agents: np.ndarray) -> None:
+        """A fresh timer, uniform in 1..tp_max, for each of ``agents`` (keyed draws)."""
+        agents = np.asarray(agents, dtype=np.int64)
+        self.set_timer(agents, self.randint(agents, 1, self.params.tp_max))
+
+    def deactivate_timer(self, agents: np.ndarray) -> None:
+        """Stop the timers of ``agents``."""
+        self._tkey[agents] = -1
+        self.timer_at[agents] = -1
+
+    def uniform(self, agents: np.ndarray) -> np.ndarray:
+        """One keyed uniform draw per agent: ``Agent.uniform`` of each, in turn."""
+        u = keyed.uniform_arrays(self.keys.timer, agents, self.draws[agents])
+        self.draws[agents] += 1
+        return u
+
+    def randint(self, agents: np.ndarray, low: int, high: int) -> np.ndarray:
+        """A keyed uniform integer in ``low..high`` per agent (``Agent.randint``)."""
+        return low + np.floor(self.uniform(agents) * (high - low + 1)).astype(np.int64)
+
+    def go_silent(self, agents: np.ndarray) -> None:
+        """``Agent.go_silent`` for each of ``agents`` (inside a code block)."""
+        agents = np.asarray(agents, dtype=np.int64)
+        agents = agents[self.active[agents] & (self.bpending[agents] < 0)]
+        if agents.size == 0:
+            return
+        self.active[agents] = False
+        self.busy[agents] = self._now
+        if self._trace:
+            self._emit(self._now, agents, "silent", -1, self.wave_i[agents], self.wave_t[agents])
+
+    # -- running -------------------------------------------------------------------
+    def run(self, until: float | str) -> Result:
+        """Simulate up to and including time ``until`` (steps, or e.g. ``"20 tp_max"``)."""
+        if self._ran:
+            raise RuntimeError("this Simulation has already run; build a new one")
+        self._ran = True
+        self.horizon = horizon = parse_horizon(until, self.params.tp_max)
+        bound = math.ceil(horizon) if math.isfinite(horizon) else 2**63
+        self.kernel.waves = _WaveMembers(self.n, bound)
+        t0 = _time.perf_counter()
+        interval = self.sample_every
+        next_sample: int | float | None = 0
+        heap = self._heap
+        while True:
+            t_ev = None
+            while heap:
+                t = heap[0]
+                if t in self._bc or t in self._dl or t in self._tm:
+                    t_ev = t
+                    break
+                heapq.heappop(heap)
+            if next_sample is not None and (t_ev is None or next_sample < t_ev):
+                self._now = next_sample
+                self._sample(next_sample)
+                nxt = next_sample + interval
+                next_sample = nxt if nxt <= horizon else None
+                continue
+            if t_ev is None or t_ev > horizon:
+                break
+            heapq.heappop(heap)
+            self._now = t_ev
+            if t_ev in self._bc or t_ev in self._dl:
+                self.kernel.n_instants += 1
+            self._deliver(t_ev)
+            self._expire(t_ev)
+        self._now = horizon
+        return self._finish(_time.perf_counter() - t0)
+
+    def _relay_agents(self, hearers: np.ndarray, pings: PingBatch) -> None:
+        """Run the primitive's own Relay block agent by agent, as the SimPy engine does."""
+        prim = self.primitive
+        counts = pings.count.tolist()
+        if not prim.needs_direction:
+            for i, c in zip(hearers.tolist(), counts, strict=True):
+                prim.relay(self.agents[i], [BLANK_PING] * c)
+            return
+        ch = self.channel
+        now = self._now
+        senders = pings.senders.tolist()
+        bearing = Channel.bearing
+        k = 0
+        for i, c in zip(hearers.tolist(), counts, strict=True):
+            heard = [
+                Ping(bearing(ch, i, (s, None, ch.x[s], ch.y[s], None), now), None)
+                for s in senders[k : k + c]
+            ]
+            k += c
+            prim.relay(self.agents[i], heard)
+
+    def start(self, *args: Any, **kwargs: Any) -> None:
+        """Not available: the vector engine runs a simulation in one go (:meth:`run`)."""
+        raise ConfigError(
+            "experiment.engine: the vector engine runs a simulation in one go (run); "
+            "driving it step by step needs engine 'simpy'"
+        )
+
+    step = start
+    finish = start
+
+    def _sample(self, now: int | float) -> None:
+        if self._per_agent:
+            rows = self.primitive.sample(self)
+            for name, value in rows.items():
+                self._metric_rows.append((now, name, float(value)))
+            return
+        for name, value in self.primitive.vector_sample(self).items():
+            self._metric_rows.append((now, name, float(value)))
+
+    def _finish(self, wall: float) -> Result:
+        metrics = pd.DataFrame(self._metric_rows, columns=["time", "metric", "value"])
+        prim = self.primitive
+        if self._per_agent:
+            summary: dict[str, Any] = dict(prim.summarize(self, metrics))
+            table = prim.agent_table(self)
+        else:
+            summary = dict(prim.vector_summarize(self, metrics))
+            table = prim.vector_agent_table(self)
+        summary.update(
+            n_agents=self.n,
+            n_edges=self.graph.number_of_edges(),
+            horizon=self.horizon,
+            **self.primitive.counters(self),
+        )
+        agents = pd.DataFrame({"agent": self.labels, **table})
+        trace = self._trace_frame() if self._trace else None
+        positions = None
+        if self.channel.x is not None:
+            ch = self.channel
+            rows = [(0, v, x, y) for v, x, y in zip(self.labels, ch.x, ch.y, strict=True)]
+            positions = pd.DataFrame(rows, columns=["time", "agent", "x", "y"])
+        return Result(
+            summary=summary,
+            metrics=metrics,
+            trace=trace,
+            agents=agents,
+            positions=positions,
+            n_agents=self.n,
+            wall_s=wall,
+        )

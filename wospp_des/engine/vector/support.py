@@ -1,0 +1,113 @@
+"""Refusal checks of the vector engine: what it does not model, refused by name.
+
+:func:`check_supported` is shared by the engine and config validation, so a config the
+vector engine cannot run is refused before anything runs; :func:`vector_form_problem`
+checks that a primitive's vector forms sit next to the code blocks they mirror.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+
+from wospp_des.engine.channel import ChannelSpec, DelayDistribution
+from wospp_des.engine.params import Params
+from wospp_des.engine.primitive import Primitive
+from wospp_des.errors import ConfigError
+
+__all__ = ["VECTOR_METHODS", "check_supported", "vector_form_problem"]
+
+#: Code block or measurement -> its vector form, as a primitive declares them.
+VECTOR_METHODS = {
+    "setup": "vector_setup",
+    "initiate": "vector_initiate",
+    "relay": "vector_relay",
+    "sample": "vector_sample",
+    "summarize": "vector_summarize",
+    "agent_table": "vector_agent_table",
+}
+_CHANNEL_MODELLED = ("p_loss", "delay", "noise", "sectors", "edge_loss")
+
+
+def _owner(cls: type, name: str) -> type | None:
+    for klass in cls.__mro__:
+        if name in vars(klass):
+            return klass
+    return None
+
+
+def vector_form_problem(primitive: Primitive) -> str | None:
+    """Why ``primitive`` cannot run on the vector engine, or ``None`` if it can.
+
+    Every code block and measurement needs a vector form defined in the same class as
+    the block or in a subclass of it, unless the class itself declares
+    ``vector_agents = True`` (its own blocks then run agent by agent on
+    :class:`AgentView` objects); a run-level ``counters`` hook of its own (the layers of
+    a composition) is not modelled.
+    """
+    cls = type(primitive)
+    name = primitive.name or cls.__name__
+    if primitive.mobile:
+        return f"primitive {name!r} moves its agents (locomotion)"
+    if _owner(cls, "counters") is not Primitive:
+        return f"primitive {name!r} reports its own counters (a composition)"
+    if vars(cls).get("vector_agents", False):
+        return None  # its own code blocks run on agent views: nothing can drift
+    for block, vec in VECTOR_METHODS.items():
+        v_owner = _owner(cls, vec)
+        if v_owner is None:
+            return f"primitive {name!r} declares no vector form ({vec})"
+        b_owner = _owner(cls, block)
+        if b_owner is not None and not issubclass(v_owner, b_owner):
+            return (
+                f"primitive {name!r}: {b_owner.__name__}.{block} overrides the code "
+                f"block but its vector form {vec} is {v_owner.__name__}'s"
+            )
+    return None
+
+
+def _refuse(key: str, why: str) -> ConfigError:
+    return ConfigError(
+        f"{key}: {why}; the vector engine does not model it (use engine 'simpy')", key=key
+    )
+
+
+def check_supported(primitive: Primitive, params: Params, channel: ChannelSpec) -> None:
+    """Refuse, naming the feature, what the vector engine does not model.
+
+    Checks the primitive's vector form (:func:`vector_form_problem`), integer timing and
+    a constant integer delay, and that every other channel field is at its default. Per-edge
+    delays are checked when the graph is read. Config validation calls this for runs on the
+    vector engine, so an unsupported config is refused before anything runs.
+
+    Raises
+    ------
+    ConfigError
+        Naming the unsupported key.
+    """
+    problem = vector_form_problem(primitive)
+    if problem is not None:
+        raise _refuse("primitive.name", problem)
+    for name in ("t_ref", "t_activate"):
+        v = getattr(params, name)
+        if not _is_int(v):
+            raise _refuse(f"params.{name}", f"a non-integer value ({v!r})")
+    model = channel.delay_model
+    if isinstance(model, DelayDistribution):
+        raise _refuse("channel.delay", f"a random delay distribution ({model.dist})")
+    if not _is_int(model):
+        raise _refuse("channel.delay", f"a non-integer delay ({model!r})")
+    if channel.loss_model != "bernoulli":
+        raise _refuse(
+            "channel.loss_model",
+            f"{channel.loss_model!r} loss (a link state per directed link over time)",
+        )
+    for f in dataclasses.fields(ChannelSpec):
+        if f.init and f.name not in _CHANNEL_MODELLED and getattr(channel, f.name) != f.default:
+            raise _refuse(f"channel.{f.name}", f"{getattr(channel, f.name)!r}")
+
+
+def _is_int(v: Any) -> bool:
+    return isinstance(v, int | np.integer) and not isinstance(v, bool)
