@@ -37,6 +37,7 @@ SUPPORTED = {
     "fig09_size_correction",
     "resilience",
     "resilience_dense",
+    "reentry_intel_lab",
 }
 
 
