@@ -108,7 +108,7 @@ def agent_states(trace: pd.DataFrame | None, agents: Sequence[Any], times: Seque
         for t in sorted_times:
             j = int(np.searchsorted(t_ev, t, side="right")) - 1
             col.append(states[j] if j >= 0 else "inactive")
-        values = [None] * len(times)
+        values: list[str | None] = [None] * len(times)
         for pos, i in enumerate(order):
             values[i] = col[pos]
         out[agent] = values
@@ -403,8 +403,8 @@ def animate(
         if frames < 1:
             raise ConfigError(f"animate needs frames >= 1, got {frames}")
         end = v.horizon if math.isfinite(v.horizon) else float(v.positions["time"].max())
-        times = np.linspace(0.0, end, frames) if frames > 1 else [0.0]
-        times = [float(round(t)) for t in times]
+        grid = np.linspace(0.0, end, frames) if frames > 1 else [0.0]
+        times = [float(round(t)) for t in grid]
     times = [float(t) for t in times]
     states = agent_states(v.trace, v.agents, times)
     fig, ax = plt.subplots(figsize=(4.5, 4.5))

@@ -189,7 +189,7 @@ def register_cli(subparsers: argparse._SubParsersAction) -> argparse.ArgumentPar
         top.epilog = kinds_help()
         return plain_help()
 
-    top.format_help = format_help  # type: ignore[method-assign]
+    top.format_help = format_help
     verbs = top.add_subparsers(dest="topology_command", metavar="{info,plot,export}", required=True)
     info = verbs.add_parser("info", help="print size, degrees, components, diameter, loss")
     _common(info)

@@ -324,14 +324,15 @@ class Agent:
     def pos(self) -> tuple[float, float] | None:
         """The agent's position, or ``None`` on graphs without positions."""
         ch = self._channel
-        if ch.x is None:
+        x, y = ch.x, ch.y
+        if x is None or y is None:
             return None
-        return (ch.x[self.index], ch.y[self.index])
+        return (x[self.index], y[self.index])
 
     def move(self, dx: float, dy: float) -> None:
         """Move by ``(dx, dy)`` (needs a mobile channel)."""
-        x, y = self.pos
-        self._channel.move(self.index, x + dx, y + dy)
+        xs, ys = self._channel.positions()
+        self._channel.move(self.index, xs[self.index] + dx, ys[self.index] + dy)
 
     def move_towards(self, bearing: float, step: float) -> None:
         """Move ``step`` along ``bearing`` (radians); negative ``step`` moves away."""
@@ -349,7 +350,8 @@ class Agent:
         rec = self._rec
         if rec is not None:
             row = self._inactive_row
-            if row >= 0 and rec.rows[row] is not None and rec.rows[row][0] > self.env.now:
+            recorded = rec.rows[row] if row >= 0 else None
+            if recorded is not None and recorded[0] > self.env.now:
                 rec.withdraw(row)  # the refractory end recorded in advance never comes
             rec.event(self.env.now, self.index, "fail", None)
         self.primitive.leave(self)

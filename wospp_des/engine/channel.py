@@ -405,15 +405,20 @@ class Channel:
         # The class's value, copied to the instance: transmit reads it once per
         # broadcast, and an instance attribute is the faster look-up.
         self.static_targets = self.static_targets
-        self._out_arr = (
-            [np.array(o, dtype=np.uint64) for o in self.out] if self.static_targets else None
+        # (empty when targets are dynamic: _transmit_general then builds the array per broadcast)
+        self._out_arr: list[np.ndarray] = (
+            [np.array(o, dtype=np.uint64) for o in self.out] if self.static_targets else []
         )
         # Per-link loss and delay: None means "all links use the global value".
         self._ploss = self._link_loss(graph, nodes, adj, spec)
         self._delay = self._edge_values(graph, nodes, adj, "delay", None)
         model = spec.delay_model
-        self._dist = model if isinstance(model, DelayDistribution) else None
-        self._d0 = 0.0 if self._dist is not None else model
+        self._dist: DelayDistribution | None
+        self._d0: float
+        if isinstance(model, DelayDistribution):
+            self._dist, self._d0 = model, 0.0
+        else:
+            self._dist, self._d0 = None, model
         self._fast = (
             self._ploss is None
             and spec.p_loss == 0.0
@@ -421,6 +426,9 @@ class Channel:
             and self._dist is None
         )
         pos = nx.get_node_attributes(graph, "pos")
+        # Agent positions (None on graphs without positions; x is None exactly when y is).
+        self.x: list[float] | None
+        self.y: list[float] | None
         self.has_positions = len(pos) == self.n and self.n > 0
         if self.has_positions:
             self.x = [float(pos[v][0]) for v in nodes]
@@ -537,8 +545,9 @@ class Channel:
             lost = (keyed.uniform_array(keys.loss, (sender, tkey), arr) < ploss).tolist()
         else:
             lost = None
-        if self._ge is not None:
-            lost = self._burst_losses(sender, now, targets, lost)
+        ge = self._ge
+        if ge is not None:
+            lost = self._burst_losses(ge, sender, now, targets, lost)
         if self._dist is not None:
             delays = self._dist.sample(
                 keyed.uniform_array(keys.delay, (sender, tkey), arr)
@@ -577,7 +586,12 @@ class Channel:
                 lst.append(ping)
 
     def _burst_losses(
-        self, sender: int, now: float, targets: list[int], lost: list[bool] | None
+        self,
+        ge: GilbertElliott,
+        sender: int,
+        now: float,
+        targets: list[int],
+        lost: list[bool] | None,
     ) -> list[bool]:
         """Gilbert-Elliott losses of one broadcast, OR-ed with the Bernoulli ``lost``.
 
@@ -588,7 +602,6 @@ class Channel:
         first time starts from the stationary distribution. Draws come from the
         ``burst`` stream, so they are independent of the Bernoulli ones.
         """
-        ge = self._ge
         key = self.keys.burst
         state = self._ge_state
         uniform = keyed.uniform
@@ -614,12 +627,26 @@ class Channel:
             out.append(hit or (lost is not None and lost[j]))
         return out
 
+    def positions(self) -> tuple[list[float], list[float]]:
+        """The agents' coordinates ``(x, y)``, for code that needs a graph with positions.
+
+        Raises
+        ------
+        TopologyError
+            If the graph has no ``pos`` for its nodes.
+        """
+        x, y = self.x, self.y
+        if x is None or y is None:
+            raise TopologyError("this needs a topology with node positions ('pos')")
+        return x, y
+
     # -- direction of arrival -----------------------------------------------------
     def bearing(self, receiver: int, ping: tuple, now: float) -> float | None:
         """Perceived bearing from ``receiver`` to the sender of ``ping`` (radians)."""
-        if ping[2] is None or self.x is None:
+        x, y = self.x, self.y
+        if ping[2] is None or x is None or y is None:
             return None
-        b = math.atan2(ping[3] - self.y[receiver], ping[2] - self.x[receiver])
+        b = math.atan2(ping[3] - y[receiver], ping[2] - x[receiver])
         spec = self.spec
         if spec.noise > 0.0:
             b += spec.noise * keyed.normal(self.keys.noise, receiver, ping[0], keyed.time_key(now))

@@ -161,9 +161,12 @@ class Selector:
         if self.attr is not None:
             nodes = sim.graph.nodes
             pool = [a for a in pool if nodes[a.label].get(self.attr) == self.value]
-        if self.fraction is None and self.count is None:
+        if self.fraction is not None:
+            k = round(self.fraction * len(pool))
+        elif self.count is not None:
+            k = self.count
+        else:
             return pool
-        k = round(self.fraction * len(pool)) if self.fraction is not None else self.count
         k = min(k, len(pool))
         key = sim.keys.fault
         ranked = sorted(pool, key=lambda a: (keyed.uniform(key, _SELECT, event, a.index), a.index))

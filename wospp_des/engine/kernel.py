@@ -30,7 +30,7 @@ An idle agent costs nothing: it sits in its process waiting on one pending
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from enum import IntEnum
 from typing import Any
 
@@ -114,7 +114,8 @@ class PhaseEvent(simpy.Event):
         self.callbacks = [callback] if callback is not None else []
         self._ok = True  # the same attribute order as fire(), one dict layout
         self._value = None
-        env.schedule(self, priority, delay)
+        # simpy types priority as its NewType EventPriority (an int); a Phase is that int
+        env.schedule(self, priority, delay)  # type: ignore[arg-type]
 
     def fire(self, cause: int) -> None:
         """Trigger a pending event now with value ``cause`` (the deliver phase's priority).
@@ -273,7 +274,7 @@ class Kernel:
             agent.broadcast_due(now)
         agents = self.agents
         ordered = not inst.mixed
-        items = inst.deliveries.items()
+        items: Iterable[tuple[int, list[tuple]]] = inst.deliveries.items()
         if shuffle is not None:
             items = list(items)
             shuffle.shuffle(items)

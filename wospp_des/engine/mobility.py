@@ -184,6 +184,10 @@ class MobileChannel(Channel):
         If some node has no position.
     """
 
+    # Positions always exist here (the graph must give every node a ``pos``).
+    x: list[float]
+    y: list[float]
+
     #: Neighbours follow positions: :meth:`targets` answers, not the graph's edges.
     static_targets = False
 
@@ -257,18 +261,22 @@ def mean_bearing(bearings: Sequence[float | None]) -> float | None:
 
 
 # -- geometry metrics -------------------------------------------------------------------
-def _points(x: Sequence[float] | np.ndarray, y: Sequence[float] | np.ndarray) -> np.ndarray:
+#: Coordinates accepted by the geometry metrics: a list of floats or a 1-D array.
+Coords = Sequence[float] | np.ndarray
+
+
+def _points(x: Coords, y: Coords) -> np.ndarray:
     return np.column_stack([np.asarray(x, dtype=float), np.asarray(y, dtype=float)])
 
 
-def centroid(x: Sequence[float], y: Sequence[float]) -> tuple[float, float]:
+def centroid(x: Coords, y: Coords) -> tuple[float, float]:
     """Mean position of the points ``(x[i], y[i])``; NaN for no points."""
     if len(x) == 0:
         return (math.nan, math.nan)
     return (float(np.mean(x)), float(np.mean(y)))
 
 
-def r_rms(x: Sequence[float], y: Sequence[float]) -> float:
+def r_rms(x: Coords, y: Coords) -> float:
     """Root-mean-square distance of the points to their centroid (the paper's R_rms)."""
     pts = _points(x, y)
     if len(pts) == 0:
@@ -277,7 +285,7 @@ def r_rms(x: Sequence[float], y: Sequence[float]) -> float:
     return float(math.sqrt(float(np.mean(np.sum(d * d, axis=1)))))
 
 
-def hull_area(x: Sequence[float], y: Sequence[float]) -> float:
+def hull_area(x: Coords, y: Coords) -> float:
     """Area of the convex hull of the points; 0 for fewer than 3 or collinear points."""
     pts = _points(x, y)
     if len(np.unique(pts, axis=0)) < 3:
@@ -288,7 +296,7 @@ def hull_area(x: Sequence[float], y: Sequence[float]) -> float:
         return 0.0
 
 
-def disc_components(x: Sequence[float], y: Sequence[float], r: float) -> np.ndarray:
+def disc_components(x: Coords, y: Coords, r: float) -> np.ndarray:
     """Component label of each point in the unit-disc graph at range ``r``.
 
     Points at distance ``<= r`` are linked. Labels are integers ``0..k-1``; the number
@@ -304,7 +312,7 @@ def disc_components(x: Sequence[float], y: Sequence[float], r: float) -> np.ndar
     return labels
 
 
-def nearest_neighbour_mean(x: Sequence[float], y: Sequence[float]) -> float:
+def nearest_neighbour_mean(x: Coords, y: Coords) -> float:
     """Mean distance from each point to its nearest other point; NaN for < 2 points."""
     pts = _points(x, y)
     if len(pts) < 2:

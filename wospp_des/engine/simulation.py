@@ -246,9 +246,9 @@ class Simulation:
     def _sample(self, now: float) -> None:
         for name, value in self.primitive.sample(self).items():
             self._rows.append((now, name, float(value)))
-        ch = self.channel
-        if ch.x is not None and (now == 0 or self.primitive.mobile):
-            self._pos_rows.extend((now, a.label, ch.x[a.index], ch.y[a.index]) for a in self.agents)
+        x, y = self.channel.x, self.channel.y
+        if x is not None and y is not None and (now == 0 or self.primitive.mobile):
+            self._pos_rows.extend((now, a.label, x[a.index], y[a.index]) for a in self.agents)
 
     def _positions(self) -> pd.DataFrame | None:
         if self.channel.x is None:

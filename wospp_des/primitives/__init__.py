@@ -45,6 +45,7 @@ __all__ = [
     "register",
 ]
 
+_cls: type[Primitive]
 for _cls in (Synchronization, SizeEstimation, LeaderElection):
     register(_cls)
 for _cls in (LocalizeObject, SwarmCenter, Periphery, HopCount):

@@ -221,8 +221,9 @@ def parse_parts(option: str, value: Any, *, timed: bool) -> list[Part]:
 def _geometry(sim: Simulation) -> dict[str, float]:
     ch = sim.channel
     idx = [a.index for a in sim.agents if a.alive]
-    x = np.array([ch.x[i] for i in idx], dtype=float)
-    y = np.array([ch.y[i] for i in idx], dtype=float)
+    xs, ys = ch.positions()
+    x = np.array([xs[i] for i in idx], dtype=float)
+    y = np.array([ys[i] for i in idx], dtype=float)
     cx, cy = centroid(x, y)
     r = float(sim.graph.graph.get("range", 1.0))
     k = int(disc_components(x, y, r).max() + 1) if len(x) else 0

@@ -26,6 +26,9 @@ __all__ = ["LeaderElection"]
 class LeaderElection(Primitive):
     """Algorithm 2: relaying ends candidacy; candidates keep initiating."""
 
+    #: Time the candidate count first fell to one (set by the vectorised engine's relay).
+    time_to_one: float
+
     name = "leader_election"
 
     def begin(self, sim) -> None:

@@ -101,7 +101,7 @@ class LocalizeObject(DirectionPrimitive):
         super().begin(sim)
         obj = self.opts["object"]
         if obj is None:
-            obj = farthest_point_object(sim.channel.x, sim.channel.y, self.opts["object_offset"])
+            obj = farthest_point_object(*sim.channel.positions(), self.opts["object_offset"])
         self.object = (float(obj[0]), float(obj[1]))
 
     def senses(self, agent: Agent) -> bool:

@@ -68,8 +68,9 @@ def positions(sim: Simulation, alive_only: bool = True) -> tuple[np.ndarray, np.
         idx = [a.index for a in sim.agents if a.alive or not alive_only]
     else:
         idx = list(range(ch.n))
-    x = np.fromiter((ch.x[i] for i in idx), dtype=float, count=len(idx))
-    y = np.fromiter((ch.y[i] for i in idx), dtype=float, count=len(idx))
+    xs, ys = ch.positions()
+    x = np.fromiter((xs[i] for i in idx), dtype=float, count=len(idx))
+    y = np.fromiter((ys[i] for i in idx), dtype=float, count=len(idx))
     return x, y
 
 

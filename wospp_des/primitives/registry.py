@@ -27,7 +27,7 @@ def register(cls: type[Primitive]) -> type[Primitive]:
     return cls
 
 
-def primitive_class(name: str) -> type[Primitive]:
+def primitive_class(name: object) -> type[Primitive]:
     """The registered :class:`Primitive` subclass called ``name`` in configs.
 
     Raises

@@ -29,6 +29,7 @@ import math
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
+from wospp_des.engine.mobility import Coords
 from wospp_des.metrics import circular_mean
 
 __all__ = [
@@ -72,7 +73,7 @@ def outer_mask(x: np.ndarray, y: np.ndarray, fraction: float = 0.5) -> np.ndarra
     return d > fraction * d.max()
 
 
-def farthest_point_object(x: np.ndarray, y: np.ndarray, offset: float) -> tuple[float, float]:
+def farthest_point_object(x: Coords, y: Coords, offset: float) -> tuple[float, float]:
     """A point ``offset`` beyond the agent farthest from the centroid, on the ray out.
 
     The default object position of ``localize_object``: at the swarm's edge, sensed by

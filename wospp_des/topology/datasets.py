@@ -200,9 +200,9 @@ def _read_m3_nodes(
     with _data_file(name, "nodes.csv") as path:
         ids, coords, _ = read_positions(path, missing="drop")
         with open(path, encoding="utf-8", newline="") as fh:
-            for row in csv.DictReader(fh):
-                if row.get("hostname"):
-                    hostnames.setdefault(row["eui64"], row["hostname"])
+            for record in csv.DictReader(fh):
+                if record.get("hostname"):
+                    hostnames.setdefault(record["eui64"], record["hostname"])
     placed = {
         str(e): (float(x), float(y), float(z))
         for e, (x, y, z) in zip(ids, coords.tolist(), strict=True)
@@ -232,7 +232,9 @@ def _m3_site(
         raise TopologyError(
             f"topology.min_rssi must be a number (dBm), got {min_rssi!r}", key="topology.min_rssi"
         )
-    hostnames, placed = _read_m3_nodes(name, eui_file)
+    eui_hostnames, placed = _read_m3_nodes(name, eui_file)
+    hostnames: dict[Hashable, Hashable] = {}  # keyed by graph node
+    hostnames.update(eui_hostnames)
     with _data_file(name, "pdr_links.csv") as links:
         g = read_link_table(links, threshold=threshold, prob_column=prob_column, clip=True)
     reasons: dict[Hashable, str] = {}

@@ -202,12 +202,12 @@ def _parse_extra(
     rest = " ".join(fields)
     if rest.startswith("{"):
         try:
-            attrs = ast.literal_eval(rest)
+            literal = ast.literal_eval(rest)
         except (ValueError, SyntaxError):
-            attrs = None
-        if not isinstance(attrs, dict):
+            literal = None
+        if not isinstance(literal, dict):
             raise TopologyError(f"line {lineno}: cannot read attributes {rest!r}", source=source)
-        return {str(k): v for k, v in attrs.items()}
+        return {str(k): v for k, v in literal.items()}
     if columns is not None:
         if len(fields) > len(columns):
             raise TopologyError(

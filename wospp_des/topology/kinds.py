@@ -216,7 +216,7 @@ def _describe(hint: object) -> list[str]:
     return []
 
 
-def check_spec(spec: Mapping[str, object]) -> str:
+def check_spec(spec: Mapping[str, typing.Any]) -> str:
     """Check a ``[topology]`` table without building its graph; return its kind.
 
     Checks what the spec says on its face: the kind, that every key is a parameter of
@@ -358,7 +358,7 @@ def _resolve(value: object, key: str, base_dir: Path | None) -> Path:
 
 
 def build_topology(
-    spec: Mapping[str, object],
+    spec: Mapping[str, typing.Any],
     *,
     rng: np.random.Generator,
     base_dir: Path | None = None,

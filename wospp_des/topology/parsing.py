@@ -100,7 +100,7 @@ def parse_float(text: str) -> float | None:
 def int_ids(ids: Sequence[Hashable]) -> dict[Hashable, Hashable]:
     """Map string ids to ints when *all* of them are canonical integers."""
     if ids and all(isinstance(i, str) and _INT_RE.fullmatch(i) for i in ids):
-        return {i: int(i) for i in ids}  # type: ignore[arg-type]
+        return {i: int(str(i)) for i in ids}
     return {i: i for i in ids}
 
 

@@ -304,8 +304,7 @@ def read_link_table(
             known = {*SENDER_NAMES, *RECEIVER_NAMES, *PRR_NAMES, "p_loss", "loss"}
             if len(fields) >= 3 and parse_float(fields[2]) is None and names & known:
                 s, d = pick_column(fields, SENDER_NAMES), pick_column(fields, RECEIVER_NAMES)
-                names = (prob_column.lower(),) if prob_column else PRR_NAMES
-                p = pick_column(fields, names)
+                p = pick_column(fields, (prob_column.lower(),) if prob_column else PRR_NAMES)
                 if p is None and prob_column is None:
                     p = pick_column(fields, ("p_loss", "loss"))
                     is_loss = p is not None
