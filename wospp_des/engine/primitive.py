@@ -70,9 +70,9 @@ class Primitive:
     #: Name used in configs (``[primitive] name = ...``).
     name: ClassVar[str] = ""
     #: True if the code blocks use ``ping.bearing`` (needs positions).
-    needs_direction: ClassVar[bool] = False
+    needs_direction: bool = False  # (composites set it per instance, from their parts)
     #: True if agents move (needs a mobile channel).
-    mobile: ClassVar[bool] = False
+    mobile: bool = False
     #: Primitive-specific options and their defaults.
     options: ClassVar[Mapping[str, Any]] = {}
 

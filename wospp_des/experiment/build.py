@@ -44,7 +44,7 @@ def split_params(given: Mapping[str, Any]) -> tuple[Params, dict[str, Any]]:
     return params, options
 
 
-def primitive_class(name: str) -> type[Primitive]:
+def primitive_class(name: object) -> type[Primitive]:
     """The primitive class a config names: a registered name or ``"module:Class"``.
 
     Parameters

@@ -269,13 +269,11 @@ class Sequential(Primitive):
         self.base = sim.params
         self.k = -1
         self.started = 0
-        self.current: Primitive | None = None
-        self._enter(0)
+        self._enter(0, None)
 
-    def _enter(self, k: int) -> None:
-        """Make phase ``k`` the running one and schedule the next switch."""
+    def _enter(self, k: int, old: Primitive | None) -> None:
+        """Make phase ``k`` the running one (after ``old``) and schedule the next switch."""
         sim = self.sim
-        old = self.current
         if old is not None and hasattr(old, "end"):
             old.end(sim)
         part = self.parts[k]
@@ -285,7 +283,7 @@ class Sequential(Primitive):
         ch = sim.channel
         if isinstance(ch, MobileChannel):
             ch.set_range(ch.base_range)
-        self.current = part.proto.bind(sim)
+        self.current: Primitive = part.proto.bind(sim)
         for agent in sim.agents:  # empty at the start: the Simulation runs setup then
             if agent.alive:
                 agent.deactivate_timer()
@@ -295,8 +293,10 @@ class Sequential(Primitive):
             if not self.opts["loop"]:
                 return
             nxt = 0
+        if part.duration is None:  # parse_parts gives every phase one (timed=True)
+            raise ConfigError("primitive.phases: a phase has no duration", key="params.phases")
         # The switch runs before everything else at its instant.
-        sim.call_at(sim.now + part.duration, lambda: self._enter(nxt), Phase.BEFORE)
+        sim.call_at(sim.now + part.duration, lambda: self._enter(nxt, self.current), Phase.BEFORE)
 
     # -- code blocks: the running phase's ------------------------------------------------
     def setup(self, agent) -> None:
@@ -373,8 +373,9 @@ class Interleaved(Primitive):
                 sample_every=sim.sample_every,
                 env=sim.env,
             )
-            if self.mobile:
-                layer.channel.share_space(sim.channel)
+            lch, ch = layer.channel, sim.channel
+            if self.mobile and isinstance(lch, MobileChannel) and isinstance(ch, MobileChannel):
+                lch.share_space(ch)
             self.layers.append(layer)
         self._keys: list[set[str]] = [set() for _ in self.parts]
 

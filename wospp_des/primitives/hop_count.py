@@ -98,7 +98,7 @@ class HopCount(Primitive):
 
     def begin(self, sim: Simulation) -> None:
         src = self.opts["source"]
-        self._source = None
+        self._source: int | None = None
         if src is not None:
             labels = list(sim.graph.nodes)
             if src not in labels:
@@ -156,10 +156,10 @@ class HopCount(Primitive):
             self._truth_key = alive
         return self._truth
 
-    def _hop_distance(self, sim: Simulation) -> dict:
+    def _hop_distance(self, sim: Simulation, source: int) -> dict:
         alive = tuple(a.label for a in self._alive(sim))
         if alive != self._dist_key:
-            src = sim.agents[self._source].label
+            src = sim.agents[source].label
             sub = sim.graph.subgraph(alive)
             self._dist = (
                 nx.single_source_shortest_path_length(sub, src, cutoff=self.opts["limit"])
@@ -179,7 +179,7 @@ class HopCount(Primitive):
                 "local_est_mean": float(np.mean([a.mem.local_est for a in alive])),
                 "local_true_mean": float(np.mean([truth[a.label] for a in alive])),
             }
-        dist = self._hop_distance(sim)
+        dist = self._hop_distance(sim, self._source)
         others = [a for a in alive if a.index != self._source]
         reached = [a for a in others if a.mem.hops is not None]
         exact = [a for a in reached if dist.get(a.label) == a.mem.hops]

@@ -106,7 +106,10 @@ class LocalizeObject(DirectionPrimitive):
 
     def senses(self, agent: Agent) -> bool:
         """True if the agent is within ``sense_radius`` of the object."""
-        x, y = agent.pos
+        pos = agent.pos
+        if pos is None:  # no position, nothing to be near
+            return False
+        x, y = pos
         return math.hypot(x - self.object[0], y - self.object[1]) <= self.opts["sense_radius"]
 
     def setup(self, agent: Agent) -> None:

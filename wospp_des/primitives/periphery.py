@@ -163,7 +163,9 @@ class Periphery(Primitive):
         offset = self.opts["bin_offset"] + m.heading
         bins = self.opts["bins"]
         for p in pings:
-            m.counts[bin_index(p.bearing, bins, offset)] += 1
+            b = p.bearing  # always set: the primitive needs direction sensing
+            if b is not None:
+                m.counts[bin_index(b, bins, offset)] += 1
 
     # -- measurement ------------------------------------------------------------
     def _alive(self, sim: Simulation) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

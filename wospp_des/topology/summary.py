@@ -300,7 +300,7 @@ def plot_topology(g: nx.Graph, path: str | os.PathLike[str], *, title: str | Non
     title
         Figure title; defaults to ``G.graph["name"]``.
     """
-    from matplotlib.collections import LineCollection
+    from matplotlib.collections import Collection, LineCollection
     from matplotlib.figure import Figure
 
     nodes = list(g.nodes)
@@ -320,10 +320,16 @@ def plot_topology(g: nx.Graph, path: str | os.PathLike[str], *, title: str | Non
     fig = Figure(figsize=(7, 6), layout="constrained")
     ax = fig.subplots()
     cmap = "viridis"
+    art: Collection
     if len(edges):
         if g.is_directed():
             vec = (xy[dst] - xy[src]) * 0.92  # stop short of the head node
-            style = {"angles": "xy", "scale_units": "xy", "scale": 1, "width": 0.002}
+            style: dict[str, Any] = {
+                "angles": "xy",
+                "scale_units": "xy",
+                "scale": 1,
+                "width": 0.002,
+            }
             x0, y0, du, dv = xy[src, 0], xy[src, 1], vec[:, 0], vec[:, 1]
             one = np.array([not g.has_edge(v, u) for u, v, _ in edges], dtype=bool)
             two = ~one
@@ -355,7 +361,8 @@ def plot_topology(g: nx.Graph, path: str | os.PathLike[str], *, title: str | Non
                 ax.legend(loc="lower right", fontsize="small")
         else:
             segs = np.stack([xy[src], xy[dst]], axis=1)
-            art = LineCollection(segs, linewidths=0.8, alpha=0.8)
+            # matplotlib's stub asks for a Sequence of segments; an (n, 2, 2) array is one
+            art = LineCollection(segs, linewidths=0.8, alpha=0.8)  # type: ignore[arg-type]
             if shaded:
                 art.set_array(prr)
                 art.set_cmap(cmap)
