@@ -74,6 +74,7 @@ class ReportContext:
 
     @property
     def ci_text(self) -> str:
+        """The interval's description for captions, e.g. ``95% confidence interval (Student t)``."""
         return f"{self.level * 100:g}% confidence interval (Student t)"
 
 

@@ -61,6 +61,7 @@ def ok_runs(runs: pd.DataFrame, include_failed: bool = False) -> pd.DataFrame:
 
 
 def grouping_keys(by: Sequence[str] | str | None) -> list[str]:
+    """The grouping columns as a list: none, one name, or the names given."""
     if by is None:
         return []
     if isinstance(by, str):
@@ -69,17 +70,20 @@ def grouping_keys(by: Sequence[str] | str | None) -> list[str]:
 
 
 def check_level(level: float) -> None:
+    """Refuse a confidence level outside (0, 1) with a :class:`ConfigError`."""
     if not 0.0 < level < 1.0:
         raise ConfigError(f"confidence level must be in (0, 1), got {level!r}")
 
 
 def check_columns(table: pd.DataFrame, columns: Sequence[str], name: str) -> None:
+    """Refuse a table that lacks any of ``columns``, naming the table (``name``) and the columns."""
     missing = [column for column in columns if column not in table.columns]
     if missing:
         raise ConfigError(f"{name} table has no column(s) {', '.join(map(repr, missing))}")
 
 
 def check_numeric(table: pd.DataFrame, column: str, name: str) -> None:
+    """Refuse a non-numeric ``column`` of the ``name`` table, naming its dtype."""
     if not pd.api.types.is_numeric_dtype(table[column]):
         raise ConfigError(
             f"{name} column {column!r} must be numeric, got dtype {table[column].dtype}"
@@ -89,6 +93,9 @@ def check_numeric(table: pd.DataFrame, column: str, name: str) -> None:
 def select_series(
     metrics: pd.DataFrame, metric: str, runs: pd.DataFrame | None, include_failed: bool
 ) -> pd.DataFrame:
+    """The ``run_id``, ``time``, ``value`` rows of one metric, without the failed runs' rows unless
+    ``include_failed``.
+    """
     series = metrics.loc[metrics["metric"] == metric, ["run_id", "time", "value"]]
     if runs is None:
         return series
@@ -117,6 +124,7 @@ def column_groups(
 
 
 def sorted_frame(rows: list[tuple], columns: list[str], keys: list[str]) -> pd.DataFrame:
+    """A frame of ``rows`` sorted stably by ``keys`` (missing values last), with a fresh index."""
     frame = pd.DataFrame(rows, columns=columns)
     if keys and not frame.empty:
         frame = frame.sort_values(keys, kind="stable", na_position="last")

@@ -140,6 +140,9 @@ class Simulation:
     """
 
     def __new__(cls, *args: Any, engine: str = "simpy", **kwargs: Any) -> Any:
+        """Dispatch on ``engine``: ``"simpy"`` builds this class, ``"vector"`` the vectorised
+        engine's simulation.
+        """
         if engine == "simpy" or cls is not Simulation:
             return super().__new__(cls)
         if engine == "vector":

@@ -30,7 +30,7 @@ mean distance stays within ``sense_range``).
 from __future__ import annotations
 
 import math
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 import pandas as pd
@@ -39,6 +39,11 @@ from wospp_des.engine.mobility import disc_components
 from wospp_des.errors import ConfigError
 from wospp_des.metrics import first_time_stays
 from wospp_des.primitives.locomotion import Locomotion, positions, positive_or_none
+
+if TYPE_CHECKING:
+    from wospp_des.engine.agent import Agent
+    from wospp_des.engine.channel import Ping
+    from wospp_des.engine.simulation import Simulation
 
 __all__ = ["Aggregation", "AggregationObject", "geometry_summary", "series"]
 
@@ -116,6 +121,7 @@ class Aggregation(Locomotion):
     }
 
     def validate(self) -> None:
+        """Check ``object``: absent, ``"edge"`` or a finite ``[x, y]``."""
         super().validate()
         obj = self.opts["object"]
         ok = obj is None or obj == "edge"
@@ -136,7 +142,8 @@ class Aggregation(Locomotion):
                 key="params.aggregate_fraction",
             )
 
-    def begin(self, sim) -> None:
+    def begin(self, sim: Simulation) -> None:
+        """Fix the sensing range and place the object (``"edge"``: just outside the swarm)."""
         super().begin(sim)
         sr = self.opts["sense_range"]
         self.sense = float(sr) if sr is not None else self.r
@@ -156,26 +163,32 @@ class Aggregation(Locomotion):
         x, y = agent.pos
         return math.hypot(x - self.obj[0], y - self.obj[1]) <= self.sense
 
-    def setup(self, agent) -> None:
+    def setup(self, agent: Agent) -> None:
+        """Stimulated agents start a random timer; the others wait silently."""
         if self.stimulated(agent):
             agent.random_timer()
         else:
             agent.deactivate_timer()
 
-    def initiate(self, agent) -> None:
+    def initiate(self, agent: Agent) -> None:
+        """After a broadcast, stay in the signalling cycle only while stimulated."""
         if self.stimulated(agent):
             agent.random_timer()
         else:
             agent.deactivate_timer()
 
-    def relay(self, agent, pings) -> None:
+    def relay(self, agent: Agent, pings: list[Ping]) -> None:
+        """Step towards the pings' senders; stimulated agents then wait ``tp_max``, the others go
+        quiet.
+        """
         self.towards(agent, pings)
         if self.stimulated(agent):
             agent.set_timer(agent.params.tp_max)
         else:
             agent.deactivate_timer()
 
-    def sample(self, sim) -> dict[str, float]:
+    def sample(self, sim: Simulation) -> dict[str, float]:
+        """Geometry, number of disc components and, with an object, the distances to it."""
         out = self.geometry(sim)
         x, y = positions(sim)
         out["components"] = float(disc_components(x, y, self.r).max() + 1) if len(x) else 0.0
@@ -188,7 +201,10 @@ class Aggregation(Locomotion):
             out["perceive_fraction"] = float(np.mean(d <= self.sense))
         return out
 
-    def summarize(self, sim, metrics) -> dict[str, Any]:
+    def summarize(self, sim: Simulation, metrics: pd.DataFrame) -> dict[str, Any]:
+        """Aggregation summary (time to aggregate, final shape) and, with an object, how close the
+        swarm got.
+        """
         out = geometry_summary(metrics, self.opts["aggregate_fraction"])
         if self.obj is not None:
             d = series(metrics, "dist_to_object")
@@ -205,9 +221,10 @@ class Aggregation(Locomotion):
             )
         return out
 
-    def agent_table(self, sim) -> dict[str, list]:
-        ch = sim.channel
-        return {"x": [ch.x[a.index] for a in sim.agents], "y": [ch.y[a.index] for a in sim.agents]}
+    def agent_table(self, sim: Simulation) -> dict[str, list]:
+        """Final positions."""
+        xs, ys = sim.channel.positions()
+        return {"x": [xs[a.index] for a in sim.agents], "y": [ys[a.index] for a in sim.agents]}
 
 
 class AggregationObject(Aggregation):
@@ -217,6 +234,7 @@ class AggregationObject(Aggregation):
     options: ClassVar[dict[str, Any]] = {**Aggregation.options, "object": "edge"}
 
     def validate(self) -> None:
+        """As :class:`Aggregation`, but an object is required."""
         super().validate()
         if self.opts["object"] is None:
             raise ConfigError(

@@ -87,7 +87,7 @@ import copy
 import dataclasses
 import math
 from collections.abc import Mapping
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 import pandas as pd
@@ -100,6 +100,10 @@ from wospp_des.engine.simulation import Simulation
 from wospp_des.errors import ConfigError
 from wospp_des.primitives import registry
 from wospp_des.primitives.aggregation import geometry_summary
+
+if TYPE_CHECKING:
+    from wospp_des.engine.agent import Agent
+    from wospp_des.engine.channel import Ping
 
 __all__ = ["Interleaved", "Part", "Sequential", "layer_seed", "parse_parts"]
 
@@ -251,6 +255,9 @@ class Sequential(Primitive):
     options: ClassVar[dict[str, Any]] = {"phases": None, "loop": True}
 
     def validate(self) -> None:
+        """Parse the phases (each with a duration) and take direction sensing and mobility from
+        them.
+        """
         self.parts = parse_parts("phases", self.opts["phases"], timed=True)
         if not isinstance(self.opts["loop"], bool):
             raise ConfigError(
@@ -261,10 +268,12 @@ class Sequential(Primitive):
         self.mobile = any(p.proto.mobile for p in self.parts)
 
     def check_params(self, params: Params) -> None:
+        """Check every phase's parameters (the run's with the phase's overrides)."""
         for part in self.parts:
             part.proto.check_params(part.params(params))
 
     def begin(self, sim: Simulation) -> None:
+        """Start the first phase."""
         self.sim = sim
         self.base = sim.params
         self.k = -1
@@ -299,30 +308,37 @@ class Sequential(Primitive):
         sim.call_at(sim.now + part.duration, lambda: self._enter(nxt, self.current), Phase.BEFORE)
 
     # -- code blocks: the running phase's ------------------------------------------------
-    def setup(self, agent) -> None:
+    def setup(self, agent: Agent) -> None:
+        """The running phase's setup."""
         self.current.setup(agent)
 
-    def initiate(self, agent) -> None:
+    def initiate(self, agent: Agent) -> None:
+        """The running phase's initiate."""
         self.current.initiate(agent)
 
-    def relay(self, agent, pings) -> None:
+    def relay(self, agent: Agent, pings: list[Ping]) -> None:
+        """The running phase's relay."""
         self.current.relay(agent, pings)
 
-    def leave(self, agent) -> None:
+    def leave(self, agent: Agent) -> None:
         """``agent`` fails: the running phase adjusts its counters (if it has the hook)."""
         hook = getattr(self.current, "leave", None)
         if hook is not None:
             hook(agent)
 
     # -- measurement ---------------------------------------------------------------------
-    def sample(self, sim) -> dict[str, float]:
+    def sample(self, sim: Simulation) -> dict[str, float]:
+        """Phase index, the swarm's geometry (on graphs with positions) and the running phase's
+        sample.
+        """
         out: dict[str, float] = {"phase": float(self.k)}
         if sim.channel.x is not None:
             out.update(_geometry(sim))
         out.update(self.current.sample(sim))
         return out
 
-    def summarize(self, sim, metrics) -> dict[str, Any]:
+    def summarize(self, sim: Simulation, metrics: pd.DataFrame) -> dict[str, Any]:
+        """Phases started, cycles completed, the final phase and the geometry summary."""
         out: dict[str, Any] = {
             "phases_started": self.started,
             "cycles_completed": (self.started - 1) // len(self.parts),
@@ -331,7 +347,8 @@ class Sequential(Primitive):
         out.update(geometry_summary(metrics, None, shape=True))
         return out
 
-    def agent_table(self, sim) -> dict[str, list]:
+    def agent_table(self, sim: Simulation) -> dict[str, list]:
+        """The running phase's agent table."""
         return self.current.agent_table(sim)
 
 
@@ -348,15 +365,20 @@ class Interleaved(Primitive):
     options: ClassVar[dict[str, Any]] = {"layers": None}
 
     def validate(self) -> None:
+        """Parse the layers and take direction sensing and mobility from them."""
         self.parts = parse_parts("layers", self.opts["layers"], timed=False)
         self.needs_direction = any(p.proto.needs_direction for p in self.parts)
         self.mobile = any(p.proto.mobile for p in self.parts)
 
     def check_params(self, params: Params) -> None:
+        """Check every layer's parameters (the run's with the layer's overrides)."""
         for part in self.parts:
             part.proto.check_params(part.params(params))
 
     def begin(self, sim: Simulation) -> None:
+        """Build one simulation per layer on the shared SimPy environment (and shared positions when
+        mobile).
+        """
         self.sim = sim
         self.layers: list[Simulation] = []
         for i, part in enumerate(self.parts):
@@ -379,7 +401,8 @@ class Interleaved(Primitive):
             self.layers.append(layer)
         self._keys: list[set[str]] = [set() for _ in self.parts]
 
-    def setup(self, agent) -> None:
+    def setup(self, agent: Agent) -> None:
+        """The run's own agents stay silent: only the layers signal."""
         # The run's own agents stand for the physical agents; only the layers signal.
         agent.deactivate_timer()
 
@@ -390,7 +413,8 @@ class Interleaved(Primitive):
             raise RuntimeError("layer_trace() needs a trace: run with trace=True")
         return rec.to_frame(getattr(self.sim, "horizon", math.inf))
 
-    def sample(self, sim) -> dict[str, float]:
+    def sample(self, sim: Simulation) -> dict[str, float]:
+        """The layers' samples under their labels, plus the geometry when agents move."""
         out: dict[str, float] = {}
         if self.mobile:
             out.update(_geometry(sim))
@@ -400,7 +424,8 @@ class Interleaved(Primitive):
                 out[f"{part.label}_{key}"] = value
         return out
 
-    def summarize(self, sim, metrics) -> dict[str, Any]:
+    def summarize(self, sim: Simulation, metrics: pd.DataFrame) -> dict[str, Any]:
+        """The layers' summaries under their labels, plus the geometry summary when agents move."""
         out: dict[str, Any] = {}
         if self.mobile:
             out.update(geometry_summary(metrics, None, shape=True))
@@ -425,7 +450,8 @@ class Interleaved(Primitive):
                 total[key] = total.get(key, 0) + value
         return total
 
-    def agent_table(self, sim) -> dict[str, list]:
+    def agent_table(self, sim: Simulation) -> dict[str, list]:
+        """The layers' agent tables, columns prefixed with the layer labels."""
         out: dict[str, list] = {}
         for part, layer in zip(self.parts, self.layers, strict=True):
             for key, col in layer.primitive.agent_table(layer).items():

@@ -41,7 +41,7 @@ the heading).
 from __future__ import annotations
 
 import math
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
@@ -51,6 +51,13 @@ from wospp_des.engine.mobility import disc_components
 from wospp_des.errors import ConfigError
 from wospp_des.primitives.aggregation import series
 from wospp_des.primitives.locomotion import Locomotion, positions, positive_or_none
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from wospp_des.engine.agent import Agent
+    from wospp_des.engine.channel import Ping
+    from wospp_des.engine.simulation import Simulation
 
 __all__ = ["FollowLeader", "FollowState"]
 
@@ -102,6 +109,7 @@ class FollowLeader(Locomotion):
     }
 
     def validate(self) -> None:
+        """Check ``heading``: ``"random"`` or a finite angle in radians."""
         super().validate()
         h = self.opts["heading"]
         if h != "random" and (
@@ -124,7 +132,8 @@ class FollowLeader(Locomotion):
             )
         positive_or_none("follow_range", self.opts["follow_range"])
 
-    def begin(self, sim) -> None:
+    def begin(self, sim: Simulation) -> None:
+        """Fix the start time and the leaders' heading (a keyed draw for ``"random"``)."""
         super().begin(sim)
         self.t0 = sim.now
         h = self.opts["heading"]
@@ -137,7 +146,7 @@ class FollowLeader(Locomotion):
         sp = self.opts["speed"]
         self.speed = float(sp) if sp is not None else self.step / sim.params.tp_max
         fr = self.opts["follow_range"]
-        self.follow_range = float(fr) if fr is not None else sim.channel.range
+        self.follow_range = float(fr) if fr is not None else self.channel.range
         labels = list(sim.graph.nodes)
         choice = self.opts["leader"]
         if choice == "farthest":
@@ -166,23 +175,26 @@ class FollowLeader(Locomotion):
             return agent.mem is True
         return True
 
-    def setup(self, agent) -> None:
+    def setup(self, agent: Agent) -> None:
+        """Make the chosen agents leaders (they signal) and the rest followers."""
         lead = self._is_leader_at_start(agent)
         agent.mem = FollowState(lead)
         if lead:
             self.leaders.add(agent.index)
-            self.start_pos[agent.index] = agent.pos
+            self.start_pos[agent.index] = self.position(agent)
             agent.random_timer()
         else:
             self.leaders.discard(agent.index)
             agent.deactivate_timer()
 
-    def initiate(self, agent) -> None:
+    def initiate(self, agent: Agent) -> None:
+        """A broadcasting agent is a leader."""
         agent.mem.leader = True
         self.leaders.add(agent.index)
         agent.random_timer()
 
-    def relay(self, agent, pings) -> None:
+    def relay(self, agent: Agent, pings: list[Ping]) -> None:
+        """Relaying ends leadership; followers step towards the pings' senders."""
         agent.deactivate_timer()
         if agent.mem.leader:
             agent.mem.leader = False
@@ -207,25 +219,26 @@ class FollowLeader(Locomotion):
     def _leader_indices(self, sim) -> list[int]:
         return sorted(i for i in self.leaders if sim.agents[i].alive)
 
-    def sample(self, sim) -> dict[str, float]:
+    def sample(self, sim: Simulation) -> dict[str, float]:
+        """Geometry, number of leaders, leader position and the followers' distance to it."""
         out = self.geometry(sim)
         lead = self._leader_indices(sim)
         out["leaders"] = float(len(lead))
-        ch = sim.channel
+        xs, ys = sim.channel.positions()
         foll = [a.index for a in sim.agents if a.alive and a.index not in self.leaders]
         if not lead:
             out.update(leader_dist=math.nan, follow_fraction=0.0)
             out.update(leader_x=math.nan, leader_y=math.nan)
             return out
-        out["leader_x"] = ch.x[lead[0]]
-        out["leader_y"] = ch.y[lead[0]]
+        out["leader_x"] = xs[lead[0]]
+        out["leader_y"] = ys[lead[0]]
         if not foll:
             out.update(leader_dist=0.0, follow_fraction=1.0)
             return out
-        lx = np.array([ch.x[i] for i in lead])
-        ly = np.array([ch.y[i] for i in lead])
-        fx = np.array([ch.x[i] for i in foll])
-        fy = np.array([ch.y[i] for i in foll])
+        lx = np.array([xs[i] for i in lead])
+        ly = np.array([ys[i] for i in lead])
+        fx = np.array([xs[i] for i in foll])
+        fy = np.array([ys[i] for i in foll])
         d = np.hypot(fx[:, None] - lx[None, :], fy[:, None] - ly[None, :]).min(axis=1)
         out["leader_dist"] = float(d.mean())
         labels = disc_components(
@@ -235,7 +248,8 @@ class FollowLeader(Locomotion):
         out["follow_fraction"] = float(np.mean([lab in with_leader for lab in labels[len(lead) :]]))
         return out
 
-    def summarize(self, sim, metrics) -> dict[str, Any]:
+    def summarize(self, sim: Simulation, metrics: pd.DataFrame) -> dict[str, Any]:
+        """How far the leader travelled and how well the swarm followed after ``start``."""
         lead = self._leader_indices(sim)
         dist = series(metrics, "leader_dist")
         ff = series(metrics, "follow_fraction")
@@ -256,9 +270,8 @@ class FollowLeader(Locomotion):
         }
         if lead and lead[0] in self.start_pos:
             x0, y0 = self.start_pos[lead[0]]
-            out["leader_travel"] = math.hypot(
-                sim.channel.x[lead[0]] - x0, sim.channel.y[lead[0]] - y0
-            )
+            xs, ys = sim.channel.positions()
+            out["leader_travel"] = math.hypot(xs[lead[0]] - x0, ys[lead[0]] - y0)
         else:
             out["leader_travel"] = math.nan
         if len(cx):
@@ -267,10 +280,11 @@ class FollowLeader(Locomotion):
             )
         return out
 
-    def agent_table(self, sim) -> dict[str, list]:
-        ch = sim.channel
+    def agent_table(self, sim: Simulation) -> dict[str, list]:
+        """Leader flag and final positions."""
+        xs, ys = sim.channel.positions()
         return {
             "leader": [bool(a.mem.leader) for a in sim.agents],
-            "x": [ch.x[a.index] for a in sim.agents],
-            "y": [ch.y[a.index] for a in sim.agents],
+            "x": [xs[a.index] for a in sim.agents],
+            "y": [ys[a.index] for a in sim.agents],
         }

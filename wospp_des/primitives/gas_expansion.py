@@ -25,11 +25,18 @@ Summary: ``area_initial``, ``area_final``, ``area_ratio`` (final / initial area)
 from __future__ import annotations
 
 import math
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 from wospp_des.engine.mobility import disc_components, hull_area, nearest_neighbour_mean
 from wospp_des.primitives.aggregation import series
 from wospp_des.primitives.locomotion import Locomotion, positions
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from wospp_des.engine.agent import Agent
+    from wospp_des.engine.channel import Ping
+    from wospp_des.engine.simulation import Simulation
 
 __all__ = ["GasExpansion"]
 
@@ -48,17 +55,21 @@ class GasExpansion(Locomotion):
     name = "gas_expansion"
     options: ClassVar[dict[str, Any]] = dict(Locomotion.options)
 
-    def setup(self, agent) -> None:
+    def setup(self, agent: Agent) -> None:
+        """Every agent starts a random timer."""
         agent.random_timer()
 
-    def initiate(self, agent) -> None:
+    def initiate(self, agent: Agent) -> None:
+        """Broadcast, then draw the next timer."""
         agent.random_timer()
 
-    def relay(self, agent, pings) -> None:
+    def relay(self, agent: Agent, pings: list[Ping]) -> None:
+        """Wait ``tp_max`` and step away from the pings' senders (the swarm spreads)."""
         agent.set_timer(agent.params.tp_max)
         self.towards(agent, pings, sign=-1.0)
 
-    def sample(self, sim) -> dict[str, float]:
+    def sample(self, sim: Simulation) -> dict[str, float]:
+        """Geometry, hull area, components, connectivity and nearest-neighbour distance."""
         out = self.geometry(sim)
         x, y = positions(sim)
         k = int(disc_components(x, y, self.r).max() + 1) if len(x) else 0
@@ -70,7 +81,8 @@ class GasExpansion(Locomotion):
         )
         return out
 
-    def summarize(self, sim, metrics) -> dict[str, Any]:
+    def summarize(self, sim: Simulation, metrics: pd.DataFrame) -> dict[str, Any]:
+        """Initial and final area, spread and connectivity of the expanding swarm."""
         area = series(metrics, "area")["value"]
         comp = series(metrics, "components")["value"]
         conn = series(metrics, "connected")["value"]
@@ -93,6 +105,7 @@ class GasExpansion(Locomotion):
             "r_rms_final": float(rr.iloc[-1]),
         }
 
-    def agent_table(self, sim) -> dict[str, list]:
-        ch = sim.channel
-        return {"x": [ch.x[a.index] for a in sim.agents], "y": [ch.y[a.index] for a in sim.agents]}
+    def agent_table(self, sim: Simulation) -> dict[str, list]:
+        """Final positions."""
+        xs, ys = sim.channel.positions()
+        return {"x": [xs[a.index] for a in sim.agents], "y": [ys[a.index] for a in sim.agents]}

@@ -40,7 +40,7 @@ centroid stays within ``reach`` of the optimum; NaN if never).
 from __future__ import annotations
 
 import math
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
@@ -49,6 +49,13 @@ from wospp_des.errors import ConfigError
 from wospp_des.metrics import first_time_stays
 from wospp_des.primitives.aggregation import geometry_summary, series
 from wospp_des.primitives.locomotion import Locomotion, positions, positive_or_none
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from wospp_des.engine.agent import Agent
+    from wospp_des.engine.channel import Ping
+    from wospp_des.engine.simulation import Simulation
 
 __all__ = ["FIELDS", "GradientTaxis", "field_value"]
 
@@ -95,6 +102,7 @@ class GradientTaxis(Locomotion):
     }
 
     def validate(self) -> None:
+        """Check the field kind."""
         super().validate()
         if self.opts["field"] not in FIELDS:
             raise ConfigError(
@@ -129,7 +137,8 @@ class GradientTaxis(Locomotion):
         if isinstance(j, bool) or not isinstance(j, int | float) or not 0 <= j < 1:
             raise ConfigError(f"primitive.jitter must be in [0, 1), got {j!r}", key="params.jitter")
 
-    def begin(self, sim) -> None:
+    def begin(self, sim: Simulation) -> None:
+        """Fix the optimum, the field kind, width and timer jitter."""
         super().begin(sim)
         self.opt = (float(self.opts["optimum"][0]), float(self.opts["optimum"][1]))
         self.kind = self.opts["field"]
@@ -147,27 +156,31 @@ class GradientTaxis(Locomotion):
             t *= 1.0 - self.jitter * agent.uniform()
         agent.set_timer(max(1, math.ceil(t)))
 
-    def setup(self, agent) -> None:
-        self.field_timer(agent, *agent.pos)
+    def setup(self, agent: Agent) -> None:
+        """Start a timer set by the field at the agent's position (better places signal sooner)."""
+        self.field_timer(agent, *self.position(agent))
 
-    def initiate(self, agent) -> None:
-        self.field_timer(agent, *agent.pos)
+    def initiate(self, agent: Agent) -> None:
+        """Draw the next timer from the field at the agent's position."""
+        self.field_timer(agent, *self.position(agent))
 
-    def relay(self, agent, pings) -> None:
+    def relay(self, agent: Agent, pings: list[Ping]) -> None:
+        """Step towards the pings' senders, then reset the timer (``tp_max`` or from the field)."""
         self.towards(agent, pings)
         if self.opts["relay_timer"] == "tp_max":
             agent.set_timer(agent.params.tp_max)
             return
         # With move_at="broadcast" the step is still pending: sense where the agent
         # will be after it.
-        x, y = agent.pos
+        x, y = self.position(agent)
         b = self.heading(pings)
         if b is not None and self._late:
             x += self.step * math.cos(b)
             y += self.step * math.sin(b)
         self.field_timer(agent, x, y)
 
-    def sample(self, sim) -> dict[str, float]:
+    def sample(self, sim: Simulation) -> dict[str, float]:
+        """Geometry, components and the distances to the optimum."""
         out = self.geometry(sim)
         x, y = positions(sim)
         out["components"] = float(disc_components(x, y, self.r).max() + 1) if len(x) else 0.0
@@ -177,7 +190,8 @@ class GradientTaxis(Locomotion):
         )
         return out
 
-    def summarize(self, sim, metrics) -> dict[str, Any]:
+    def summarize(self, sim: Simulation, metrics: pd.DataFrame) -> dict[str, Any]:
+        """Geometry summary and how the distance to the optimum changed."""
         out = geometry_summary(metrics)
         d = series(metrics, "dist_to_optimum")
         c = series(metrics, "centroid_to_optimum")
@@ -190,6 +204,7 @@ class GradientTaxis(Locomotion):
             )
         return out
 
-    def agent_table(self, sim) -> dict[str, list]:
-        ch = sim.channel
-        return {"x": [ch.x[a.index] for a in sim.agents], "y": [ch.y[a.index] for a in sim.agents]}
+    def agent_table(self, sim: Simulation) -> dict[str, list]:
+        """Final positions."""
+        xs, ys = sim.channel.positions()
+        return {"x": [xs[a.index] for a in sim.agents], "y": [ys[a.index] for a in sim.agents]}

@@ -89,6 +89,7 @@ class HopCount(Primitive):
     options = {"limit": None, "source": None}
 
     def validate(self) -> None:
+        """Check ``limit``: an integer >= 1 or absent."""
         lim = self.opts["limit"]
         if lim is not None and (not isinstance(lim, int) or isinstance(lim, bool) or lim < 1):
             raise ConfigError(
@@ -97,6 +98,9 @@ class HopCount(Primitive):
             )
 
     def begin(self, sim: Simulation) -> None:
+        """Resolve ``source`` to an agent index (``None``: every agent counts its own
+        neighbourhood).
+        """
         src = self.opts["source"]
         self._source: int | None = None
         if src is not None:
@@ -112,6 +116,7 @@ class HopCount(Primitive):
         self._dist: dict = {}
 
     def setup(self, agent: Agent) -> None:
+        """Fresh hop state; the source (or, without one, every agent) starts a timer."""
         agent.mem = HopState()
         if self._source is None or agent.index == self._source:
             agent.random_timer()
@@ -121,6 +126,7 @@ class HopCount(Primitive):
             agent.mem.hops = 0
 
     def initiate(self, agent: Agent) -> None:
+        """Close the counting cycle and broadcast hop count 0."""
         m = agent.mem
         m.total += m.count
         m.n_cycles += 1
@@ -129,6 +135,7 @@ class HopCount(Primitive):
         agent.random_timer()
 
     def relay(self, agent: Agent, pings: list[Ping]) -> None:
+        """Take one more than the smallest hop count heard, pass it on, and count the ping."""
         m = agent.mem
         now = agent.now
         if now < m.deaf_until:
@@ -189,9 +196,11 @@ class HopCount(Primitive):
         }
 
     def sample(self, sim: Simulation) -> dict[str, float]:
+        """Mean estimates against the true hop distances or neighbourhood sizes."""
         return self._measure(sim)
 
     def summarize(self, sim: Simulation, metrics: pd.DataFrame) -> dict[str, Any]:
+        """The sample's measures plus the relative deviations from the truth."""
         out: dict[str, Any] = self._measure(sim)
         if "local_true_mean" in out:
             t = out["local_true_mean"]
@@ -200,6 +209,7 @@ class HopCount(Primitive):
         return out
 
     def agent_table(self, sim: Simulation) -> dict[str, list]:
+        """Each agent's hop count and local estimate."""
         return {
             "hops": [a.mem.hops for a in sim.agents],
             "local_est": [a.mem.local_est for a in sim.agents],

@@ -14,11 +14,18 @@ one at the horizon, e.g. when a wave that came back retired the last one, see
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from wospp_des.engine.primitive import Primitive
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from wospp_des.engine.agent import Agent
+    from wospp_des.engine.channel import Ping
+    from wospp_des.engine.simulation import Simulation
 
 __all__ = ["LeaderElection"]
 
@@ -31,7 +38,8 @@ class LeaderElection(Primitive):
 
     name = "leader_election"
 
-    def begin(self, sim) -> None:
+    def begin(self, sim: Simulation) -> None:
+        """No candidates counted yet."""
         self.candidates = 0
         #: Time from which exactly one candidate has been left (NaN while not one).
         self.one_since = math.nan
@@ -40,29 +48,34 @@ class LeaderElection(Primitive):
         self.candidates += change
         self.one_since = now if self.candidates == 1 else math.nan
 
-    def setup(self, agent) -> None:
+    def setup(self, agent: Agent) -> None:
+        """Every agent starts as a candidate with a random timer."""
         if agent.mem is not True:
             self._count(+1, agent.now)
         agent.mem = True  # candidate
         agent.random_timer()
 
-    def initiate(self, agent) -> None:
+    def initiate(self, agent: Agent) -> None:
+        """A candidate broadcasts and draws its next timer."""
         agent.random_timer()
 
-    def relay(self, agent, pings) -> None:
+    def relay(self, agent: Agent, pings: list[Ping]) -> None:
+        """Relaying a wave ends candidacy."""
         agent.deactivate_timer()
         self.leave(agent)
 
-    def leave(self, agent) -> None:
+    def leave(self, agent: Agent) -> None:
         """The agent is no longer a candidate (it relayed, or it failed)."""
         if agent.mem:
             agent.mem = False
             self._count(-1, agent.now)
 
-    def sample(self, sim) -> dict[str, float]:
+    def sample(self, sim: Simulation) -> dict[str, float]:
+        """The number of candidates left."""
         return {"candidates": float(sum(1 for a in sim.agents if a.alive and a.mem))}
 
-    def summarize(self, sim, metrics) -> dict[str, Any]:
+    def summarize(self, sim: Simulation, metrics: pd.DataFrame) -> dict[str, Any]:
+        """Candidates left, the leader if one, and when one candidate was left."""
         left = [a.label for a in sim.agents if a.alive and a.mem]
         found = len(left) == 1
         return {
@@ -72,19 +85,23 @@ class LeaderElection(Primitive):
             "leader": left[0] if found else None,
         }
 
-    def agent_table(self, sim) -> dict[str, list]:
+    def agent_table(self, sim: Simulation) -> dict[str, list]:
+        """Candidate flag per agent."""
         return {"candidate": [bool(a.mem) for a in sim.agents]}
 
     # -- vector form (wospp_des.engine.vector): the same blocks on arrays of agents ----
     def vector_setup(self, vs) -> None:
+        """Vector form of :meth:`setup`."""
         self.candidate = np.ones(vs.n, dtype=bool)
         self.candidates += vs.n
         vs.random_timer(np.arange(vs.n))
 
     def vector_initiate(self, vs, agents) -> None:
+        """Vector form of :meth:`initiate`."""
         vs.random_timer(agents)
 
     def vector_relay(self, vs, agents, pings) -> None:
+        """Vector form of :meth:`relay`; notes when the count first reaches one."""
         vs.deactivate_timer(agents)
         leaving = agents[self.candidate[agents]]
         before = self.candidates
@@ -95,9 +112,11 @@ class LeaderElection(Primitive):
             self.time_to_one = vs.now
 
     def vector_sample(self, vs) -> dict[str, float]:
+        """Vector form of :meth:`sample`."""
         return {"candidates": float(np.count_nonzero(vs.alive & self.candidate))}
 
     def vector_summarize(self, vs, metrics) -> dict[str, Any]:
+        """Vector form of :meth:`summarize`."""
         left = [vs.labels[i] for i in np.flatnonzero(vs.alive & self.candidate).tolist()]
         return {
             "candidates_final": len(left),
@@ -106,4 +125,5 @@ class LeaderElection(Primitive):
         }
 
     def vector_agent_table(self, vs) -> dict[str, list]:
+        """Vector form of :meth:`agent_table`."""
         return {"candidate": self.candidate.tolist()}

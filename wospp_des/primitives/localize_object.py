@@ -79,6 +79,7 @@ class LocalizeObject(DirectionPrimitive):
     options = {"object": None, "object_offset": 0.5, "sense_radius": 1.0}
 
     def validate(self) -> None:
+        """Check ``object`` (``[x, y]`` or absent), ``object_offset`` and ``sense_radius``."""
         obj = self.opts["object"]
         if obj is not None:
             ok = (
@@ -98,6 +99,7 @@ class LocalizeObject(DirectionPrimitive):
                 )
 
     def begin(self, sim: Simulation) -> None:
+        """Place the object: the configured point, or just beyond the swarm's farthest agent."""
         super().begin(sim)
         obj = self.opts["object"]
         if obj is None:
@@ -113,15 +115,18 @@ class LocalizeObject(DirectionPrimitive):
         return math.hypot(x - self.object[0], y - self.object[1]) <= self.opts["sense_radius"]
 
     def setup(self, agent: Agent) -> None:
+        """Fresh direction state and a random timer."""
         agent.mem = self.fresh_state(agent)
         agent.random_timer()
 
     def initiate(self, agent: Agent) -> None:
+        """Only agents that sense the object broadcast; the others stay silent."""
         agent.random_timer()
         if not self.senses(agent):
             agent.go_silent()
 
     def relay(self, agent: Agent, pings: list[Ping]) -> None:
+        """Record the pings' bearings: they point back towards the object."""
         self.record_pings(agent, pings)
 
     def _errors(self, sim: Simulation) -> np.ndarray:
@@ -135,6 +140,7 @@ class LocalizeObject(DirectionPrimitive):
         return sum(1 for a in pool if a.mem.n_pings) / len(pool) if pool else math.nan
 
     def sample(self, sim: Simulation) -> dict[str, float]:
+        """Angle errors of the direction estimates and the informed fraction."""
         self.remember(sim)
         err = self._errors(sim)
         return {
@@ -144,6 +150,7 @@ class LocalizeObject(DirectionPrimitive):
         }
 
     def summarize(self, sim: Simulation, metrics: pd.DataFrame) -> dict[str, Any]:
+        """The final angle errors and informed fraction."""
         err = self._errors(sim)
         return {
             "angle_err_median_deg": float(np.median(err)) if err.size else math.nan,
@@ -155,6 +162,7 @@ class LocalizeObject(DirectionPrimitive):
         }
 
     def agent_table(self, sim: Simulation) -> dict[str, list]:
+        """Direction state plus whether each agent senses the object."""
         return {
             **super().agent_table(sim),
             "senses": [self.senses(a) for a in sim.agents],

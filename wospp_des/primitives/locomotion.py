@@ -99,6 +99,7 @@ class Locomotion(Primitive):
     }
 
     def validate(self) -> None:
+        """Check ``step``, ``perception_range`` and ``move_at``."""
         positive_or_none("step", self.opts["step"])
         positive_or_none("perception_range", self.opts["perception_range"])
         if self.opts["move_at"] not in ("broadcast", "relay"):
@@ -108,9 +109,12 @@ class Locomotion(Primitive):
             )
 
     def begin(self, sim: Simulation) -> None:
+        """Require a mobile channel and fix the unit of distance and the step length."""
         ch = sim.channel
         if not isinstance(ch, MobileChannel):
             raise ConfigError(f"primitive {self.name!r} moves agents and needs a mobile channel")
+        #: The run's mobile channel.
+        self.channel = ch
         #: The unit of distance: the topology's perception range.
         self.r = ch.base_range
         self.step = float(self.opts["step"]) if self.opts["step"] is not None else self.r / 6.0
@@ -132,6 +136,14 @@ class Locomotion(Primitive):
         if len(pings) == 1:
             return pings[0].bearing
         return mean_bearing([p.bearing for p in pings])
+
+    @staticmethod
+    def position(agent: Agent) -> tuple[float, float]:
+        """The agent's position (moving agents always have one)."""
+        pos = agent.pos
+        if pos is None:
+            raise ConfigError("moving agents need a topology with node positions ('pos')")
+        return pos
 
     def towards(self, agent: Agent, pings: list[Ping], sign: float = 1.0) -> None:
         """Step towards (``sign`` 1) or away from (``sign`` -1) the pings heard.
@@ -166,4 +178,5 @@ class Locomotion(Primitive):
         return {"r_rms": r_rms(x, y), "centroid_x": cx, "centroid_y": cy}
 
     def sample(self, sim: Simulation) -> dict[str, float]:
+        """The swarm's geometry."""
         return self.geometry(sim)

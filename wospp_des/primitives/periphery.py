@@ -114,6 +114,7 @@ class Periphery(Primitive):
     }
 
     def validate(self) -> None:
+        """Check ``bins`` (even, >= 2), ``orientation``, ``bin_offset`` and the truth options."""
         o = self.opts
         b = o["bins"]
         if not isinstance(b, int) or isinstance(b, bool) or b < 2 or b % 2:
@@ -142,11 +143,13 @@ class Periphery(Primitive):
             )
 
     def begin(self, sim: Simulation) -> None:
+        """Keys, truth cache and the periphery frames."""
         self._key = sim.keys.primitive
         self._truth_cache: tuple[tuple[int, ...], np.ndarray] | None = None
         self._frames: list[tuple[float, np.ndarray]] = []
 
     def setup(self, agent: Agent) -> None:
+        """Fresh bin counts with a fixed or keyed random heading, and a random timer."""
         heading = 0.0
         if self.opts["orientation"] == "random":
             heading = 2.0 * math.pi * keyed.uniform(self._key, agent.index, 1)
@@ -154,11 +157,13 @@ class Periphery(Primitive):
         agent.random_timer()
 
     def initiate(self, agent: Agent) -> None:
+        """Decide from the last cycle: an empty bin means the agent is on the periphery."""
         m = agent.mem
         m.periphery = min(m.counts) == 0
         agent.random_timer()
 
     def relay(self, agent: Agent, pings: list[Ping]) -> None:
+        """Count each ping in its bearing's bin."""
         m = agent.mem
         offset = self.opts["bin_offset"] + m.heading
         bins = self.opts["bins"]
@@ -208,12 +213,14 @@ class Periphery(Primitive):
         }
 
     def sample(self, sim: Simulation) -> dict[str, float]:
+        """Record the periphery flags and measure them against the truth."""
         self._frames.append(
             (sim.now, np.array([bool(a.mem.periphery) for a in sim.agents], dtype=bool))
         )
         return self._measure(sim)
 
     def summarize(self, sim: Simulation, metrics: pd.DataFrame) -> dict[str, Any]:
+        """Precision, recall and F1 against the true periphery."""
         out: dict[str, Any] = self._measure(sim)
         p = out.get("periphery_precision", math.nan)
         r = out.get("periphery_recall", math.nan)
@@ -235,6 +242,7 @@ class Periphery(Primitive):
         )
 
     def agent_table(self, sim: Simulation) -> dict[str, list]:
+        """Periphery flags, truth and scores per agent."""
         idx, truth = self.truth(sim)
         true_flag = [False] * len(sim.agents)
         for i, t in zip(idx.tolist(), truth.tolist(), strict=True):

@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -52,6 +52,13 @@ from wospp_des.primitives.size_correction import (
     quiet_size_se,
     residual_hazard_one,
 )
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from wospp_des.engine.agent import Agent
+    from wospp_des.engine.channel import Ping
+    from wospp_des.engine.simulation import Simulation
 
 __all__ = ["CorrectedSizeState", "SizeEstimation", "SizeState"]
 
@@ -162,6 +169,7 @@ class SizeEstimation(Primitive):
     }
 
     def validate(self) -> None:
+        """Check ``window``, ``skip_first``, ``correct``, ``quiet_margin`` and ``min_quiet``."""
         w = self.opts["window"]
         if w is not None and (not isinstance(w, int) or isinstance(w, bool) or w < 1):
             raise ConfigError(
@@ -186,6 +194,7 @@ class SizeEstimation(Primitive):
             )
 
     def check_params(self, params: Params) -> None:
+        """The corrected estimate needs ``tp_max > t_activate + t_ref + quiet_margin + 1``."""
         threshold = float(params.t_activate + params.t_ref + self.opts["quiet_margin"])
         if self.opts["correct"] and threshold >= params.tp_max - 1:
             raise ConfigError(
@@ -194,7 +203,8 @@ class SizeEstimation(Primitive):
                 key="params.correct",
             )
 
-    def begin(self, sim) -> None:
+    def begin(self, sim: Simulation) -> None:
+        """Fix the quiet threshold and whether timers are discrete."""
         p = sim.params
         self._correct = bool(self.opts["correct"])
         self._threshold = float(p.t_activate + p.t_ref + self.opts["quiet_margin"])
@@ -202,11 +212,15 @@ class SizeEstimation(Primitive):
         self._discrete = self._correct and _whole_steps(sim, self._threshold)
         self.check_params(p)
 
-    def setup(self, agent) -> None:
+    def setup(self, agent: Agent) -> None:
+        """Fresh count state and a random timer."""
         agent.mem = (CorrectedSizeState if self._correct else SizeState)(self.opts["window"])
         agent.random_timer()
 
-    def initiate(self, agent) -> None:
+    def initiate(self, agent: Agent) -> None:
+        """Store the cycle's wave count (not the first cycle's with ``skip_first``) and start a new
+        cycle.
+        """
         m = agent.mem
         if m.started or not self.opts["skip_first"]:
             m.store(m.count)
@@ -216,7 +230,8 @@ class SizeEstimation(Primitive):
         if self._correct:
             m.activated(agent.now, self._threshold, agent.params.tp_max, self._discrete)
 
-    def relay(self, agent, pings) -> None:
+    def relay(self, agent: Agent, pings: list[Ping]) -> None:
+        """Count the wave; the corrected estimate also notes the quiet gap before it."""
         agent.mem.count += 1
         if self._correct:
             agent.mem.activated(agent.now, self._threshold, agent.params.tp_max, self._discrete)
@@ -224,7 +239,8 @@ class SizeEstimation(Primitive):
     def _estimates(self, sim) -> np.ndarray:
         return np.array([a.mem.n_est for a in sim.agents if a.alive], dtype=float)
 
-    def sample(self, sim) -> dict[str, float]:
+    def sample(self, sim: Simulation) -> dict[str, float]:
+        """Mean and spread of the estimates (and of the corrected ones)."""
         est = self._estimates(sim)
         out = {"n_est_mean": float(est.mean()), "n_est_std": float(est.std())}
         if self._correct:
@@ -240,7 +256,8 @@ class SizeEstimation(Primitive):
             dtype=float,
         )
 
-    def summarize(self, sim, metrics) -> dict[str, Any]:
+    def summarize(self, sim: Simulation, metrics: pd.DataFrame) -> dict[str, Any]:
+        """Final estimates against the number of agents alive."""
         est = self._estimates(sim)
         n = int(sum(1 for a in sim.agents if a.alive))
         mean = float(est.mean())
@@ -265,7 +282,8 @@ class SizeEstimation(Primitive):
             )
         return out
 
-    def agent_table(self, sim) -> dict[str, list]:
+    def agent_table(self, sim: Simulation) -> dict[str, list]:
+        """Each agent's estimate and cycle count (and corrected estimate)."""
         table = {
             "n_est": [a.mem.n_est for a in sim.agents],
             "cycles": [a.mem.n_cycles for a in sim.agents],
@@ -280,6 +298,7 @@ class SizeEstimation(Primitive):
 
     # -- vector form (wospp_des.engine.vector): the same blocks on arrays of agents ----
     def vector_setup(self, vs) -> None:
+        """Vector form of :meth:`setup`."""
         n = vs.n
         self.v_started = np.zeros(n, dtype=bool)
         self.v_count = np.zeros(n, dtype=np.int64)
@@ -307,6 +326,7 @@ class SizeEstimation(Primitive):
         self.v_last[agents] = vs.now
 
     def vector_initiate(self, vs, agents) -> None:
+        """Vector form of :meth:`initiate`."""
         store = agents if not self.opts["skip_first"] else agents[self.v_started[agents]]
         counts = self.v_count[store]
         self.v_total[store] += counts
@@ -321,6 +341,7 @@ class SizeEstimation(Primitive):
             self._v_activated(vs, agents)
 
     def vector_relay(self, vs, agents, pings) -> None:
+        """Vector form of :meth:`relay`."""
         self.v_count[agents] += 1
         if self._correct:
             self._v_activated(vs, agents)
@@ -341,6 +362,7 @@ class SizeEstimation(Primitive):
         return quiet_size(self.v_quiet_n, self.v_quiet_h, min_quiet=self.opts["min_quiet"])
 
     def vector_sample(self, vs) -> dict[str, float]:
+        """Vector form of :meth:`sample`."""
         est = self._v_estimates(vs)[vs.alive]
         out = {"n_est_mean": float(est.mean()), "n_est_std": float(est.std())}
         if self._correct:
@@ -351,6 +373,7 @@ class SizeEstimation(Primitive):
         return out
 
     def vector_summarize(self, vs, metrics) -> dict[str, Any]:
+        """Vector form of :meth:`summarize`."""
         est = self._v_estimates(vs)[vs.alive]
         n = int(np.count_nonzero(vs.alive))
         mean = float(est.mean())
@@ -376,6 +399,7 @@ class SizeEstimation(Primitive):
         return out
 
     def vector_agent_table(self, vs) -> dict[str, list]:
+        """Vector form of :meth:`agent_table`."""
         table = {
             "n_est": self._v_estimates(vs).tolist(),
             "cycles": self.v_cycles.tolist(),

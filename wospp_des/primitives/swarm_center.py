@@ -101,6 +101,7 @@ class DirectionPrimitive(Primitive):
     needs_direction = True
 
     def begin(self, sim: Simulation) -> None:
+        """Keys and the estimate frames."""
         self._key = sim.keys.primitive
         self._frames: list[tuple[float, np.ndarray]] = []
 
@@ -151,6 +152,7 @@ class DirectionPrimitive(Primitive):
         return sum(1 for a in alive if a.mem.n_pings) / len(alive) if alive else math.nan
 
     def agent_table(self, sim: Simulation) -> dict[str, list]:
+        """Each agent's direction estimate and number of pings heard."""
         return {
             "estimate": [a.mem.estimate for a in sim.agents],
             "n_pings": [a.mem.n_pings for a in sim.agents],
@@ -194,6 +196,7 @@ class SwarmCenter(DirectionPrimitive):
     options = {"per_cycle": False}
 
     def validate(self) -> None:
+        """Check ``per_cycle``."""
         if not isinstance(self.opts["per_cycle"], bool):
             raise ConfigError(
                 f"primitive.per_cycle must be true or false, got {self.opts['per_cycle']!r}",
@@ -201,10 +204,14 @@ class SwarmCenter(DirectionPrimitive):
             )
 
     def setup(self, agent: Agent) -> None:
+        """Fresh direction state and a random timer."""
         agent.mem = self.fresh_state(agent)
         agent.random_timer()
 
     def initiate(self, agent: Agent) -> None:
+        """With ``per_cycle``, fold the cycle's summed direction (as a unit vector) into the
+        estimate.
+        """
         m = agent.mem
         if self.opts["per_cycle"] and (m.cx or m.cy):
             r = math.hypot(m.cx, m.cy)
@@ -215,6 +222,7 @@ class SwarmCenter(DirectionPrimitive):
         agent.random_timer()
 
     def relay(self, agent: Agent, pings: list[Ping]) -> None:
+        """Record the pings' bearings (per cycle or all together)."""
         if self.opts["per_cycle"]:
             for p in pings:
                 agent.mem.record(p.bearing)
@@ -222,6 +230,7 @@ class SwarmCenter(DirectionPrimitive):
             self.record_pings(agent, pings)
 
     def sample(self, sim: Simulation) -> dict[str, float]:
+        """Errors of the estimates against the true directions to the centre."""
         self.remember(sim)
         idx, x, y = self.alive_positions(sim)
         err = center_errors(x, y, self.estimates(sim)[idx])
@@ -232,6 +241,7 @@ class SwarmCenter(DirectionPrimitive):
         }
 
     def summarize(self, sim: Simulation, metrics: pd.DataFrame) -> dict[str, Any]:
+        """The final errors against the true directions to the centre."""
         idx, x, y = self.alive_positions(sim)
         err = center_errors(x, y, self.estimates(sim)[idx])
         return {

@@ -16,13 +16,20 @@ the hop diameter.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from wospp_des.engine.primitive import Primitive
 from wospp_des.errors import ConfigError
 from wospp_des.metrics import dphi_max, first_time_stays, hop_diameter
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from wospp_des.engine.agent import Agent
+    from wospp_des.engine.channel import Ping
+    from wospp_des.engine.simulation import Simulation
 
 __all__ = ["Synchronization"]
 
@@ -41,29 +48,35 @@ class Synchronization(Primitive):
     options = {"threshold": None}
 
     def validate(self) -> None:
+        """Check ``threshold``: in (0, 2 pi] or absent."""
         th = self.opts["threshold"]
         if th is not None and not (isinstance(th, int | float) and 0 < th <= 2 * math.pi):
             raise ConfigError(
                 f"primitive.threshold must be in (0, 2*pi], got {th!r}", key="params.threshold"
             )
 
-    def begin(self, sim) -> None:
+    def begin(self, sim: Simulation) -> None:
+        """Default threshold: 2 pi (hop diameter + 1) / tp_max."""
         th = self.opts["threshold"]
         if th is None:
             th = 2.0 * math.pi * (hop_diameter(sim.graph) + 1) / sim.params.tp_max
         self.threshold = float(th)
 
-    def initiate(self, agent) -> None:
+    def initiate(self, agent: Agent) -> None:
+        """Broadcast and wait a full period ``tp_max``."""
         agent.set_timer(agent.params.tp_max)
 
-    def relay(self, agent, pings) -> None:
+    def relay(self, agent: Agent, pings: list[Ping]) -> None:
+        """Reset the timer to ``tp_max``: the agent joins the wave's phase."""
         agent.set_timer(agent.params.tp_max)
 
-    def sample(self, sim) -> dict[str, float]:
+    def sample(self, sim: Simulation) -> dict[str, float]:
+        """The largest phase difference between agents' timers."""
         timers = [a.timer_at - sim.now for a in sim.agents if a.alive and a.timer_at is not None]
         return {"dphi_max": dphi_max(timers, sim.params.tp_max)}
 
-    def summarize(self, sim, metrics) -> dict[str, Any]:
+    def summarize(self, sim: Simulation, metrics: pd.DataFrame) -> dict[str, Any]:
+        """Final phase difference and time to synchronise."""
         s = metrics[metrics["metric"] == "dphi_max"]
         final = float(s["value"].iloc[-1]) if len(s) else math.nan
         t_sync = first_time_stays(s["time"], s["value"] <= self.threshold + 1e-12)
@@ -74,25 +87,31 @@ class Synchronization(Primitive):
             "sync_threshold": self.threshold,
         }
 
-    def agent_table(self, sim) -> dict[str, list]:
+    def agent_table(self, sim: Simulation) -> dict[str, list]:
+        """Each agent's remaining timer."""
         return {"timer": [a.timer_remaining for a in sim.agents]}
 
     # -- vector form (wospp_des.engine.vector): the same blocks on arrays of agents ----
     def vector_setup(self, vs) -> None:
+        """Vector form of :meth:`setup`."""
         vs.random_timer(np.arange(vs.n))
 
     def vector_initiate(self, vs, agents) -> None:
+        """Vector form of :meth:`initiate`."""
         vs.set_timer(agents, vs.params.tp_max)
 
     def vector_relay(self, vs, agents, pings) -> None:
+        """Vector form of :meth:`relay`."""
         vs.set_timer(agents, vs.params.tp_max)
 
     def vector_sample(self, vs) -> dict[str, float]:
+        """Vector form of :meth:`sample`."""
         t = vs.timer_at[vs.alive & (vs.timer_at >= 0)]
         return {"dphi_max": dphi_max(t - vs.now, vs.params.tp_max)}
 
     vector_summarize = summarize
 
     def vector_agent_table(self, vs) -> dict[str, list]:
+        """Vector form of :meth:`agent_table`."""
         now = vs.now
         return {"timer": [None if t < 0 else t - now for t in vs.timer_at.tolist()]}

@@ -90,6 +90,7 @@ def read_rows(
 
 
 def parse_float(text: str) -> float | None:
+    """``text`` as a finite float, or ``None`` if it is not a number (or is infinite or NaN)."""
     try:
         value = float(text)
     except ValueError:
@@ -105,6 +106,9 @@ def int_ids(ids: Sequence[Hashable]) -> dict[Hashable, Hashable]:
 
 
 def pick_column(header: Sequence[str], names: Sequence[str]) -> int | None:
+    """Index of the first of ``names`` among the ``header`` fields (case- and space-insensitive), or
+    ``None``.
+    """
     lowered = [h.strip().lower() for h in header]
     for name in names:
         if name in lowered:
@@ -167,6 +171,9 @@ def edge_attrs(attrs: Mapping[str, object], where: str, source: str) -> dict[str
 
 
 def as_number(value: object) -> float | None:
+    """``value`` as a finite float if it is a number or numeric text, else ``None`` (booleans are
+    not numbers).
+    """
     if isinstance(value, bool):
         return None
     if isinstance(value, int | float | np.integer | np.floating):

@@ -149,6 +149,13 @@ def read_positions(
 def positions_mapping(
     positions: PathLike | Mapping[Hashable, Sequence[float]],
 ) -> dict[Hashable, tuple[float, float]]:
+    """Node -> ``(x, y)`` from a mapping of positions or a positions file.
+
+    Raises
+    ------
+    TopologyError
+        A position that is not two (or three) finite numbers.
+    """
     if isinstance(positions, Mapping):
         out = {}
         for node, value in positions.items():
@@ -210,6 +217,10 @@ def read_positions_csv(
 def geometric_with_ids(
     ids: Sequence[Hashable], coords: np.ndarray, r: float, *, use_z: bool
 ) -> nx.Graph:
+    """Unit-disc graph of range ``r`` over the nodes ``ids`` at ``coords`` (rows x, y, z).
+
+    Nodes get ``pos = (x, y)`` and ``z``; ``use_z`` measures distances in 3-D.
+    """
     pts = coords if use_z else coords[:, :2]
     pairs = geometric_pairs(pts, r)
     g = nx.Graph(range=r)
