@@ -149,6 +149,13 @@ def read_positions(
 def positions_mapping(
     positions: PathLike | Mapping[Hashable, Sequence[float]],
 ) -> dict[Hashable, tuple[float, float]]:
+    """Node -> ``(x, y)`` from a mapping of positions or a positions file.
+
+    Raises
+    ------
+    TopologyError
+        A position that is not two (or three) finite numbers.
+    """
     if isinstance(positions, Mapping):
         out = {}
         for node, value in positions.items():
@@ -210,6 +217,10 @@ def read_positions_csv(
 def geometric_with_ids(
     ids: Sequence[Hashable], coords: np.ndarray, r: float, *, use_z: bool
 ) -> nx.Graph:
+    """Unit-disc graph of range ``r`` over the nodes ``ids`` at ``coords`` (rows x, y, z).
+
+    Nodes get ``pos = (x, y)`` and ``z``; ``use_z`` measures distances in 3-D.
+    """
     pts = coords if use_z else coords[:, :2]
     pairs = geometric_pairs(pts, r)
     g = nx.Graph(range=r)
@@ -304,8 +315,7 @@ def read_link_table(
             known = {*SENDER_NAMES, *RECEIVER_NAMES, *PRR_NAMES, "p_loss", "loss"}
             if len(fields) >= 3 and parse_float(fields[2]) is None and names & known:
                 s, d = pick_column(fields, SENDER_NAMES), pick_column(fields, RECEIVER_NAMES)
-                names = (prob_column.lower(),) if prob_column else PRR_NAMES
-                p = pick_column(fields, names)
+                p = pick_column(fields, (prob_column.lower(),) if prob_column else PRR_NAMES)
                 if p is None and prob_column is None:
                     p = pick_column(fields, ("p_loss", "loss"))
                     is_loss = p is not None
