@@ -255,7 +255,8 @@ class Agent:
             self._inactive_row = rec.event(now + self._t_ref, self.index, "inactive", self._wave)
         members = self._members
         self._members = None  # from now on only the wave's pings hold its member set
-        self._channel.transmit(self.index, now, self._wave, self.payload, members)
+        # a pending broadcast always has its wave (set when the agent became active)
+        self._channel.transmit(self.index, now, self._wave, self.payload, members)  # type: ignore[arg-type]
 
     # -- public API for code blocks --------------------------------------------------
     @property

@@ -23,6 +23,8 @@ from collections.abc import Iterator, Mapping, Sequence
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
+import pandas as pd
+
 from wospp_des.errors import ConfigError
 from wospp_des.experiment.one_run import RunOutput, run_one, run_row
 from wospp_des.experiment.parts import frame_table, stage_part
@@ -40,9 +42,10 @@ def _staged_run(spec: RunSpec, folders: Mapping[str, str]) -> RunOutput:
     """
     out = run_one(spec)
     metrics = trace = None
-    if out.metrics is not None:
+    # run_one gives frames (a staged output holds paths instead)
+    if isinstance(out.metrics, pd.DataFrame):
         metrics = stage_part(folders["metrics"], spec.run_id, frame_table(out.metrics))
-    if out.trace is not None and "traces" in folders:
+    if isinstance(out.trace, pd.DataFrame) and "traces" in folders:
         trace = stage_part(folders["traces"], spec.run_id, frame_table(out.trace))
     return RunOutput(out.run_id, out.row, metrics, trace)
 

@@ -337,7 +337,7 @@ class ResultStore:
     def read_run(self, run_id: str) -> dict[str, Any]:
         """The ``runs`` row of one run as a dict."""
         frame = pd.read_parquet(self.runs.part_path(run_id))
-        return frame.iloc[0].to_dict()
+        return {str(k): v for k, v in frame.iloc[0].items()}
 
 
 def _put(table: PartTable, run_id: str, data: pd.DataFrame | str) -> None:
