@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from wospp_des.engine.channel import ChannelSpec
+from wospp_des.engine.channel import Channel, ChannelSpec
 from wospp_des.engine.params import Params
 
 if TYPE_CHECKING:
@@ -123,6 +123,9 @@ class _Counters:
 
 class _ChannelView:
     """What primitives read from ``sim.channel``: positions and the ping counts."""
+
+    #: The SimPy channel's own accessor, so both engines refuse a graph without positions alike.
+    positions = Channel.positions
 
     def __init__(
         self, x: list[float] | None, y: list[float] | None, spec: ChannelSpec, keys: Any
