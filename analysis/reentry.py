@@ -29,6 +29,7 @@ import pandas as pd
 
 from wospp_des.analysis import load_results
 from wospp_des.analysis.markdown import markdown_table
+from wospp_des.analysis.outcomes import wilson_interval
 from wospp_des.cli.report import script_paths
 from wospp_des.topology import load_dataset
 from wospp_des.topology.summary import reentry_bound
@@ -36,18 +37,6 @@ from wospp_des.topology.summary import reentry_bound
 FOLDER = "reentry_intel_lab"
 DELAY = "channel.delay"
 T_REF = "params.t_ref"
-#: z of a two-sided 95 % interval.
-Z95 = 1.959963984540054
-
-
-def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
-    """Wilson score interval of a proportion ``k / n`` (``(nan, nan)`` for ``n = 0``)."""
-    if n == 0:
-        return math.nan, math.nan
-    p = k / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return max(0.0, centre - half), min(1.0, centre + half)
 
 
 def rates(runs: pd.DataFrame, t_activate: float = 1.0) -> pd.DataFrame:
@@ -72,8 +61,8 @@ def rates(runs: pd.DataFrame, t_activate: float = 1.0) -> pd.DataFrame:
         reentered = df["reentries"] > 0
         failed = ~df["leader_found"].astype(bool)
         k_re, k_fail = int(reentered.sum()), int(failed.sum())
-        lo_re, hi_re = wilson(k_re, n)
-        lo_f, hi_f = wilson(k_fail, n)
+        lo_re, hi_re = wilson_interval(k_re, n)
+        lo_f, hi_f = wilson_interval(k_fail, n)
         b = bounds[delay]
         rows.append(
             {

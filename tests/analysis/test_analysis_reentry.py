@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import importlib.util
-import math
 import sys
 from pathlib import Path
 
@@ -22,15 +21,6 @@ def load_script():
     sys.modules[spec.name] = module
     spec.loader.exec_module(module)
     return module
-
-
-def test_wilson_interval_known_values():
-    script = load_script()
-    lo, hi = script.wilson(0, 20)
-    assert lo == 0.0 and hi == pytest.approx(0.1611, abs=1e-4)  # 0 of 20: up to 16 %
-    lo, hi = script.wilson(14, 20)
-    assert (lo, hi) == (pytest.approx(0.4810, abs=1e-4), pytest.approx(0.8545, abs=1e-4))
-    assert all(math.isnan(v) for v in script.wilson(0, 0))
 
 
 def test_reentry_script_writes_table_and_figure(tmp_path):

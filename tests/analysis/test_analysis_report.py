@@ -212,7 +212,8 @@ def test_report_on_a_full_sweep_writes_every_figure(tmp_path):
     assert "## Failed runs" in report
     assert "ValueError: boom" in report
     assert "primitive=size_estimation" in report  # fixed parameters in captions
-    assert "never converged" in report
+    assert "never reached the condition" in report
+    assert "mean and interval are over the runs that reached it" in report
     summary = pd.read_csv(tmp_path / "report" / "summary.csv")
     lossless = summary[(summary["metric"] == "n_est_mean") & (summary["channel.p_loss"] == 0.0)]
     assert (lossless["n"] == 3).all()  # the failed run per point is left out

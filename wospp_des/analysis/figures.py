@@ -108,6 +108,7 @@ def plot_against(
     metric: str,
     by: Sequence[str] = (),
     title: str | None = None,
+    y_limits: tuple[float, float] | None = None,
 ) -> Path:
     """Mean of a summary metric against a parameter, with confidence intervals.
 
@@ -129,6 +130,9 @@ def plot_against(
         Columns that identify a line.
     title
         Figure title; the metric name if None.
+    y_limits
+        Fixed y-axis range, for instance ``(0, 1)`` for a share of runs (drawn with a
+        small margin so points at the ends stay visible); matplotlib's if None.
 
     Returns
     -------
@@ -165,6 +169,9 @@ def plot_against(
         )
     if not numeric_x:
         axes.set_xticks(range(len(categories)), categories)
+    if y_limits is not None:
+        margin = 0.03 * (y_limits[1] - y_limits[0])
+        axes.set_ylim(y_limits[0] - margin, y_limits[1] + margin)
     axes.set_xlabel(axis_label(x))
     axes.set_ylabel(axis_label(metric))
     axes.set_title(title or metric)

@@ -43,9 +43,13 @@ _LABELS: dict[str, str] = {
     "candidates": "candidates left",
     "candidates_final": "candidates left at the horizon",
     "time_to_one_leader": "time to one leader (steps)",
+    "leader_found": "share of runs ending with one leader",
     "dphi_max": "order parameter Δφ_max (rad)",
     "dphi_max_final": "Δφ_max at the horizon (rad)",
     "time_to_sync": "time to sync (steps)",
+    "synced": "share of runs synchronised at the horizon",
+    "reentries": "wave re-entries per run (count)",
+    "waves_reentrant": "waves that re-entered per run (count)",
     "r_rms": "R_rms (r)",
     "wall_s": "wall time (s)",
 }

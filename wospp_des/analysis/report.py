@@ -5,6 +5,9 @@ chooses figures from the columns present and writes PNG files, CSV tables and
 ``report.md`` into an output folder:
 
 * summary metrics per parameter point (table, ``summary.csv``);
+* the success rate of each boolean outcome column (``leader_found``, ``synced``) per
+  parameter point with its Wilson score interval (table, ``outcome_<column>.csv``),
+  drawn against ``channel.p_loss`` or the last swept numeric key;
 * each metric time series against time, one line per parameter point, with confidence
   bands (paper figures 5, 8 and 12), plus ``series_<metric>.csv``;
 * every summary metric against ``channel.p_loss``, one line per topology or other
@@ -18,6 +21,14 @@ chooses figures from the columns present and writes PNG files, CSV tables and
 
 Failed runs are left out unless asked for; a sweep with one point gives tables and
 series, and no curves.
+
+A metric is summarised over the runs it applies to: in a sweep mixing primitives, the
+runs of a primitive that does not report it are left out (not applicable), and a
+``time_to_*`` is averaged over the runs that reached its condition, with the count of
+those that never did (see :mod:`wospp_des.analysis.outcomes` for the rule). Intervals
+respect a metric's bounds: Wilson for rates, a percentile bootstrap with a fixed seed
+for metrics that cannot be negative (times, counts, estimates), Student t for signed
+ones (deviations in %).
 """
 
 from __future__ import annotations

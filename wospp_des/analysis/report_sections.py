@@ -26,6 +26,12 @@ from wospp_des.analysis.markdown import (
     sentence,
     slug,
 )
+from wospp_des.analysis.outcomes import (
+    applicable_mask,
+    interval_method,
+    outcome_columns,
+    success_rates,
+)
 from wospp_des.analysis.selection import group_frames
 from wospp_des.analysis.significance import first_significant_difference
 from wospp_des.analysis.summaries import summarize, summarize_series
@@ -39,6 +45,7 @@ __all__ = [
     "ReportContext",
     "write_convergence",
     "write_header",
+    "write_outcomes",
     "write_resilience",
     "write_series",
     "write_size_surface",
@@ -74,7 +81,20 @@ class ReportContext:
 
     @property
     def ci_text(self) -> str:
-        return f"{self.level * 100:g}% confidence interval (Student t)"
+        return (
+            f"{self.level * 100:g}% confidence interval (percentile bootstrap for metrics "
+            "that cannot be negative, Student t for signed ones)"
+        )
+
+    def metric_ci_text(self, metric: str, values: Any = ()) -> str:
+        """The interval of one metric, named by its method."""
+        method = interval_method(metric, values)
+        name = "percentile bootstrap" if method == "bootstrap" else "Student t"
+        return f"{self.level * 100:g}% confidence interval ({name})"
+
+    def applicable(self, column: str) -> pd.DataFrame:
+        """The analysed runs a result column applies to (``outcomes.applicable_mask``)."""
+        return self.runs[applicable_mask(self.runs, column)]
 
 
 def write_header(report: ReportContext) -> None:
@@ -128,7 +148,9 @@ def write_summary(report: ReportContext) -> None:
     keys = list(report.results.sweep_keys)
     tables = []
     for metric in metrics:
-        summary = summarize(report.runs, metric, keys, level=report.level)
+        summary = summarize(
+            report.applicable(metric), metric, keys, level=report.level, interval="auto"
+        )
         tables.append(summary.assign(metric=metric))
     long = pd.concat(tables, ignore_index=True)
     csv = report.out_dir / "summary.csv"
@@ -136,13 +158,15 @@ def write_summary(report: ReportContext) -> None:
         csv, index=False
     )
     report.written.append(csv)
-    wide = _wide_summary(long, metrics, keys)
+    wide = _wide_summary(report.runs, long, metrics, keys)
     report.lines += [
         "## Summary metrics",
         "",
         f"Mean over runs per parameter point, with the {report.ci_text} in brackets; "
-        f"`runs` counts the analysed runs. Fixed: {_fixed_text(report)}. "
-        f"All values in [{csv.name}]({csv.name}).",
+        "`runs` counts the analysed runs. A metric is averaged over the runs it applies "
+        "to (n/a: to none at that point); a time to a condition only over the runs that "
+        "reached it, with their count (`reached k/n`). "
+        f"Fixed: {_fixed_text(report)}. All values in [{csv.name}]({csv.name}).",
         "",
         markdown_table(wide),
         "",
@@ -160,7 +184,13 @@ def write_series(report: ReportContext) -> None:
     report.lines += ["## Metrics over time", ""]
     for name in names:
         summary = summarize_series(
-            series_metrics, report.runs, name, keys, level=report.level, include_failed=True
+            series_metrics,
+            report.runs,
+            name,
+            keys,
+            level=report.level,
+            include_failed=True,
+            interval="auto",
         )
         csv = report.out_dir / f"series_{slug(name)}.csv"
         summary.to_csv(csv, index=False)
@@ -171,7 +201,7 @@ def write_series(report: ReportContext) -> None:
         report.written += [png, csv]
         caption = (
             f"{axis_label(name)} against time (steps); lines: mean over runs "
-            f"({_n_text(summary)}), bands: {report.ci_text}. {note}"
+            f"({_n_text(summary)}), bands: {_band_text(report, name, series_metrics)}. {note}"
             f"Fixed: {_fixed_text(report)}."
         )
         # The summary is sorted by the keys, then time: the last row of each point.
@@ -225,7 +255,7 @@ def write_resilience(report: ReportContext) -> None:
         if not plotted:
             continue
         first = first_significant_difference(
-            report.runs, metric, x=LOSS_KEY, baseline=baseline, by=hue
+            report.applicable(metric), metric, x=LOSS_KEY, baseline=baseline, by=hue
         )
         differences.append(first.assign(metric=metric))
     if differences:
@@ -266,7 +296,9 @@ def write_size_surface(report: ReportContext) -> None:
     if len(swept) != 2:
         return
     others = [key for key in report.varying if key not in (SIZE_KEY, TIMER_KEY)]
-    summary = summarize(report.runs, DEVIATION, [*others, SIZE_KEY, TIMER_KEY], level=report.level)
+    summary = summarize(
+        report.runs, DEVIATION, [*others, SIZE_KEY, TIMER_KEY], level=report.level, interval="auto"
+    )
     truth = "n_true" if "n_true" in report.results.runs.columns else SIZE_KEY
     report.lines += [
         "## Size estimation error (paper figure 9)",
@@ -311,7 +343,7 @@ def write_size_surface(report: ReportContext) -> None:
 def _write_size_curve(report: ReportContext, x: str) -> None:
     """The size-estimation error against N or tp_max when only one of them is swept."""
     hue = [key for key in report.varying if key != x]
-    summary = summarize(report.runs, DEVIATION, [*hue, x], level=report.level)
+    summary = summarize(report.runs, DEVIATION, [*hue, x], level=report.level, interval="auto")
     shown, note = _thin(summary, hue, report.max_lines)
     png = figures.plot_against(
         shown,
@@ -324,7 +356,8 @@ def _write_size_curve(report: ReportContext, x: str) -> None:
     report.written.append(png)
     caption = (
         f"Percentage deviation 100·(N_est − N)/N of `n_est_mean` against {axis_label(x)}; "
-        f"points: mean over runs ({_n_text(summary)}), bars: {report.ci_text}. {note}"
+        f"points: mean over runs ({_n_text(summary)}), bars: "
+        f"{report.metric_ci_text(DEVIATION)}. {note}"
         f"Fixed: {_fixed_text(report)}."
     )
     report.lines += [
@@ -335,6 +368,76 @@ def _write_size_curve(report: ReportContext, x: str) -> None:
         f"*{caption}*",
         "",
     ]
+
+
+def write_outcomes(report: ReportContext) -> None:
+    """Success rates of boolean outcome columns with Wilson intervals; ``outcome_<column>.*``.
+
+    Each column is rated over the runs it applies to (those with a value: runs of other
+    primitives are left out), per point of the keys that still vary among them, and
+    drawn against ``channel.p_loss`` when it is swept, else against the last swept
+    numeric key (a line per other key).
+    """
+    columns = outcome_columns(report.runs)
+    if not columns:
+        return
+    report.lines += [
+        "## Outcomes",
+        "",
+        "Share of runs in which each outcome holds at the horizon, per parameter point, "
+        f"with its {report.level * 100:g}% Wilson score interval; only the runs of "
+        "primitives that report the outcome count.",
+        "",
+    ]
+    for column in columns:
+        runs = report.applicable(column)
+        keys = [key for key in report.varying if runs[key].nunique() > 1]
+        table = success_rates(runs, column, keys, level=report.level)
+        csv = report.out_dir / f"outcome_{slug(column)}.csv"
+        table.to_csv(csv, index=False)
+        report.lines += [f"### {column}", ""]
+        x = _outcome_axis(runs, keys)
+        if x is not None:
+            hue = [key for key in keys if key != x]
+            shown, note = _thin(table, hue, report.max_lines)
+            curve = shown.rename(columns={"rate": "mean"})
+            png = figures.plot_against(
+                curve,
+                report.out_dir / f"outcome_{slug(column)}_vs_{slug(x)}.png",
+                x=x,
+                metric=column,
+                by=hue,
+                y_limits=(0.0, 1.0),
+            )
+            report.written.append(png)
+            caption = (
+                f"{axis_label(column)} against {axis_label(x)}; points: share of runs "
+                f"({_n_text(table)}), bars: {report.level * 100:g}% Wilson score interval. "
+                f"{_excluded_text(report, runs, column)}{note}Fixed: {_fixed_text(report)}."
+            )
+            report.lines += [
+                f"![{column} against {x}]({png.name})",
+                "",
+                f"*{sentence(caption)}*",
+                "",
+            ]
+        elif len(runs) < len(report.runs):
+            report.lines += [sentence(_excluded_text(report, runs, column)), ""]
+        report.written.append(csv)
+        rows = table[keys].copy() if keys else pd.DataFrame(index=table.index)
+        rows["runs"] = table["n"]
+        rows["holds in"] = table["successes"]
+        rows["rate"] = table["rate"]
+        rows["interval"] = [
+            "–" if np.isnan(low) else f"[{format_value(low, 3)}, {format_value(high, 3)}]"
+            for low, high in zip(table["ci_low"], table["ci_high"], strict=True)
+        ]
+        report.lines += [
+            f"All values in [{csv.name}]({csv.name}).",
+            "",
+            markdown_table(rows),
+            "",
+        ]
 
 
 def write_convergence(report: ReportContext) -> None:
@@ -348,7 +451,8 @@ def write_convergence(report: ReportContext) -> None:
         "",
         "Mean time to converge against each swept parameter"
         + (" (against p_loss see the resilience section)" if LOSS_KEY in report.varying else "")
-        + ". Runs that never converged have no time and are left out of the mean; the "
+        + ". Only the runs of primitives a time applies to count; of those, the runs that "
+        "never reached the condition have no time and are left out of the mean; the "
         "captions count them.",
         "",
     ]
@@ -380,7 +484,8 @@ def _write_curve(
     The figure is ``<stem>.png``; ``x_text`` names ``x`` in the caption, ``x_alt`` in the
     image's alt text. Returns False, adding nothing, when the metric has no value.
     """
-    summary = summarize(report.runs, metric, [*hue, x], level=report.level)
+    runs = report.applicable(metric)
+    summary = summarize(runs, metric, [*hue, x], level=report.level, interval="auto")
     if summary["mean"].notna().sum() == 0:
         return False
     shown, note = _thin(summary, hue, report.max_lines)
@@ -388,7 +493,8 @@ def _write_curve(
     report.written.append(png)
     caption = (
         f"{axis_label(metric)} against {x_text}; points: mean over runs "
-        f"({_n_text(summary)}), bars: {report.ci_text}. {_missing_text(summary, metric)}"
+        f"({_n_text(summary)}), bars: {report.metric_ci_text(metric, runs[metric])}. "
+        f"{_missing_text(report, summary, metric)}"
         f"{note}Fixed: {_fixed_text(report)}."
     )
     report.lines += [
@@ -403,6 +509,7 @@ def _write_curve(
 #: The sections after the header, in the order they appear in the report.
 SECTIONS = (
     write_summary,
+    write_outcomes,
     write_series,
     write_resilience,
     write_size_surface,
@@ -413,19 +520,63 @@ SECTIONS = (
 # --- helpers -------------------------------------------------------------------------
 
 
-def _wide_summary(long: pd.DataFrame, metrics: Sequence[str], keys: list[str]) -> pd.DataFrame:
-    """One row per parameter point: the keys, the run count, ``mean [low, high]`` per metric."""
-    # Every metric was summarised over the same runs and keys, so the groups line up.
-    first = long[long["metric"] == metrics[0]].reset_index(drop=True)
-    columns: dict[str, Any] = {key: first[key] for key in keys}
-    columns["runs"] = first["n"] + first["n_missing"]
+def _wide_summary(
+    runs: pd.DataFrame, long: pd.DataFrame, metrics: Sequence[str], keys: list[str]
+) -> pd.DataFrame:
+    """One row per parameter point: the keys, the run count, ``mean [low, high]`` per metric.
+
+    A metric was summarised over the runs it applies to, so a point may have no row for
+    it (``n/a``); a time to a condition says in how many runs it was reached.
+    """
+    points = [(*key, len(frame)) for key, frame in group_frames(runs, keys)]
+    wide = pd.DataFrame(points, columns=[*keys, "runs"])
+    if keys:
+        wide = wide.sort_values(keys, kind="stable").reset_index(drop=True)
     for metric in metrics:
-        rows = long[long["metric"] == metric].reset_index(drop=True)
-        columns[metric] = [
-            estimate_text(mean, low, high)
-            for mean, low, high in zip(rows["mean"], rows["ci_low"], rows["ci_high"], strict=True)
-        ]
-    return pd.DataFrame(columns)
+        rows = long[long["metric"] == metric]
+        texts = []
+        for _, row in rows.iterrows():
+            text = estimate_text(row["mean"], row["ci_low"], row["ci_high"])
+            if _is_time(metric):
+                text += f" (reached {int(row['n'])}/{int(row['n'] + row['n_missing'])})"
+            texts.append(text)
+        cells = rows[keys].assign(**{metric: texts}) if keys else None
+        if cells is None:
+            wide[metric] = texts[0] if texts else "n/a"
+            continue
+        wide = wide.merge(cells, on=keys, how="left")
+        wide[metric] = wide[metric].fillna("n/a")
+    return wide
+
+
+def _is_time(metric: str) -> bool:
+    return metric.startswith("time_to_")
+
+
+def _outcome_axis(runs: pd.DataFrame, keys: list[str]) -> str | None:
+    """The x axis of an outcome's figure: p_loss if swept, else the last numeric key."""
+    if LOSS_KEY in keys:
+        return LOSS_KEY
+    numeric = [
+        key
+        for key in keys
+        if pd.api.types.is_numeric_dtype(runs[key]) and not pd.api.types.is_bool_dtype(runs[key])
+    ]
+    if numeric:
+        return numeric[-1]
+    return keys[-1] if keys else None
+
+
+def _excluded_text(report: ReportContext, runs: pd.DataFrame, column: str) -> str:
+    """Says how many analysed runs a column does not apply to (other primitives)."""
+    excluded = len(report.runs) - len(runs)
+    if excluded == 0:
+        return ""
+    unit = "run" if excluded == 1 else "runs"
+    return (
+        f"{excluded} {unit} of primitives that do not report {column} are left out "
+        "(not applicable). "
+    )
 
 
 def _thin(summary: pd.DataFrame, keys: list[str], max_lines: int) -> tuple[pd.DataFrame, str]:
@@ -450,13 +601,39 @@ def _n_text(summary: pd.DataFrame) -> str:
     return f"{low} {unit} per point" if low == high else f"{low}–{high} runs per point"
 
 
-def _missing_text(summary: pd.DataFrame, metric: str) -> str:
+def _missing_text(report: ReportContext, summary: pd.DataFrame, metric: str) -> str:
+    """Counts the runs left out: not applicable, and (for times) never reached."""
+    applicable = report.applicable(metric)
+    text = _excluded_text(report, applicable, metric)
     missing = int(summary["n_missing"].sum())
-    if missing == 0:
-        return ""
     total = int(summary["n"].sum()) + missing
-    reason = " (never converged)" if metric.startswith("time_to_") else ""
-    return f"{missing} of {total} runs have no value{reason} and are left out. "
+    if _is_time(metric):
+        reached = summary["n"].to_numpy()
+        totals = (summary["n"] + summary["n_missing"]).to_numpy()
+        per_point = (
+            f"; per point {int(reached.min())}–{int(reached.max())} of {_range_text(totals)}"
+            if len(summary) > 1
+            else ""
+        )
+        return text + (
+            f"The condition was reached in {total - missing} of {total} runs{per_point}; "
+            "mean and interval are over the runs that reached it (the others never did "
+            "and have no time). "
+        )
+    if missing == 0:
+        return text
+    return text + f"{missing} of {total} runs have no value and are left out. "
+
+
+def _range_text(values: np.ndarray) -> str:
+    low, high = int(values.min()), int(values.max())
+    return f"{low}" if low == high else f"{low}–{high}"
+
+
+def _band_text(report: ReportContext, metric: str, series: pd.DataFrame) -> str:
+    """The interval of a series' bands, by the method its values get."""
+    values = series.loc[series["metric"] == metric, "value"].to_numpy(dtype=float)
+    return report.metric_ci_text(metric, values)
 
 
 def _fixed_text(report: ReportContext) -> str:

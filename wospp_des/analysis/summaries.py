@@ -12,6 +12,7 @@ from collections.abc import Sequence
 import numpy as np
 import pandas as pd
 
+from wospp_des.analysis.outcomes import bootstrap_mean_interval, interval_method
 from wospp_des.analysis.selection import (
     check_columns,
     check_level,
@@ -25,7 +26,14 @@ from wospp_des.analysis.selection import (
 from wospp_des.errors import ConfigError
 from wospp_des.experiment.columns import METRICS_COLUMNS
 
-__all__ = ["SUMMARY_COLUMNS", "final_values", "percent_deviation", "summarize", "summarize_series"]
+__all__ = [
+    "INTERVALS",
+    "SUMMARY_COLUMNS",
+    "final_values",
+    "percent_deviation",
+    "summarize",
+    "summarize_series",
+]
 
 #: Statistic columns of :func:`summarize` and :func:`summarize_series`, after the keys.
 SUMMARY_COLUMNS: tuple[str, ...] = (
@@ -38,6 +46,9 @@ SUMMARY_COLUMNS: tuple[str, ...] = (
     "ci_high",
 )
 
+#: Interval kinds of :func:`summarize` and :func:`summarize_series`.
+INTERVALS: tuple[str, ...] = ("t", "bootstrap", "auto")
+
 
 def summarize(
     runs: pd.DataFrame,
@@ -46,6 +57,7 @@ def summarize(
     *,
     level: float = 0.95,
     include_failed: bool = False,
+    interval: str = "t",
 ) -> pd.DataFrame:
     """Mean, spread and confidence interval of a summary metric per parameter point.
 
@@ -64,6 +76,11 @@ def summarize(
         Confidence level of the interval, in (0, 1).
     include_failed
         Keep runs whose status is not ``"ok"``.
+    interval
+        ``"t"`` (Student t, the default), ``"bootstrap"`` (percentile bootstrap of the
+        mean, within the range of the values) or ``"auto"`` (the one
+        :func:`~wospp_des.analysis.outcomes.interval_method` picks for the metric: the
+        bootstrap for metrics bounded below by 0, t for signed ones).
 
     Returns
     -------
@@ -82,7 +99,8 @@ def summarize(
     check_columns(runs, [metric, *keys], "runs")
     check_numeric(runs, metric, "runs")
     table = ok_runs(runs, include_failed)
-    return _summarize_values(table, metric, keys, level)
+    method = _interval(interval, metric, table[metric])
+    return _summarize_values(table, metric, keys, level, method)
 
 
 def summarize_series(
@@ -93,6 +111,7 @@ def summarize_series(
     *,
     level: float = 0.95,
     include_failed: bool = False,
+    interval: str = "t",
 ) -> pd.DataFrame:
     """Mean, spread and confidence interval of a metric time series per point and time.
 
@@ -114,6 +133,11 @@ def summarize_series(
         Confidence level of the interval, in (0, 1).
     include_failed
         Keep runs whose status is not ``"ok"``.
+    interval
+        ``"t"`` (Student t, the default), ``"bootstrap"`` (percentile bootstrap of the
+        mean, within the range of the values) or ``"auto"`` (the one
+        :func:`~wospp_des.analysis.outcomes.interval_method` picks for the metric: the
+        bootstrap for metrics bounded below by 0, t for signed ones).
 
     Returns
     -------
@@ -135,7 +159,8 @@ def summarize_series(
     selected = ok_runs(runs, include_failed)[["run_id", *keys]]
     series = metrics.loc[metrics["metric"] == metric, ["run_id", "time", "value"]]
     joined = series.merge(selected, on="run_id", how="inner")
-    return _summarize_values(joined, "value", [*keys, "time"], level)
+    method = _interval(interval, metric, joined["value"])
+    return _summarize_values(joined, "value", [*keys, "time"], level, method)
 
 
 def final_values(
@@ -209,18 +234,26 @@ def percent_deviation(
     return deviation.rename(f"{estimate.removesuffix('_mean')}_deviation_pct")
 
 
+def _interval(interval: str, metric: str, values: pd.Series) -> str:
+    if interval not in INTERVALS:
+        raise ConfigError(f"interval must be one of {', '.join(INTERVALS)}, got {interval!r}")
+    if interval == "auto":
+        return interval_method(metric, values.to_numpy(dtype=float))
+    return interval
+
+
 def _summarize_values(
-    table: pd.DataFrame, column: str, keys: list[str], level: float
+    table: pd.DataFrame, column: str, keys: list[str], level: float, method: str = "t"
 ) -> pd.DataFrame:
     rows = []
     for key, frame in group_frames(table, keys):
         values = frame[column].to_numpy(dtype=float)
         present = values[~np.isnan(values)]
-        rows.append((*key, *_describe(present, values.size - present.size, level)))
+        rows.append((*key, *_describe(present, values.size - present.size, level, method)))
     return sorted_frame(rows, [*keys, *SUMMARY_COLUMNS], keys)
 
 
-def _describe(values: np.ndarray, n_missing: int, level: float) -> tuple:
+def _describe(values: np.ndarray, n_missing: int, level: float, method: str = "t") -> tuple:
     from scipy import stats as sps
 
     n = values.size
@@ -229,5 +262,8 @@ def _describe(values: np.ndarray, n_missing: int, level: float) -> tuple:
         return (n, n_missing, mean, math.nan, math.nan, math.nan, math.nan)
     std = float(values.std(ddof=1))
     sem = std / math.sqrt(n)
+    if method == "bootstrap":
+        low, high = bootstrap_mean_interval(values, level)
+        return (n, n_missing, mean, std, sem, low, high)
     half_width = float(sps.t.ppf(0.5 + level / 2.0, n - 1)) * sem
     return (n, n_missing, mean, std, sem, mean - half_width, mean + half_width)

@@ -152,18 +152,6 @@ def _is_identifier(column: str) -> bool:
     return False
 
 
-def _is_boolean(series: Any) -> bool:
-    """True for a column of outcomes (``leader_found``), also when stored as objects."""
-    import pandas as pd
-
-    if pd.api.types.is_bool_dtype(series):
-        return True
-    if series.dtype != object:
-        return False
-    values = series.dropna()
-    return len(values) > 0 and all(isinstance(v, bool) for v in values)
-
-
 def format_overview(out: Path, max_metrics: int = 3) -> str:
     """Success rates and mean ± sd over seeds of the first summary metrics, per sweep point.
 
@@ -172,12 +160,14 @@ def format_overview(out: Path, max_metrics: int = 3) -> str:
     they hold; of the numeric columns, the first ``max_metrics`` that are neither node
     ids (``leader``) nor missing in every run get mean ± sd over the runs that have a
     value (a ``time_to_*`` is missing where its condition does not hold at the
-    horizon), with the count of those runs when some lack one. Returns an empty string
-    when there is nothing to show.
+    horizon), with the count of those runs when some lack one. Runs of primitives a
+    column does not apply to (:func:`wospp_des.analysis.outcomes.applicable_mask`) are
+    not counted. Returns an empty string when there is nothing to show.
     """
     import pandas as pd
 
     from wospp_des.analysis import load_results
+    from wospp_des.analysis.outcomes import applicable_mask, is_outcome_column, success_counts
 
     res = load_results(out, tables=("runs",))
     runs = res.runs[res.runs["status"] == "ok"]
@@ -194,12 +184,13 @@ def format_overview(out: Path, max_metrics: int = 3) -> str:
         and not _is_identifier(c)
         and runs[c].notna().any()
     ]
-    outcomes = [c for c in candidates if _is_boolean(runs[c])]
+    outcomes = [c for c in candidates if is_outcome_column(runs[c])]
     metrics = [
         c for c in candidates if c not in outcomes and pd.api.types.is_numeric_dtype(runs[c])
     ][:max_metrics]
     if not metrics and not outcomes:
         return ""
+    applies = {c: applicable_mask(runs, c) for c in [*outcomes, *metrics]}
     grouped = runs.groupby(keys, sort=True, dropna=False) if keys else [((), runs)]
     lines = []
     for point, df in grouped:
@@ -207,16 +198,20 @@ def format_overview(out: Path, max_metrics: int = 3) -> str:
         label = ", ".join(f"{k}={_cell(v)}" for k, v in zip(keys, point, strict=True)) or "all"
         cells = []
         for m in outcomes:
-            hits = int((df[m] == True).sum())  # noqa: E712 (object columns hold bools)
-            cells.append(f"{m} {hits}/{len(df)} ({100.0 * hits / len(df):.0f}%)")
+            hits, n = success_counts(df[m])
+            if n:
+                cells.append(f"{m} {hits}/{n} ({100.0 * hits / n:.0f}%)")
         for m in metrics:
-            v = df[m].dropna()
+            applicable = df[applies[m].loc[df.index]]
+            if applicable.empty:
+                continue
+            v = applicable[m].dropna()
             if v.empty:
-                cells.append(f"{m} none of {len(df)}")
+                cells.append(f"{m} none of {len(applicable)}")
                 continue
             cell = f"{m} {v.mean():.3g} ± {v.std(ddof=1) if len(v) > 1 else 0:.2g}"
-            if len(v) < len(df):
-                cell += f" ({len(v)} of {len(df)} runs)"
+            if len(v) < len(applicable):
+                cell += f" ({len(v)} of {len(applicable)} runs)"
             cells.append(cell)
         lines.append(f"  {label} (n={len(df)}): " + "; ".join(cells))
     head = "success rate and mean ± sd over seeds:" if outcomes else "mean ± sd over seeds:"
