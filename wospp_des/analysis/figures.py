@@ -109,6 +109,7 @@ def plot_against(
     by: Sequence[str] = (),
     title: str | None = None,
     y_limits: tuple[float, float] | None = None,
+    dodge: float = 0.0,
 ) -> Path:
     """Mean of a summary metric against a parameter, with confidence intervals.
 
@@ -133,6 +134,10 @@ def plot_against(
     y_limits
         Fixed y-axis range, for instance ``(0, 1)`` for a share of runs (drawn with a
         small margin so points at the ends stay visible); matplotlib's if None.
+    dodge
+        Shift of neighbouring lines along x, as a fraction of the x range (numeric x)
+        or of one category, so that bars at the same x stay apart; 0 draws every line
+        at its true x.
 
     Returns
     -------
@@ -146,12 +151,16 @@ def plot_against(
     categories = [] if numeric_x else sorted(summary[x].astype(str).unique())
     groups = group_frames(summary, list(by))
     colours = _colours(len(groups))
-    for (key, frame), colour in zip(groups, colours, strict=True):
+    span = 1.0
+    if numeric_x and summary[x].notna().any():
+        span = float(summary[x].max() - summary[x].min()) or 1.0
+    for index, ((key, frame), colour) in enumerate(zip(groups, colours, strict=True)):
         frame = frame.sort_values(x)
         if numeric_x:
             positions = frame[x].to_numpy(dtype=float)
         else:
             positions = np.array([categories.index(str(value)) for value in frame[x]], dtype=float)
+        positions = positions + (index - (len(groups) - 1) / 2.0) * dodge * span
         mean = frame["mean"].to_numpy(dtype=float)
         low = mean - frame["ci_low"].to_numpy(dtype=float)
         high = frame["ci_high"].to_numpy(dtype=float) - mean

@@ -408,11 +408,14 @@ def write_outcomes(report: ReportContext) -> None:
                 metric=column,
                 by=hue,
                 y_limits=(0.0, 1.0),
+                dodge=0.01,
             )
             report.written.append(png)
             caption = (
                 f"{axis_label(column)} against {axis_label(x)}; points: share of runs "
-                f"({_n_text(table)}), bars: {report.level * 100:g}% Wilson score interval. "
+                f"({_n_text(table)}), bars: {report.level * 100:g}% Wilson score interval"
+                + (" (lines shifted slightly along x to keep the bars apart)" if hue else "")
+                + ". "
                 f"{_excluded_text(report, runs, column)}{note}Fixed: {_fixed_text(report)}."
             )
             report.lines += [
