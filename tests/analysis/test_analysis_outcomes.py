@@ -151,6 +151,7 @@ def write_mixed_results(folder: Path) -> Path:
                     "time_to_one_leader": time,
                     "time_to_sync": np.nan,
                     "reentries": 30 if seed == 0 else 0,
+                    "leader": 5 + seed if found else np.nan,  # a node id
                 }
             )
         for seed in range(4):
@@ -226,6 +227,7 @@ def test_report_keeps_not_applicable_apart_from_never_reached(mixed_report):
     report = (out / "report.md").read_text()
     assert "(reached 7/10)" in report
     assert "n/a" in report  # synchronisation points have no time to one leader
+    assert "leader" not in set(summary["metric"])  # node ids get no statistics
     assert "The condition was reached in 17 of 20 runs" in report
     assert "8 runs of primitives that do not report time_to_one_leader" in report
 

@@ -12,12 +12,13 @@ from collections.abc import Iterable
 
 import pandas as pd
 
-from wospp_des.experiment.columns import BOOKKEEPING_COLUMNS
+from wospp_des.experiment.columns import BOOKKEEPING_COLUMNS, IDENTIFIER_COLUMNS
 
 __all__ = [
     "BOOKKEEPING_COLUMNS",
     "GROUND_TRUTH_COLUMNS",
     "axis_label",
+    "is_identifier_column",
     "is_parameter_column",
     "summary_metric_columns",
 ]
@@ -93,11 +94,25 @@ def is_parameter_column(name: str) -> bool:
     return "." in name or name == "primitive"
 
 
+def is_identifier_column(name: str) -> bool:
+    """Tell whether a column holds a node id (``leader``, a layer's ``<label>_leader``).
+
+    Node ids are labels, not quantities: no means or intervals of them are shown.
+    """
+    for identifier in IDENTIFIER_COLUMNS:
+        if name == identifier:
+            return True
+        if name.endswith("_" + identifier) and "time_to_" not in name:
+            return True
+    return False
+
+
 def summary_metric_columns(runs: pd.DataFrame, exclude: Iterable[str] = ()) -> list[str]:
     """List the numeric summary-metric columns of a ``runs`` table, in column order.
 
     A summary metric is a numeric (not boolean) column that is neither bookkeeping
-    (:data:`BOOKKEEPING_COLUMNS`) nor a parameter (:func:`is_parameter_column`).
+    (:data:`BOOKKEEPING_COLUMNS`), a parameter (:func:`is_parameter_column`) nor a node
+    id (:func:`is_identifier_column`).
     Columns whose values are all missing are left out.
 
     Parameters
@@ -115,7 +130,7 @@ def summary_metric_columns(runs: pd.DataFrame, exclude: Iterable[str] = ()) -> l
     excluded = set(exclude) | set(BOOKKEEPING_COLUMNS)
     columns = []
     for name in runs.columns:
-        if name in excluded or is_parameter_column(str(name)):
+        if name in excluded or is_parameter_column(str(name)) or is_identifier_column(str(name)):
             continue
         column = runs[name]
         if pd.api.types.is_bool_dtype(column) or not pd.api.types.is_numeric_dtype(column):

@@ -15,7 +15,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from wospp_des.experiment.columns import BOOKKEEPING_COLUMNS, IDENTIFIER_COLUMNS, RUN_FACTS
+from wospp_des.experiment.columns import BOOKKEEPING_COLUMNS, RUN_FACTS
 
 __all__ = [
     "format_overview",
@@ -142,16 +142,6 @@ def format_summary(row: Mapping[str, Any]) -> str:
     return "\n".join(f"{k.ljust(width)}  {_cell(row[k])}" for k in keys)
 
 
-def _is_identifier(column: str) -> bool:
-    """A node id such as ``leader`` (or a layer's ``<label>_leader``): no statistics."""
-    for name in IDENTIFIER_COLUMNS:
-        if column == name:
-            return True
-        if column.endswith("_" + name) and "time_to_" not in column:
-            return True
-    return False
-
-
 def format_overview(out: Path, max_metrics: int = 3) -> str:
     """Success rates and mean ± sd over seeds of the first summary metrics, per sweep point.
 
@@ -167,6 +157,7 @@ def format_overview(out: Path, max_metrics: int = 3) -> str:
     import pandas as pd
 
     from wospp_des.analysis import load_results
+    from wospp_des.analysis.labels import is_identifier_column
     from wospp_des.analysis.outcomes import applicable_mask, is_outcome_column, success_counts
 
     res = load_results(out, tables=("runs",))
@@ -181,7 +172,7 @@ def format_overview(out: Path, max_metrics: int = 3) -> str:
         if c not in skip
         and "." not in c
         and c != "primitive"
-        and not _is_identifier(c)
+        and not is_identifier_column(c)
         and runs[c].notna().any()
     ]
     outcomes = [c for c in candidates if is_outcome_column(runs[c])]
