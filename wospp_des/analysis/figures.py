@@ -108,6 +108,8 @@ def plot_against(
     metric: str,
     by: Sequence[str] = (),
     title: str | None = None,
+    y_limits: tuple[float, float] | None = None,
+    dodge: float = 0.0,
 ) -> Path:
     """Mean of a summary metric against a parameter, with confidence intervals.
 
@@ -129,6 +131,13 @@ def plot_against(
         Columns that identify a line.
     title
         Figure title; the metric name if None.
+    y_limits
+        Fixed y-axis range, for instance ``(0, 1)`` for a share of runs (drawn with a
+        small margin so points at the ends stay visible); matplotlib's if None.
+    dodge
+        Shift of neighbouring lines along x, as a fraction of the x range (numeric x)
+        or of one category, so that bars at the same x stay apart; 0 draws every line
+        at its true x.
 
     Returns
     -------
@@ -142,12 +151,16 @@ def plot_against(
     categories = [] if numeric_x else sorted(summary[x].astype(str).unique())
     groups = group_frames(summary, list(by))
     colours = _colours(len(groups))
-    for (key, frame), colour in zip(groups, colours, strict=True):
+    span = 1.0
+    if numeric_x and summary[x].notna().any():
+        span = float(summary[x].max() - summary[x].min()) or 1.0
+    for index, ((key, frame), colour) in enumerate(zip(groups, colours, strict=True)):
         frame = frame.sort_values(x)
         if numeric_x:
             positions = frame[x].to_numpy(dtype=float)
         else:
             positions = np.array([categories.index(str(value)) for value in frame[x]], dtype=float)
+        positions = positions + (index - (len(groups) - 1) / 2.0) * dodge * span
         mean = frame["mean"].to_numpy(dtype=float)
         low = mean - frame["ci_low"].to_numpy(dtype=float)
         high = frame["ci_high"].to_numpy(dtype=float) - mean
@@ -165,6 +178,9 @@ def plot_against(
         )
     if not numeric_x:
         axes.set_xticks(range(len(categories)), categories)
+    if y_limits is not None:
+        margin = 0.03 * (y_limits[1] - y_limits[0])
+        axes.set_ylim(y_limits[0] - margin, y_limits[1] + margin)
     axes.set_xlabel(axis_label(x))
     axes.set_ylabel(axis_label(metric))
     axes.set_title(title or metric)
