@@ -7,19 +7,12 @@ records the figures and CSV tables it wrote.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Any
-
 import numpy as np
 import pandas as pd
 
 from wospp_des.analysis import figures
 from wospp_des.analysis.labels import GROUND_TRUTH_COLUMNS, axis_label, summary_metric_columns
-from wospp_des.analysis.load import Results
 from wospp_des.analysis.markdown import (
-    estimate_text,
     format_value,
     markdown_table,
     parameter_list,
@@ -27,8 +20,6 @@ from wospp_des.analysis.markdown import (
     slug,
 )
 from wospp_des.analysis.outcomes import (
-    applicable_mask,
-    interval_method,
     outcome_columns,
     success_rates,
 )
@@ -52,50 +43,21 @@ __all__ = [
     "write_summary",
 ]
 
-#: Swept key of the resilience curves.
-LOSS_KEY = "channel.p_loss"
-#: Swept keys of the size-estimation surface (paper figure 9).
-SIZE_KEY = "topology.n"
-TIMER_KEY = "params.tp_max"
-#: Derived column: percentage deviation of ``n_est_mean`` from the true size.
-DEVIATION = "n_est_deviation_pct"
-
-
-@dataclass
-class ReportContext:
-    """What a report is being built from, and what it has written so far."""
-
-    results: Results
-    runs: pd.DataFrame
-    out_dir: Path
-    level: float
-    include_failed: bool
-    max_lines: int
-    lines: list[str] = field(default_factory=list)
-    written: list[Path] = field(default_factory=list)
-
-    @property
-    def varying(self) -> list[str]:
-        """Swept keys that take two or more values among the analysed runs."""
-        return [key for key in self.results.sweep_keys if self.runs[key].nunique() > 1]
-
-    @property
-    def ci_text(self) -> str:
-        """The intervals' description for captions (their method depends on the metric)."""
-        return (
-            f"{self.level * 100:g}% confidence interval (percentile bootstrap for metrics "
-            "that cannot be negative, Student t for signed ones)"
-        )
-
-    def metric_ci_text(self, metric: str, values: Any = ()) -> str:
-        """The interval of one metric, named by its method."""
-        method = interval_method(metric, values)
-        name = "percentile bootstrap" if method == "bootstrap" else "Student t"
-        return f"{self.level * 100:g}% confidence interval ({name})"
-
-    def applicable(self, column: str) -> pd.DataFrame:
-        """The analysed runs a result column applies to (``outcomes.applicable_mask``)."""
-        return self.runs[applicable_mask(self.runs, column)]
+from wospp_des.analysis.report_context import (
+    DEVIATION,
+    LOSS_KEY,
+    SIZE_KEY,
+    TIMER_KEY,
+    ReportContext,
+    band_text,
+    excluded_text,
+    fixed_text,
+    missing_text,
+    n_text,
+    outcome_axis,
+    thin,
+    wide_summary,
+)
 
 
 def write_header(report: ReportContext) -> None:
@@ -159,7 +121,7 @@ def write_summary(report: ReportContext) -> None:
         csv, index=False
     )
     report.written.append(csv)
-    wide = _wide_summary(report.runs, long, metrics, keys)
+    wide = wide_summary(report.runs, long, metrics, keys)
     report.lines += [
         "## Summary metrics",
         "",
@@ -167,7 +129,7 @@ def write_summary(report: ReportContext) -> None:
         "`runs` counts the analysed runs. A metric is averaged over the runs it applies "
         "to (n/a: to none at that point); a time to a condition only over the runs that "
         "reached it, with their count (`reached k/n`). "
-        f"Fixed: {_fixed_text(report)}. All values in [{csv.name}]({csv.name}).",
+        f"Fixed: {fixed_text(report)}. All values in [{csv.name}]({csv.name}).",
         "",
         markdown_table(wide),
         "",
@@ -195,15 +157,15 @@ def write_series(report: ReportContext) -> None:
         )
         csv = report.out_dir / f"series_{slug(name)}.csv"
         summary.to_csv(csv, index=False)
-        shown, note = _thin(summary, keys, report.max_lines)
+        shown, note = thin(summary, keys, report.max_lines)
         png = figures.plot_series(
             shown, report.out_dir / f"series_{slug(name)}.png", metric=name, by=keys
         )
         report.written += [png, csv]
         caption = (
             f"{axis_label(name)} against time (steps); lines: mean over runs "
-            f"({_n_text(summary)}), bands: {_band_text(report, name, series_metrics)}. {note}"
-            f"Fixed: {_fixed_text(report)}."
+            f"({n_text(summary)}), bands: {band_text(report, name, series_metrics)}. {note}"
+            f"Fixed: {fixed_text(report)}."
         )
         # The summary is sorted by the keys, then time: the last row of each point.
         last = summary.groupby(keys, dropna=False).tail(1) if keys else summary.tail(1)
@@ -325,9 +287,9 @@ def write_size_surface(report: ReportContext) -> None:
         report.written.append(png)
         caption = (
             f"Mean deviation of N_est from N (%) per (N, tp_max) over runs "
-            f"({_n_text(frame)}). "
+            f"({n_text(frame)}). "
             + (f"Held at {parameter_list(held)}. " if held else "")
-            + f"Fixed: {_fixed_text(report)}."
+            + f"Fixed: {fixed_text(report)}."
         )
         table = pivot.reset_index()
         headers = ["N (rows) / tp_max (steps)", *(format_value(v) for v in pivot.columns)]
@@ -345,7 +307,7 @@ def _write_size_curve(report: ReportContext, x: str) -> None:
     """The size-estimation error against N or tp_max when only one of them is swept."""
     hue = [key for key in report.varying if key != x]
     summary = summarize(report.runs, DEVIATION, [*hue, x], level=report.level, interval="auto")
-    shown, note = _thin(summary, hue, report.max_lines)
+    shown, note = thin(summary, hue, report.max_lines)
     png = figures.plot_against(
         shown,
         report.out_dir / f"size_deviation_vs_{slug(x)}.png",
@@ -357,9 +319,9 @@ def _write_size_curve(report: ReportContext, x: str) -> None:
     report.written.append(png)
     caption = (
         f"Percentage deviation 100·(N_est − N)/N of `n_est_mean` against {axis_label(x)}; "
-        f"points: mean over runs ({_n_text(summary)}), bars: "
+        f"points: mean over runs ({n_text(summary)}), bars: "
         f"{report.metric_ci_text(DEVIATION)}. {note}"
-        f"Fixed: {_fixed_text(report)}."
+        f"Fixed: {fixed_text(report)}."
     )
     report.lines += [
         "## Size estimation error",
@@ -397,10 +359,10 @@ def write_outcomes(report: ReportContext) -> None:
         csv = report.out_dir / f"outcome_{slug(column)}.csv"
         table.to_csv(csv, index=False)
         report.lines += [f"### {column}", ""]
-        x = _outcome_axis(runs, keys)
+        x = outcome_axis(runs, keys)
         if x is not None:
             hue = [key for key in keys if key != x]
-            shown, note = _thin(table, hue, report.max_lines)
+            shown, note = thin(table, hue, report.max_lines)
             curve = shown.rename(columns={"rate": "mean"})
             png = figures.plot_against(
                 curve,
@@ -414,10 +376,10 @@ def write_outcomes(report: ReportContext) -> None:
             report.written.append(png)
             caption = (
                 f"{axis_label(column)} against {axis_label(x)}; points: share of runs "
-                f"({_n_text(table)}), bars: {report.level * 100:g}% Wilson score interval"
+                f"({n_text(table)}), bars: {report.level * 100:g}% Wilson score interval"
                 + (" (lines shifted slightly along x to keep the bars apart)" if hue else "")
                 + ". "
-                f"{_excluded_text(report, runs, column)}{note}Fixed: {_fixed_text(report)}."
+                f"{excluded_text(report, runs, column)}{note}Fixed: {fixed_text(report)}."
             )
             report.lines += [
                 f"![{column} against {x}]({png.name})",
@@ -426,7 +388,7 @@ def write_outcomes(report: ReportContext) -> None:
                 "",
             ]
         elif len(runs) < len(report.runs):
-            report.lines += [sentence(_excluded_text(report, runs, column)), ""]
+            report.lines += [sentence(excluded_text(report, runs, column)), ""]
         report.written.append(csv)
         rows = table[keys].copy() if keys else pd.DataFrame(index=table.index)
         rows["runs"] = table["n"]
@@ -492,14 +454,14 @@ def _write_curve(
     summary = summarize(runs, metric, [*hue, x], level=report.level, interval="auto")
     if summary["mean"].notna().sum() == 0:
         return False
-    shown, note = _thin(summary, hue, report.max_lines)
+    shown, note = thin(summary, hue, report.max_lines)
     png = figures.plot_against(shown, report.out_dir / f"{stem}.png", x=x, metric=metric, by=hue)
     report.written.append(png)
     caption = (
         f"{axis_label(metric)} against {x_text}; points: mean over runs "
-        f"({_n_text(summary)}), bars: {report.metric_ci_text(metric, runs[metric])}. "
-        f"{_missing_text(report, summary, metric)}"
-        f"{note}Fixed: {_fixed_text(report)}."
+        f"({n_text(summary)}), bars: {report.metric_ci_text(metric, runs[metric])}. "
+        f"{missing_text(report, summary, metric)}"
+        f"{note}Fixed: {fixed_text(report)}."
     )
     report.lines += [
         f"![{metric} against {x_alt}]({png.name})",
@@ -522,123 +484,3 @@ SECTIONS = (
 
 
 # --- helpers -------------------------------------------------------------------------
-
-
-def _wide_summary(
-    runs: pd.DataFrame, long: pd.DataFrame, metrics: Sequence[str], keys: list[str]
-) -> pd.DataFrame:
-    """One row per parameter point: the keys, the run count, ``mean [low, high]`` per metric.
-
-    A metric was summarised over the runs it applies to, so a point may have no row for
-    it (``n/a``); a time to a condition says in how many runs it was reached.
-    """
-    points = [(*key, len(frame)) for key, frame in group_frames(runs, keys)]
-    wide = pd.DataFrame(points, columns=[*keys, "runs"])
-    if keys:
-        wide = wide.sort_values(keys, kind="stable").reset_index(drop=True)
-    for metric in metrics:
-        rows = long[long["metric"] == metric]
-        texts = []
-        for _, row in rows.iterrows():
-            text = estimate_text(row["mean"], row["ci_low"], row["ci_high"])
-            if _is_time(metric):
-                text += f" (reached {int(row['n'])}/{int(row['n'] + row['n_missing'])})"
-            texts.append(text)
-        cells = rows[keys].assign(**{metric: texts}) if keys else None
-        if cells is None:
-            wide[metric] = texts[0] if texts else "n/a"
-            continue
-        wide = wide.merge(cells, on=keys, how="left")
-        wide[metric] = wide[metric].fillna("n/a")
-    return wide
-
-
-def _is_time(metric: str) -> bool:
-    return metric.startswith("time_to_")
-
-
-def _outcome_axis(runs: pd.DataFrame, keys: list[str]) -> str | None:
-    """The x axis of an outcome's figure: p_loss if swept, else the last numeric key."""
-    if LOSS_KEY in keys:
-        return LOSS_KEY
-    numeric = [
-        key
-        for key in keys
-        if pd.api.types.is_numeric_dtype(runs[key]) and not pd.api.types.is_bool_dtype(runs[key])
-    ]
-    if numeric:
-        return numeric[-1]
-    return keys[-1] if keys else None
-
-
-def _excluded_text(report: ReportContext, runs: pd.DataFrame, column: str) -> str:
-    """Says how many analysed runs a column does not apply to (other primitives)."""
-    excluded = len(report.runs) - len(runs)
-    if excluded == 0:
-        return ""
-    unit = "run" if excluded == 1 else "runs"
-    return (
-        f"{excluded} {unit} of primitives that do not report {column} are left out "
-        "(not applicable). "
-    )
-
-
-def _thin(summary: pd.DataFrame, keys: list[str], max_lines: int) -> tuple[pd.DataFrame, str]:
-    """Keep at most ``max_lines`` evenly spaced groups of ``keys``; say so if any dropped."""
-    if not keys:
-        return summary, ""
-    groups = summary[keys].drop_duplicates().sort_values(keys).reset_index(drop=True)
-    if len(groups) <= max_lines:
-        return summary, ""
-    chosen = np.unique(np.linspace(0, len(groups) - 1, max_lines).round().astype(int))
-    kept = groups.iloc[chosen]
-    shown = summary.merge(kept, on=keys, how="inner")
-    return shown, f"Showing {len(kept)} of {len(groups)} parameter points, evenly spaced. "
-
-
-def _n_text(summary: pd.DataFrame) -> str:
-    counts = summary["n"].to_numpy()
-    if counts.size == 0:
-        return "no runs"
-    low, high = int(counts.min()), int(counts.max())
-    unit = "run" if high == 1 else "runs"
-    return f"{low} {unit} per point" if low == high else f"{low}–{high} runs per point"
-
-
-def _missing_text(report: ReportContext, summary: pd.DataFrame, metric: str) -> str:
-    """Counts the runs left out: not applicable, and (for times) never reached."""
-    applicable = report.applicable(metric)
-    text = _excluded_text(report, applicable, metric)
-    missing = int(summary["n_missing"].sum())
-    total = int(summary["n"].sum()) + missing
-    if _is_time(metric):
-        reached = summary["n"].to_numpy()
-        totals = (summary["n"] + summary["n_missing"]).to_numpy()
-        per_point = (
-            f"; per point {int(reached.min())}–{int(reached.max())} of {_range_text(totals)}"
-            if len(summary) > 1
-            else ""
-        )
-        return text + (
-            f"The condition was reached in {total - missing} of {total} runs{per_point}; "
-            "mean and interval are over the runs that reached it (the others never did "
-            "and have no time). "
-        )
-    if missing == 0:
-        return text
-    return text + f"{missing} of {total} runs have no value and are left out. "
-
-
-def _range_text(values: np.ndarray) -> str:
-    low, high = int(values.min()), int(values.max())
-    return f"{low}" if low == high else f"{low}–{high}"
-
-
-def _band_text(report: ReportContext, metric: str, series: pd.DataFrame) -> str:
-    """The interval of a series' bands, by the method its values get."""
-    values = series.loc[series["metric"] == metric, "value"].to_numpy(dtype=float)
-    return report.metric_ci_text(metric, values)
-
-
-def _fixed_text(report: ReportContext) -> str:
-    return parameter_list(report.results.fixed_parameters)
