@@ -181,7 +181,8 @@ def test_failed_runs_exit_1_with_a_count(tmp_path, capsys):
         "t_ref = 4", "t_ref = 4\nexplode = true"
     )
     config = write(tmp_path, text, "fail.toml")
-    assert main(["run", str(config), "--out", str(tmp_path / "o"), "--no-progress"]) == 1
+    out = str(tmp_path / "o")
+    assert main(["run", str(config), "--out", out, "--no-progress", "--allow-import"]) == 1
     err = capsys.readouterr().err
     assert "1 of 1 run(s) failed" in err and "runs.parquet" in err
 

@@ -45,6 +45,7 @@ FAILING = """\
 name = "failing"
 seeds = 2
 horizon = 50
+allow_import = true
 
 [primitive]
 name = "helpers.primitives:Exploding"

@@ -23,6 +23,7 @@ MORTAL = """\
 name = "mortal"
 seeds = 3
 horizon = 60
+allow_import = true
 
 [primitive]
 name = "helpers.mortal:Mortal"

@@ -16,7 +16,10 @@ Also runnable as ``python -m wospp_des``.
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
+import os
+import re
 import sys
 import traceback
 import warnings
@@ -24,7 +27,11 @@ from collections.abc import Sequence
 
 from wospp_des.errors import ConfigError
 
-__all__ = ["VERBS", "build_parser", "main"]
+__all__ = ["LINE_LIMIT", "VERBS", "build_parser", "main", "shorten"]
+
+#: Longest word of an error message printed (a value or a line echoed from an input
+#: file is cut there, with an ellipsis).
+LINE_LIMIT = 200
 
 #: Modules whose ``register_cli(subparsers)`` adds the verbs, in the order of ``--help``.
 VERBS = (
@@ -55,6 +62,15 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
     print(f"wospp: warning: {message}", file=sys.stderr)
 
 
+def shorten(message: str, limit: int = LINE_LIMIT) -> str:
+    """``message`` with every word longer than ``limit`` characters cut, with ``...``.
+
+    A value or line echoed from an input (a 1 MB string, a 1 MB TOML line) is one long
+    run without spaces: it is cut, the sentence around it is kept.
+    """
+    return re.sub(rf"\S{{{limit + 1},}}", lambda m: m.group(0)[: limit - 3] + "...", message)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``wospp``.
 
@@ -83,11 +99,33 @@ def main(argv: Sequence[str] | None = None) -> int:
             warnings.showwarning = _show_warning
             return int(handler(args))
     except ConfigError as exc:
-        print(f"wospp: error: {exc}", file=sys.stderr)
+        print(shorten(f"wospp: error: {exc}"), file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("wospp: interrupted; rerun the same command to resume", file=sys.stderr)
         return 130
+    except RecursionError:
+        print("wospp: error: input nested too deeply to read", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print("wospp: error: out of memory (input too large?)", file=sys.stderr)
+        return 1
+    except OSError as exc:
+        if exc.errno in (errno.ENOSPC, errno.EDQUOT) and not debug:
+            where = f" writing {exc.filename}" if exc.filename else ""
+            print(f"wospp: error: disk full{where} ({os.strerror(exc.errno)})", file=sys.stderr)
+            return 1
+        if debug:
+            traceback.print_exc()
+        else:
+            print(
+                shorten(
+                    f"wospp: internal error: {type(exc).__name__}: {exc} "
+                    "(rerun with --debug for the traceback)"
+                ),
+                file=sys.stderr,
+            )
+        return 1
     except Exception as exc:
         if debug:
             traceback.print_exc()

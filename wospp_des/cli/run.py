@@ -9,12 +9,15 @@ single run's summary (:func:`format_summary`) and the end-of-sweep overview
 from __future__ import annotations
 
 import argparse
+import errno
 import math
+import os
 import sys
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from wospp_des.errors import ConfigError
 from wospp_des.experiment.columns import BOOKKEEPING_COLUMNS, IDENTIFIER_COLUMNS, RUN_FACTS
 
 __all__ = [
@@ -22,6 +25,7 @@ __all__ = [
     "format_plan",
     "format_summary",
     "reentry_warning",
+    "refractory_warning",
     "register_cli",
     "run_command",
 ]
@@ -81,6 +85,18 @@ def register_cli(subparsers: argparse._SubParsersAction) -> argparse.ArgumentPar
     )
     p.add_argument("--dry-run", action="store_true", help="validate and list the runs, run nothing")
     p.add_argument(
+        "--allow-import",
+        action="store_true",
+        help="let a 'module:Class' primitive.name be imported (it runs that module's code)",
+    )
+    p.add_argument(
+        "--max-runs",
+        metavar="N",
+        type=int,
+        default=None,
+        help="most runs (points x seeds) a config may have (default: 1000000)",
+    )
+    p.add_argument(
         "--force",
         action="store_true",
         help="replace another config's results in DIR (removes only its result files)",
@@ -129,6 +145,18 @@ def format_plan(experiment: Any) -> str:
     ]
     lines += ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip() for r in rows]
     lines.append(f"{experiment.n_runs} run(s)")
+    code = sorted(
+        {
+            p.config["primitive"]["name"]
+            for p in experiment.points
+            if ":" in p.config["primitive"]["name"]
+        }
+    )
+    for name in code:
+        lines.append(
+            f"primitive {name!r} names code: its module is imported when the runs run "
+            "(needs --allow-import or [experiment] allow_import = true); not imported now"
+        )
     return "\n".join(lines)
 
 
@@ -258,23 +286,51 @@ def run_command(args: argparse.Namespace) -> int:
         Invalid config, options or results directory.
     """
     from wospp_des.experiment.runner import run_experiment
-    from wospp_des.experiment.validate import load_config
+    from wospp_des.experiment.validate import MAX_RUNS, load_config
 
-    experiment = load_config(args.config, engine=getattr(args, "engine", None))
+    max_runs = getattr(args, "max_runs", None)
+    if max_runs is not None and max_runs < 1:
+        raise ConfigError(f"--max-runs must be >= 1, got {max_runs}")
+    experiment = load_config(
+        args.config,
+        engine=getattr(args, "engine", None),
+        allow_import=bool(getattr(args, "allow_import", False)),
+        dry_run=bool(args.dry_run),
+        max_runs=max_runs or MAX_RUNS,
+    )
+    warning = refractory_warning(experiment)
+    if warning:
+        print(warning, file=sys.stderr)
     if args.dry_run:
         print(format_plan(experiment))
         return 0
     out = args.out if args.out is not None else Path.cwd() / "results" / experiment.name
-    report = run_experiment(
-        experiment,
-        out,
-        workers=args.workers,
-        executor=args.executor,
-        scheduler=args.scheduler,
-        force=args.force,
-        retry_failed=args.retry_failed,
-        progress=not args.no_progress,
-    )
+    check_out_path(out)
+    try:
+        report = run_experiment(
+            experiment,
+            out,
+            workers=args.workers,
+            executor=args.executor,
+            scheduler=args.scheduler,
+            force=args.force,
+            retry_failed=args.retry_failed,
+            progress=not args.no_progress,
+        )
+    except OSError as exc:
+        if exc.errno in (errno.ENOSPC, errno.EDQUOT):
+            print(
+                f"wospp: error: disk full writing results to {out} ({os.strerror(exc.errno)}); "
+                "the runs finished so far are stored: free space and rerun the same command "
+                "to resume",
+                file=sys.stderr,
+            )
+            return 1
+        if exc.errno in (errno.ENAMETOOLONG, errno.EINVAL):
+            raise ConfigError(
+                f"--out: cannot write under {_shown(out)}: {os.strerror(exc.errno)}"
+            ) from None
+        raise
     if report.single is not None:
         print(format_summary(report.single))
         warning = reentry_warning([report.single.get("reentries")])
@@ -298,6 +354,65 @@ def run_command(args: argparse.Namespace) -> int:
         )
         return 1
     return 0
+
+
+def _shown(path: Any, limit: int = 200) -> str:
+    """``repr`` of a path, shortened to ``limit`` characters."""
+    text = repr(str(path))
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def check_out_path(out: Path) -> None:
+    """Refuse a results directory whose name the file system cannot hold (exit 2).
+
+    Raises
+    ------
+    ConfigError
+        An embedded NUL, a component longer than the file system's name limit, or a
+        path longer than its path limit.
+    """
+    text = str(out)
+    if "\0" in text:
+        raise ConfigError(f"--out: the path contains a NUL character: {_shown(out)}")
+    try:
+        name_max = os.pathconf("/", "PC_NAME_MAX")
+        path_max = os.pathconf("/", "PC_PATH_MAX")
+    except (OSError, ValueError, AttributeError):
+        name_max, path_max = 255, 4096
+    for part in out.parts:
+        if len(os.fsencode(part)) > name_max:
+            raise ConfigError(
+                f"--out: a name in the path is longer than {name_max} bytes: {_shown(out)}"
+            )
+    if len(os.fsencode(text)) >= path_max:
+        raise ConfigError(f"--out: the path is longer than {path_max} bytes: {_shown(out)}")
+
+
+def refractory_warning(experiment: Any) -> str:
+    """The warning for points whose refractory period covers the whole timer range.
+
+    With ``t_ref >= tp_max`` every timer expiry of an agent that relayed the last wave
+    falls inside its refractory period, so it never initiates between waves: the swarm
+    cannot synchronise, count itself or elect. It is a warning, not an error, because
+    the model is well defined (DESIGN §2: expiries wait or are skipped by the
+    ``expiry`` rule) and such points are legitimate edges of a parameter sweep.
+    Returns ``""`` when no point has it.
+    """
+    hit = []
+    for point in experiment.points:
+        cols = point.columns
+        t_ref, tp_max = cols.get("params.t_ref"), cols.get("params.tp_max")
+        if t_ref is not None and tp_max is not None and t_ref >= tp_max:
+            hit.append((t_ref, tp_max))
+    if not hit:
+        return ""
+    t_ref, tp_max = hit[0]
+    return (
+        f"wospp: warning: params.t_ref >= params.tp_max in {len(hit)} of "
+        f"{len(experiment.points)} point(s) (t_ref = {t_ref:g}, tp_max = {tp_max:g}): every "
+        "timer expiry falls inside the refractory period, so the swarm cannot synchronise "
+        "or count itself"
+    )
 
 
 def _stored_reentry_warning(out: Path) -> str:

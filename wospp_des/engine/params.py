@@ -24,9 +24,11 @@ from typing import Any
 
 from wospp_des.errors import ConfigError
 
-__all__ = ["EXPIRY_RULES", "Params"]
+__all__ = ["EXPIRY_RULES", "INT64_MAX", "Params"]
 
 EXPIRY_RULES = ("defer", "literal", "skip")
+#: Largest value an integer of a config may take: results store integers as int64.
+INT64_MAX = 2**63 - 1
 
 
 def _check_number(name: str, value: Any, *, minimum: float, strict: bool, integer: bool) -> None:
@@ -34,6 +36,11 @@ def _check_number(name: str, value: Any, *, minimum: float, strict: bool, intege
     if not ok_type or not math.isfinite(value):
         raise ConfigError(
             f"params.{name} must be a finite number, got {value!r}", key=f"params.{name}"
+        )
+    if abs(value) > INT64_MAX:
+        raise ConfigError(
+            f"params.{name} must fit a 64-bit integer (at most {INT64_MAX}), got {value!r}",
+            key=f"params.{name}",
         )
     if integer and value != int(value):
         raise ConfigError(f"params.{name} must be an integer, got {value!r}", key=f"params.{name}")

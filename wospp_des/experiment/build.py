@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import re
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -29,9 +30,14 @@ from wospp_des.topology import build_topology
 __all__ = [
     "PARAM_FIELDS",
     "build_simulation",
+    "check_import_path",
+    "names_code",
     "primitive_class",
     "split_params",
 ]
+
+_BASE_CLASS = f"{Primitive.__module__}:{Primitive.__name__}"
+_IMPORT_PATH = re.compile(r"[A-Za-z_]\w*(\.[A-Za-z_]\w*)*:[A-Za-z_]\w*")
 
 #: Timing fields of ``[params]`` (the rest of ``[params]`` are the primitive's options).
 PARAM_FIELDS = tuple(f.name for f in dataclasses.fields(Params) if f.init)
@@ -42,6 +48,37 @@ def split_params(given: Mapping[str, Any]) -> tuple[Params, dict[str, Any]]:
     params = Params(**{k: v for k, v in given.items() if k in PARAM_FIELDS})
     options = {k: v for k, v in given.items() if k not in PARAM_FIELDS}
     return params, options
+
+
+def names_code(name: Any) -> bool:
+    """True if a ``primitive.name`` is an import path (``"module:Class"``), not a registered name."""
+    return isinstance(name, str) and ":" in name
+
+
+def check_import_path(name: str) -> None:
+    """Check the syntax of a ``"package.module:ClassName"`` name without importing it.
+
+    Raises
+    ------
+    ConfigError
+        ``name`` is not dotted identifiers, a colon and an identifier.
+    """
+    if not _IMPORT_PATH.fullmatch(name):
+        shown = name if len(name) <= 80 else name[:80] + "..."
+        raise ConfigError(
+            f"primitive.name: {shown!r} is not an import path 'package.module:ClassName'",
+            key="primitive.name",
+        )
+    if name == _BASE_CLASS:
+        raise _base_class_error(name)
+
+
+def _base_class_error(name: str) -> ConfigError:
+    return ConfigError(
+        f"primitive.name: {name!r} is the Primitive base class, which has no behaviour; "
+        "name a subclass of it",
+        key="primitive.name",
+    )
 
 
 def primitive_class(name: str) -> type[Primitive]:
@@ -65,6 +102,7 @@ def primitive_class(name: str) -> type[Primitive]:
         )
     if ":" not in name:
         return registered_class(name)
+    check_import_path(name)
     module_name, _, attr = name.partition(":")
     try:
         module = importlib.import_module(module_name)
@@ -79,6 +117,8 @@ def primitive_class(name: str) -> type[Primitive]:
             f"(module {module_name!r} has no such class)",
             key="primitive.name",
         )
+    if cls is Primitive:
+        raise _base_class_error(name)
     return cls
 
 

@@ -29,11 +29,31 @@ from wospp_des.engine.rng import topology_rng
 from wospp_des.engine.simulation import check_graph, parse_horizon
 from wospp_des.engine.vector import check_supported
 from wospp_des.errors import ConfigError
-from wospp_des.experiment.build import PARAM_FIELDS, primitive_class, split_params
+from wospp_des.experiment.build import (
+    PARAM_FIELDS,
+    check_import_path,
+    names_code,
+    primitive_class,
+    split_params,
+)
 from wospp_des.experiment.sweep import canonical_json, flatten
 from wospp_des.topology.kinds import GENERATOR_KINDS, build_topology, check_spec
 
-__all__ = ["CHANNEL_KEYS", "PointChecker", "columns"]
+__all__ = [
+    "CHANNEL_KEYS",
+    "MAX_HORIZON_PERIODS",
+    "MAX_SAMPLES",
+    "MAX_TRIES",
+    "PointChecker",
+    "columns",
+]
+
+#: Most samples a run may take (``horizon / sample_every``): each is a metrics row.
+MAX_SAMPLES = 10**7
+#: Longest horizon in timer periods (``horizon / tp_max``): a run's events grow with it.
+MAX_HORIZON_PERIODS = 10**6
+#: Most placement draws a generator may be given (``topology.max_tries``).
+MAX_TRIES = 10**6
 
 #: Channel keys that become ``runs`` columns only when a config sets them (the link
 #: model's keys, so that configs without them keep their columns).
@@ -55,10 +75,15 @@ class PointChecker:
     ----------
     base_dir
         Folder relative topology paths are resolved against.
+    import_code
+        Import a ``"module:Class"`` primitive to check the point's options against it.
+        Without it only the name's syntax is checked (what needs the class is checked
+        when the run is built): a dry run of a config that names code imports nothing.
     """
 
-    def __init__(self, base_dir: Path | None) -> None:
+    def __init__(self, base_dir: Path | None, *, import_code: bool = True) -> None:
         self.base_dir = base_dir
+        self.import_code = import_code
         #: Topologies read from files or datasets, by canonical spec.
         self.graphs: dict[str, nx.Graph] = {}
 
@@ -79,10 +104,13 @@ class PointChecker:
                 key="experiment.horizon",
             )
         prim = config["primitive"].get("name")
-        cls = primitive_class(prim)
-        allowed = (*PARAM_FIELDS, *cls.options)
+        deferred = names_code(prim) and not self.import_code
+        if deferred:
+            check_import_path(prim)
+        cls = None if deferred else primitive_class(prim)
+        allowed = (*PARAM_FIELDS, *cls.options) if cls is not None else None
         for key in config["params"]:
-            if key not in allowed:
+            if allowed is not None and key not in allowed:
                 raise ConfigError(
                     f"params.{key}: unknown key{did_you_mean(key, allowed)}; [params] holds "
                     f"{', '.join(PARAM_FIELDS)} and the options of primitive {prim!r}"
@@ -111,7 +139,12 @@ class PointChecker:
         graph = self.topology(config["topology"])
         params, options = split_params(config["params"])
         channel = ChannelSpec(**config["channel"])
-        parse_horizon(horizon, params.tp_max)
+        steps = parse_horizon(horizon, params.tp_max)
+        self.check_bounds(steps, every, params.tp_max)
+        if cls is None:  # the rest needs the class: checked when the run is built
+            if config.get("faults"):
+                Faults.from_dict(config["faults"])
+            return
         proto: Primitive = cls(**options)
         proto.check_params(params)
         if graph is not None:
@@ -126,6 +159,28 @@ class PointChecker:
                     key="faults",
                 )
 
+    @staticmethod
+    def check_bounds(steps: float, every: float | None, tp_max: int) -> None:
+        """Refuse runs too long to finish: too many samples or timer periods."""
+        periods = steps / tp_max
+        if periods > MAX_HORIZON_PERIODS:
+            raise ConfigError(
+                f"experiment.horizon: {steps:g} steps are {periods:.3g} timer periods "
+                f"(horizon / params.tp_max), more than {MAX_HORIZON_PERIODS:g}; shorten "
+                "experiment.horizon",
+                key="experiment.horizon",
+            )
+        if every is None:
+            every = max(1, tp_max // 10)
+        samples = steps / every
+        if samples > MAX_SAMPLES:
+            raise ConfigError(
+                f"experiment.sample_every: {steps:g} steps sampled every {every:g} are "
+                f"{samples:.3g} samples (horizon / sample_every), more than {MAX_SAMPLES:g}; "
+                "raise experiment.sample_every or shorten experiment.horizon",
+                key="experiment.sample_every",
+            )
+
     def topology(self, spec: Mapping[str, Any]) -> nx.Graph | None:
         """Check a point's ``[topology]``; the graph if it is read from a file, else None.
 
@@ -135,20 +190,42 @@ class PointChecker:
         no randomness, so the graph is the one every run will get.
         """
         kind = check_spec(spec)
+        tries = spec.get("max_tries")
+        if isinstance(tries, int | float) and not isinstance(tries, bool) and tries > MAX_TRIES:
+            raise ConfigError(
+                f"topology.max_tries must be at most {MAX_TRIES:g} draws, got {tries!r}",
+                key="topology.max_tries",
+            )
         if kind in GENERATOR_KINDS:
             return None
         key = canonical_json(spec)
         if key not in self.graphs:
-            self.graphs[key] = build_topology(spec, rng=topology_rng(0), base_dir=self.base_dir)
+            try:
+                graph = build_topology(spec, rng=topology_rng(0), base_dir=self.base_dir)
+            except ConfigError:
+                raise
+            except (OSError, ValueError) as exc:  # a path the file system refuses
+                reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else exc
+                shown = repr(str(spec.get("path", "")))
+                shown = shown if len(shown) <= 200 else shown[:197] + "..."
+                raise ConfigError(
+                    f"topology.path: cannot read {shown}: {reason}", key="topology.path"
+                ) from None
+            self.graphs[key] = graph
         return self.graphs[key]
 
 
-def columns(config: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
-    """Every parameter leaf of a resolved point, effective defaults included."""
-    cls = primitive_class(config["primitive"]["name"])
+def columns(config: Mapping[str, Mapping[str, Any]], *, import_code: bool = True) -> dict[str, Any]:
+    """Every parameter leaf of a resolved point, effective defaults included.
+
+    Without ``import_code``, a ``"module:Class"`` primitive is not imported and only
+    the options the point sets are columns (its defaults are known once it is).
+    """
+    name = config["primitive"]["name"]
+    defaults = {} if names_code(name) and not import_code else primitive_class(name).options
     timing, given_options = split_params(config["params"])
     params = timing.to_dict()
-    options = {**cls.options, **given_options}
+    options = {**defaults, **given_options}
     exp = config["experiment"]
     every = exp.get("sample_every")
     if every is None:

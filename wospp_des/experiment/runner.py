@@ -10,6 +10,7 @@ more than a few runs' results. One run is :func:`run_one`
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import os
 import sys
@@ -17,6 +18,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+import pyarrow as pa
 
 from wospp_des.errors import ConfigError
 from wospp_des.experiment.executors import run_dask, run_local
@@ -205,6 +208,35 @@ def run_experiment(
         )
 
 
+#: Write errors of the file system as a whole (not of one run's data): they stop a sweep.
+ENVIRONMENT_ERRNOS = frozenset(
+    {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM, errno.EIO, errno.ENOENT}
+)
+
+
+def _store(store: ResultStore, output: RunOutput) -> bool:
+    """Store one run; a failure of that run's own data records it as failed instead.
+
+    A full disk, a read-only or vanished folder (:data:`ENVIRONMENT_ERRNOS`) stops the
+    sweep: the error propagates and the runs stored so far stay readable (parts are
+    written atomically). Any other write error (a part too large for the file system,
+    a value Arrow cannot store) concerns that run alone: it is stored with status
+    ``failed`` and the error, and the sweep goes on. Returns whether it was stored whole.
+    """
+    try:
+        store.write(output.run_id, output.row, output.metrics, output.trace)
+        return True
+    except OSError as exc:
+        if exc.errno in ENVIRONMENT_ERRNOS:
+            raise
+        error = f"cannot store its results: {type(exc).__name__}: {exc}"
+    except (pa.ArrowException, ValueError, TypeError) as exc:
+        error = f"cannot store its results: {type(exc).__name__}: {exc}"
+    row = {**output.row, "status": "failed", "error": error[:1000]}
+    store.write(output.run_id, row, None, None)
+    return False
+
+
 def _sweep(
     experiment: Experiment,
     store: ResultStore,
@@ -233,9 +265,9 @@ def _sweep(
         bar = _progress(report.total, report.skipped, experiment.name, progress)
         try:
             for output in outputs:
-                store.write(output.run_id, output.row, output.metrics, output.trace)
+                ok = _store(store, output)
                 report.done += 1
-                if not output.ok:
+                if not (output.ok and ok):
                     report.failed += 1
                     report.failed_ids.append(output.run_id)
                     bar.set_postfix(failed=report.failed, refresh=False)

@@ -22,6 +22,7 @@ key. The line is that of the error's ``key`` in the TOML text
 from __future__ import annotations
 
 import copy
+import math
 import re
 import tomllib
 from collections.abc import Mapping, Sequence
@@ -29,9 +30,11 @@ from pathlib import Path
 from typing import Any
 
 from wospp_des.engine.channel import GE_KEYS
+from wospp_des.engine.params import INT64_MAX
 from wospp_des.engine.primitive import did_you_mean
 from wospp_des.engine.simulation import ENGINES
 from wospp_des.errors import ConfigError
+from wospp_des.experiment.build import check_import_path, names_code
 from wospp_des.experiment.checks import CHANNEL_KEYS, PointChecker, columns
 from wospp_des.experiment.spec import Experiment, Point
 from wospp_des.experiment.sweep import (
@@ -46,6 +49,8 @@ from wospp_des.experiment.toml_lines import TomlLines
 __all__ = [
     "CHANNEL_KEYS",
     "EXPERIMENT_KEYS",
+    "MAX_DEPTH",
+    "MAX_RUNS",
     "SECTIONS",
     "load_config",
     "parse_config",
@@ -63,18 +68,37 @@ SECTIONS = (
     "output",
 )
 #: Keys of ``[experiment]``.
-EXPERIMENT_KEYS = ("name", "seeds", "seed", "horizon", "sample_every", "engine")
+EXPERIMENT_KEYS = (
+    "name",
+    "seeds",
+    "seed",
+    "horizon",
+    "sample_every",
+    "engine",
+    "allow_import",
+)
 #: Keys of ``[experiment]`` a sweep may vary.
 SWEEPABLE_EXPERIMENT_KEYS = ("horizon", "sample_every")
 #: Keys of ``[primitive]``.
 PRIMITIVE_KEYS = ("name",)
 #: Keys of ``[output]``.
 OUTPUT_KEYS = ("traces",)
+#: Default cap on the runs of a config (points x seeds), checked before expanding.
+MAX_RUNS = 1_000_000
+#: Deepest nesting of tables and lists a config may have (no key needs more than 4).
+MAX_DEPTH = 32
 #: Keys of a ``channel.delay`` table.
 DELAY_KEYS = ("dist", "low", "high", "mean")
 
 
-def load_config(path: str | Path, *, engine: str | None = None) -> Experiment:
+def load_config(
+    path: str | Path,
+    *,
+    engine: str | None = None,
+    allow_import: bool = False,
+    dry_run: bool = False,
+    max_runs: int = MAX_RUNS,
+) -> Experiment:
     """Read and validate an experiment config file.
 
     Parameters
@@ -83,6 +107,16 @@ def load_config(path: str | Path, *, engine: str | None = None) -> Experiment:
         A TOML file (see ``experiments/README.md``).
     engine
         Overrides ``experiment.engine`` (the command line's ``--engine``).
+    allow_import
+        Let a ``"module:Class"`` primitive name be imported (``--allow-import``; the
+        config's ``experiment.allow_import = true`` does the same). Without it such a
+        config is refused: importing a module runs its code.
+    dry_run
+        Validate for a listing only: a ``"module:Class"`` name is checked for its
+        syntax and never imported, allowed or not.
+    max_runs
+        Most runs (points x seeds) the config may have (``--max-runs``); checked
+        before the sweep is expanded.
 
     Returns
     -------
@@ -98,18 +132,45 @@ def load_config(path: str | Path, *, engine: str | None = None) -> Experiment:
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"cannot read config: {exc}", source=str(path)) from None
-    return parse_config(text, path=path, engine=engine)
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else exc
+        raise ConfigError(f"cannot read config: {reason}", source=repr(str(path))) from None
+    except MemoryError:
+        raise ConfigError("config too large to read into memory", source=str(path)) from None
+    return parse_config(
+        text,
+        path=path,
+        engine=engine,
+        allow_import=allow_import,
+        dry_run=dry_run,
+        max_runs=max_runs,
+    )
 
 
-def parse_config(text: str, *, path: Path | None = None, engine: str | None = None) -> Experiment:
+def parse_config(
+    text: str,
+    *,
+    path: Path | None = None,
+    engine: str | None = None,
+    allow_import: bool = False,
+    dry_run: bool = False,
+    max_runs: int = MAX_RUNS,
+) -> Experiment:
     """Validate a config given as TOML text (``path`` names it in messages).
 
     See :func:`load_config`; relative topology paths resolve against ``path``'s folder,
     or the working directory without a path.
     """
-    return _Validator(text, path, engine).experiment()
+    validator = _Validator(text, path, engine)
+    validator.allow_import = allow_import
+    validator.dry_run = dry_run
+    validator.max_runs = max_runs
+    try:
+        return validator.experiment()
+    except RecursionError:
+        raise validator.fail("nested more deeply than Python can read", None) from None
+    except MemoryError:
+        raise validator.fail("too large to validate in memory", None) from None
 
 
 # -- validation --------------------------------------------------------------------------
@@ -141,6 +202,9 @@ class _Validator:
         self.grid: dict[str, list[Any]] = {}
         self.entries: list[dict[str, Any]] = []
         self.checker = PointChecker(self.base_dir)
+        self.allow_import = False
+        self.dry_run = False
+        self.max_runs = MAX_RUNS
 
     # errors
     def fail(self, message: str, line: int | None, key: str | None = None) -> ConfigError:
@@ -158,6 +222,13 @@ class _Validator:
         except tomllib.TOMLDecodeError as exc:
             m = re.search(r"line (\d+)", str(exc))
             raise self.fail(f"not valid TOML: {exc}", int(m.group(1)) if m else None) from None
+        except RecursionError:
+            raise self.fail(
+                "not readable TOML: tables or lists nested too deeply "
+                f"(a config needs at most a few levels; the limit is {MAX_DEPTH})",
+                None,
+            ) from None
+        self.check_values(raw, "", 0)
         for section in raw:
             if section not in SECTIONS:
                 raise self.at(
@@ -183,15 +254,21 @@ class _Validator:
                 f"must be one of {', '.join(ENGINES)}, got {exp['engine']!r}",
             )
         name = self.check_name(exp)
+        allow = exp.get("allow_import", False)
+        if not isinstance(allow, bool):
+            raise self.at("experiment", "allow_import", f"must be true or false, got {allow!r}")
+        self.allow_import = self.allow_import or allow
         replicates = self.check_seeds(exp)
         root_seed = exp.get("seed", 0)
         if not _is_int(root_seed) or root_seed < 0:
             raise self.at("experiment", "seed", f"must be an integer >= 0, got {root_seed!r}")
+        self.checker.import_code = self.allow_import and not self.dry_run
         traces = base["output"].get("traces", False)
         if not isinstance(traces, bool):
             raise self.at("output", "traces", f"must be true or false, got {traces!r}")
         grid, entries = self.check_sweep(raw.get("sweep", {}))
         self.grid, self.entries = grid, entries
+        self.check_size(grid, entries, len(replicates))
         points = self.expand(base, grid, entries)
         digest = config_hash(base, grid, entries)
         sweep_keys: dict[str, None] = {}
@@ -208,6 +285,45 @@ class _Validator:
             sweep_keys=tuple(sweep_keys),
             points=tuple(points),
         )
+
+    # bounds
+    def check_values(self, value: Any, dotted: str, depth: int) -> None:
+        """Every integer fits int64 and nothing nests deeper than :data:`MAX_DEPTH`."""
+        if depth > MAX_DEPTH:
+            section, _, key = dotted.partition(".")
+            raise self.at(
+                section, key or None, f"nested more than {MAX_DEPTH} levels deep (tables or lists)"
+            )
+        if isinstance(value, dict):
+            for k, v in value.items():
+                self.check_values(v, f"{dotted}.{k}" if dotted else str(k), depth + 1)
+        elif isinstance(value, list):
+            for v in value:
+                self.check_values(v, dotted, depth + 1)
+        elif _is_int(value) and not -INT64_MAX - 1 <= value <= INT64_MAX:
+            section, _, key = dotted.partition(".")
+            digits = len(str(abs(value)))
+            raise self.at(
+                section,
+                key or None,
+                f"must fit a 64-bit integer (at most {INT64_MAX}), got an integer of "
+                f"{digits} digits",
+            )
+
+    def check_size(
+        self, grid: Mapping[str, list[Any]], entries: list[dict[str, Any]], seeds: int
+    ) -> None:
+        """Refuse a sweep of more than ``max_runs`` runs before expanding it."""
+        points = max(1, len(entries)) * math.prod(len(v) for v in grid.values())
+        runs = points * seeds
+        if runs > self.max_runs:
+            raise self.fail(
+                f"sweep: {points} point(s) x {seeds} seed(s) = {runs} runs, more than the "
+                f"limit of {self.max_runs}; split the sweep, or raise the limit with "
+                f"'wospp run --max-runs {runs}'",
+                self.lines.find("sweep"),
+                "sweep",
+            )
 
     # sections
     def check_keys(self, section: str, table: Mapping[str, Any], allowed: Sequence[str]) -> None:
@@ -234,6 +350,13 @@ class _Validator:
         if _is_int(seeds):
             if seeds < 1:
                 raise self.at("experiment", "seeds", f"must be >= 1, got {seeds!r}")
+            if seeds > self.max_runs:
+                raise self.at(
+                    "experiment",
+                    "seeds",
+                    f"{seeds} seeds are more than the limit of {self.max_runs} runs; raise "
+                    f"it with 'wospp run --max-runs {seeds}'",
+                )
             return tuple(range(seeds))
         if isinstance(seeds, list) and seeds:
             for s in seeds:
@@ -376,10 +499,25 @@ class _Validator:
         for key, value in values.items():
             self.apply(config, key, copy.deepcopy(value), entry)
         try:
+            self.check_code(config)
             self.checker.check(config)
         except ConfigError as exc:
             raise self.point_error(exc, values, entry) from None
-        return Point(values=dict(values), config=config, columns=columns(config))
+        cols = columns(config, import_code=self.checker.import_code)
+        return Point(values=dict(values), config=config, columns=cols)
+
+    def check_code(self, config: Mapping[str, Any]) -> None:
+        """A ``"module:Class"`` primitive is imported only if the config's user allows it."""
+        name = config["primitive"].get("name")
+        if names_code(name):
+            check_import_path(name)
+        if names_code(name) and not (self.allow_import or self.dry_run):
+            raise ConfigError(
+                f"primitive.name: {name[:80]!r} names code (a module to import, which runs "
+                "it); run with 'wospp run --allow-import' or set "
+                "[experiment] allow_import = true if you trust it",
+                key="primitive.name",
+            )
 
     def apply(self, config: dict[str, Any], key: str, value: Any, entry: int | None) -> None:
         parts = key.split(".")

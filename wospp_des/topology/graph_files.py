@@ -13,6 +13,7 @@ import re
 import xml.etree.ElementTree as ET
 from collections.abc import Hashable, Mapping, Sequence
 from pathlib import Path
+from xml.parsers import expat
 
 import networkx as nx
 import numpy as np
@@ -38,7 +39,7 @@ __all__ = ["read_edgelist", "read_gml", "read_graphml"]
 
 def _normalise(g: nx.Graph, source: str) -> nx.Graph:
     """Apply the conventions to a graph read by networkx (ids, pos, edge attributes)."""
-    g = nx.relabel_nodes(g, int_ids(list(g.nodes)), copy=True)
+    g = nx.relabel_nodes(g, int_ids(list(g.nodes), source), copy=True)
     for node, data in g.nodes(data=True):
         if "pos" in data:
             pos = parse_pos(data["pos"])
@@ -90,6 +91,62 @@ def _duplicate_xml_ids(lines: Sequence[str], source: str) -> None:
             seen[node] = lineno
 
 
+#: Deepest element nesting a GraphML file may have (a flat graph needs 4 or 5 levels).
+MAX_XML_DEPTH = 64
+
+
+def _check_graphml_structure(text: str, source: str) -> None:
+    """Refuse what networkx would silently drop or choke on, naming the line.
+
+    A ``<graph>`` inside a node (a nested graph: networkx flattens or drops it), an
+    edge naming a node no ``<node>`` declares (networkx adds it, losing the typo), and
+    elements nested deeper than :data:`MAX_XML_DEPTH`. Malformed XML is left to the
+    parse that follows, which reports it.
+    """
+    parser = expat.ParserCreate(namespace_separator="}")
+    stack: list[str] = []
+    nodes: set[str] = set()
+    edges: list[tuple[str, str, int]] = []
+
+    def start(tag: str, attrs: dict[str, str]) -> None:
+        name = tag.rsplit("}", 1)[-1]
+        line = parser.CurrentLineNumber
+        if len(stack) >= MAX_XML_DEPTH:
+            raise TopologyError(
+                f"line {line}: elements nested more than {MAX_XML_DEPTH} levels deep",
+                source=source,
+            )
+        if name == "graph" and "graph" in stack:
+            raise TopologyError(
+                f"line {line}: a <graph> nested inside <{stack[-1]}> (nested graphs are not "
+                "supported: write one flat graph)",
+                source=source,
+            )
+        if name == "node" and "graph" in stack:
+            nodes.add(attrs.get("id", ""))
+        elif name == "edge" and "graph" in stack:
+            edges.append((attrs.get("source", ""), attrs.get("target", ""), line))
+        stack.append(name)
+
+    def end(tag: str) -> None:
+        stack.pop()
+
+    parser.StartElementHandler = start
+    parser.EndElementHandler = end
+    try:
+        parser.Parse(text, True)
+    except expat.ExpatError:
+        return
+    for u, v, line in edges:
+        for end_ in (u, v):
+            if end_ not in nodes:
+                raise TopologyError(
+                    f"line {line}: edge {u!r} -> {v!r} names the node {end_!r}, which no "
+                    "<node> declares",
+                    source=source,
+                )
+
+
 def read_graphml(path: PathLike, *, r: float | None = None) -> nx.Graph:
     """Read a GraphML file.
 
@@ -119,8 +176,10 @@ def read_graphml(path: PathLike, *, r: float | None = None) -> nx.Graph:
     source = str(path)
     lines = open_lines(path)
     _duplicate_xml_ids(lines, source)
+    text = "\n".join(lines)
+    _check_graphml_structure(text, source)
     try:
-        g = nx.parse_graphml("\n".join(lines))
+        g = nx.parse_graphml(text)
     except ET.ParseError as exc:
         line = exc.position[0] if getattr(exc, "position", None) else "?"
         raise TopologyError(
@@ -128,6 +187,8 @@ def read_graphml(path: PathLike, *, r: float | None = None) -> nx.Graph:
         ) from None
     except (nx.NetworkXError, KeyError, ValueError) as exc:
         raise TopologyError(f"not valid GraphML: {exc}", source=source) from None
+    except RecursionError:
+        raise TopologyError("not readable GraphML: nested too deeply", source=source) from None
     g = _normalise(g, source)
     g = _with_range(g, r, source)
     return validate_graph(g, on_disconnected="keep", source=source)
@@ -188,6 +249,10 @@ def read_gml(path: PathLike) -> nx.Graph:
     except (nx.NetworkXError, ValueError, KeyError) as exc:
         raise TopologyError(
             f"not valid GML (truncated or malformed?): {exc}", source=source
+        ) from None
+    except RecursionError:
+        raise TopologyError(
+            "not readable GML: lists nested too deeply (a graph needs 3 levels)", source=source
         ) from None
     g = _normalise(g, source)
     return validate_graph(g, on_disconnected="keep", source=source)
@@ -308,7 +373,7 @@ def read_edgelist(
     if not edges:
         raise TopologyError("no edges in the edge list (empty file?)", source=source)
     ids = list(dict.fromkeys(x for u, v, _, _ in edges for x in (u, v)))
-    mapping = int_ids(ids)
+    mapping = int_ids(ids, source)
     g = nx.DiGraph() if directed else nx.Graph()
     g.add_nodes_from(mapping[i] for i in ids)
     g.add_edges_from((mapping[u], mapping[v], attrs) for u, v, attrs, _ in edges)

@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 import os
 import re
-from collections.abc import Hashable, Iterator, Mapping, Sequence
+from collections.abc import Hashable, Iterable, Iterator, Mapping, Sequence
 
 import numpy as np
 
@@ -41,13 +41,20 @@ PRR_NAMES = ("prr", "pdr", "pdr_mean", "probability", "prob", "reception")
 SENDER_NAMES = ("sender", "src", "source", "from", "tx", "u", "src_eui64", "node1")
 RECEIVER_NAMES = ("receiver", "dst", "target", "to", "rx", "v", "dst_eui64", "node2")
 _INT_RE = re.compile(r"-?(0|[1-9][0-9]*)")
+_INT64 = 2**63 - 1
 
 
 def open_lines(path: PathLike) -> list[str]:
     """Read a text file, raising TopologyError if it is missing or unreadable."""
+    if "\0" in str(path):
+        shown = repr(str(path))
+        shown = shown if len(shown) <= 200 else shown[:197] + "..."
+        raise TopologyError(f"the path contains a NUL character: {shown}", key="topology.path")
     try:
         with open(path, encoding="utf-8") as fh:
             return fh.read().splitlines()
+    except MemoryError:
+        raise TopologyError("file too large to read into memory", source=str(path)) from None
     except FileNotFoundError:
         raise TopologyError("file not found", source=str(path)) from None
     except UnicodeDecodeError as exc:
@@ -97,11 +104,35 @@ def parse_float(text: str) -> float | None:
     return value if math.isfinite(value) else None
 
 
-def int_ids(ids: Sequence[Hashable]) -> dict[Hashable, Hashable]:
-    """Map string ids to ints when *all* of them are canonical integers."""
+def int_ids(ids: Sequence[Hashable], source: str | None = None) -> dict[Hashable, Hashable]:
+    """Map string ids to ints when *all* of them are canonical integers.
+
+    Raises
+    ------
+    TopologyError
+        An integer id (given or mapped) does not fit int64 (results store node ids so).
+    """
     if ids and all(isinstance(i, str) and _INT_RE.fullmatch(i) for i in ids):
-        return {i: int(i) for i in ids}  # type: ignore[arg-type]
-    return {i: i for i in ids}
+        mapping: dict[Hashable, Hashable] = {i: int(i) for i in ids}  # type: ignore[arg-type]
+    else:
+        mapping = {i: i for i in ids}
+    check_int_ids(mapping.values(), source)
+    return mapping
+
+
+def check_int_ids(ids: Iterable[Hashable], source: str | None) -> None:
+    """Raise TopologyError if an integer node id does not fit int64."""
+    for node in ids:
+        if (
+            isinstance(node, int)
+            and not isinstance(node, bool)
+            and not _INT64 >= node >= -_INT64 - 1
+        ):
+            shown = str(node) if len(str(node)) <= 40 else str(node)[:37] + "..."
+            raise TopologyError(
+                f"node id {shown} does not fit a 64-bit integer (at most {_INT64})",
+                source=source,
+            )
 
 
 def pick_column(header: Sequence[str], names: Sequence[str]) -> int | None:
