@@ -352,3 +352,25 @@ def test_bad_topology_paths_exit_2(tmp_path, capsys, name):
     path = write(tmp_path, text)
     status, _, err = dry(capsys, path)
     assert status == 2 and "topology" in err
+
+
+@pytest.mark.parametrize(
+    ("old", "new"),
+    [
+        ("horizon = 30", "horizon = 30\nseed = 100000000000000000000"),
+        ("horizon = 30", "horizon = 1e300"),
+        ('"synchronization"', '"os:Nope"'),
+        ("[params]", "[params]\nx = " + "[" * 10_000 + "]" * 10_000),
+    ],
+    ids=["seed", "horizon", "code", "nesting"],
+)
+def test_a_hostile_config_leaves_stored_results_untouched(tmp_path, capsys, old, new):
+    out = tmp_path / "o"
+    good = write(tmp_path, BASE, "good.toml")
+    argv = ["--out", str(out), "--no-progress", "--workers", "1"]
+    assert run(capsys, "run", str(good), *argv)[0] == 0
+    before = part_files(out)
+    bad = write(tmp_path, BASE.replace(old, new), "bad.toml")
+    status, _, _ = run(capsys, "run", str(bad), *argv, "--force")
+    assert status == 2
+    assert part_files(out) == before
