@@ -20,7 +20,12 @@ from wospp_des.engine.primitive import Primitive
 from wospp_des.engine.trace import wave_table
 from wospp_des.errors import ConfigError
 
-__all__ = ["Result", "parse_horizon", "primitive_instance"]
+__all__ = [
+    "Result",
+    "parse_horizon",
+    "primitive_instance",
+    "sampling_interval",
+]
 
 _HORIZON = re.compile(r"^\s*([0-9]*\.?[0-9]+)\s*(?:\*\s*)?tp_max\s*$")
 
@@ -45,6 +50,26 @@ def parse_horizon(horizon: int | float | str, tp_max: int) -> float:
             f"experiment.horizon must be finite, got {horizon!r}", key="experiment.horizon"
         )
     return horizon
+
+
+def sampling_interval(sample_every: float | None, tp_max: int) -> float:
+    """The metric sampling interval of a run: ``sample_every``, or ``max(1, tp_max // 10)``.
+
+    Raises
+    ------
+    ConfigError
+        ``sample_every`` is not a number of steps > 0.
+    """
+    if sample_every is None:
+        return max(1, tp_max // 10)
+    if isinstance(sample_every, bool) or not (
+        isinstance(sample_every, int | float) and sample_every > 0
+    ):
+        raise ConfigError(
+            f"experiment.sample_every must be > 0 steps, got {sample_every!r}",
+            key="experiment.sample_every",
+        )
+    return sample_every
 
 
 def primitive_instance(

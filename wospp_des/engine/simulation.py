@@ -24,7 +24,7 @@ from wospp_des.engine.channel import Channel, ChannelSpec
 from wospp_des.engine.kernel import Kernel, Phase
 from wospp_des.engine.params import Params
 from wospp_des.engine.primitive import Primitive
-from wospp_des.engine.result import Result, parse_horizon
+from wospp_des.engine.result import Result, parse_horizon, sampling_interval
 from wospp_des.engine.result import primitive_instance as _instance
 from wospp_des.engine.trace import Recorder
 from wospp_des.errors import ConfigError
@@ -172,13 +172,7 @@ class Simulation:
         self.channel_spec = channel if channel is not None else ChannelSpec()
         self.seed = seed
         self.keys = keyed.Keys(seed)
-        if sample_every is None:
-            sample_every = max(1, self.params.tp_max // 10)
-        if isinstance(sample_every, bool) or not (
-            isinstance(sample_every, int | float) and sample_every > 0
-        ):
-            raise ConfigError(f"experiment.sample_every must be > 0 steps, got {sample_every!r}")
-        self.sample_every = sample_every
+        self.sample_every = sampling_interval(sample_every, self.params.tp_max)
         proto = _instance(primitive, options or {})
         check_graph(graph, proto)
         self.env = env if env is not None else simpy.Environment()

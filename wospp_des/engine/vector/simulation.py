@@ -21,7 +21,7 @@ from wospp_des.engine import rng as keyed
 from wospp_des.engine.channel import BLANK_PING, Channel, ChannelSpec, Ping
 from wospp_des.engine.params import Params
 from wospp_des.engine.primitive import Primitive
-from wospp_des.engine.result import Result, parse_horizon, primitive_instance
+from wospp_des.engine.result import Result, parse_horizon, primitive_instance, sampling_interval
 from wospp_des.engine.vector.phases import Phases
 from wospp_des.engine.vector.support import _is_int, _refuse, check_supported
 from wospp_des.engine.vector.tracing import TraceRows
@@ -81,13 +81,7 @@ class VectorSimulation(Phases, TraceRows):
         self.channel_spec = channel if channel is not None else ChannelSpec()
         self.seed = seed
         self.keys = keyed.Keys(seed)
-        if sample_every is None:
-            sample_every = max(1, self.params.tp_max // 10)
-        if isinstance(sample_every, bool) or not (
-            isinstance(sample_every, int | float) and sample_every > 0
-        ):
-            raise ConfigError(f"experiment.sample_every must be > 0 steps, got {sample_every!r}")
-        self.sample_every = sample_every
+        self.sample_every = sampling_interval(sample_every, self.params.tp_max)
         proto = primitive_instance(primitive, options or {})
         check_supported(proto, self.params, self.channel_spec)
         labels = list(graph.nodes)
