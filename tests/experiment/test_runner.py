@@ -14,31 +14,7 @@ from wospp_des.experiment.runner import run_experiment, run_one
 from wospp_des.experiment.store import SCHEMA_PART
 from wospp_des.experiment.validate import load_config
 
-SMALL = """\
-[experiment]
-name = "small"
-seeds = {seeds}
-horizon = "5 tp_max"
-sample_every = 5
-
-[primitive]
-name = "synchronization"
-
-[params]
-t_ref = 4
-tp_max = 20
-
-[topology]
-kind = "random_disc"
-n = 8
-radius = 1.2
-
-[sweep]
-"channel.p_loss" = {losses}
-
-[output]
-traces = {traces}
-"""
+from helpers.results import small_text
 
 FAILING = """\
 [experiment]
@@ -69,9 +45,7 @@ def small_config(
     tmp_path: Path, *, seeds: int = 2, losses: str = "[0.0, 0.3]", traces: bool = False
 ) -> Path:
     path = tmp_path / f"small-{seeds}-{len(losses)}-{traces}.toml"
-    path.write_text(
-        SMALL.format(seeds=seeds, losses=losses, traces=str(traces).lower()), encoding="utf-8"
-    )
+    path.write_text(small_text(seeds=seeds, losses=losses, traces=traces), encoding="utf-8")
     return path
 
 

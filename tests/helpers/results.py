@@ -33,7 +33,7 @@ tp_max = 20
 {topology}
 
 [sweep]
-"channel.p_loss" = [0.0, 0.3]
+"channel.p_loss" = {losses}
 
 [output]
 traces = {traces}
@@ -42,9 +42,11 @@ traces = {traces}
 DISC = 'kind = "random_disc"\nn = 8\nradius = 1.2'
 
 
-def small_text(*, seeds: int = 2, traces: bool = False, topology: str = DISC) -> str:
-    """A 2-point sweep of the synchronization primitive on a tiny graph."""
-    return SMALL.format(seeds=seeds, traces=str(traces).lower(), topology=topology)
+def small_text(
+    *, seeds: int = 2, traces: bool = False, topology: str = DISC, losses: str = "[0.0, 0.3]"
+) -> str:
+    """A sweep of the synchronization primitive over ``losses`` on a tiny graph."""
+    return SMALL.format(seeds=seeds, traces=str(traces).lower(), topology=topology, losses=losses)
 
 
 def write_small(folder: Path, name: str = "small.toml", **kwargs) -> Path:
