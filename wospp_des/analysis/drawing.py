@@ -1,14 +1,21 @@
-"""Pictures of a swarm: snapshots (PNG) and animations (GIF) in the paper's colours.
+"""Pictures of a swarm: snapshots (PNG, SVG, PDF) and animations (GIF) in the paper's colours.
 
 Agents are dots coloured by state -- inactive black, active red, refractory green
 (failed agents light grey) -- with, where the primitive provides them, direction
 estimates as arrows, periphery agents ringed in orange, trajectories as lines (moving
 primitives, when ``Result.positions`` has several times) and the object as a square.
+Every picture has a legend of what it shows.
 
-States at a time are reconstructed from the trace (:func:`agent_states`): active
-from ``initiate``/``relay`` to ``broadcast``, refractory from ``broadcast`` to
-``inactive``, inactive again after ``silent``; ``fail``/``join`` in between. Without a
-trace every alive agent is drawn inactive.
+Waves are drawn as a trail: agents that broadcast in the last ``trail`` time units
+before a frame (``(t - trail, t]``) get a gold halo. A wave passes an agent in a
+few steps, far less than the time between the frames of a run's animation, so frames
+at evenly spaced times would rarely catch an agent active; by default an animation's
+trail is the longest time between two of its frames, so every broadcast of the run
+appears in at least one frame. A snapshot has no trail unless asked for.
+
+States at a time are reconstructed from the trace
+(:func:`~wospp_des.analysis.swarm_view.agent_states`); without a trace every alive
+agent is drawn inactive, and there is no trail.
 
 Per-agent estimates over time come from the primitive's ``agent_history(sim)`` (the
 directional primitives record them at every sample): build the view with
@@ -16,219 +23,125 @@ directional primitives record them at every sample): build the view with
 the final estimates (``Result.agents``) are known; they are drawn at times at or after
 the horizon only.
 
-matplotlib is imported inside the drawing functions: ``import wospp_des`` never loads
-it. The command-line verbs ``wospp snapshot`` and ``wospp animate``, which run a config
-and draw it, live in :mod:`wospp_des.cli.pictures`; this module only draws.
+matplotlib is imported inside the drawing functions, and draws on its Agg canvas (no
+pyplot, no change of the user's backend): ``import wospp_des`` never loads it. The
+command-line verbs ``wospp snapshot`` and ``wospp animate``, which run a config and
+draw it, live in :mod:`wospp_des.cli.pictures`; this module only draws.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import pandas as pd
 
+from wospp_des.analysis.swarm_view import (
+    STATE_COLOURS,
+    SwarmView,
+    agent_states,
+    as_view,
+    recent_broadcasts,
+    view,
+)
 from wospp_des.errors import ConfigError
-
-if TYPE_CHECKING:
-    from wospp_des.engine.simulation import Result, Simulation
 
 __all__ = [
     "STATE_COLOURS",
+    "TRAIL_COLOUR",
+    "Frames",
     "SwarmView",
     "agent_states",
     "animate",
+    "animation_frames",
+    "default_trail",
+    "frame_times",
+    "legend_handles",
+    "recent_broadcasts",
     "snapshot",
+    "snapshot_figure",
     "view",
 ]
 
-#: Colours of the agent states (the paper's figures 3 and 4).
-STATE_COLOURS = {
-    "inactive": "black",
-    "active": "red",
-    "refractory": "green",
-    "failed": "lightgrey",
-}
-
-_STATE_OF_EVENT = {
-    "initiate": "active",
-    "relay": "active",
-    "broadcast": "refractory",
-    "inactive": "inactive",
-    "silent": "inactive",
-    "fail": "failed",
-    "join": "inactive",
-}
+#: Colour of the halo of agents that broadcast within the trail.
+TRAIL_COLOUR = "gold"
+#: Formats :func:`snapshot` writes (by the file's extension) and :func:`animate` writes.
+SNAPSHOT_FORMATS = ("png", "svg", "pdf")
+ANIMATION_FORMATS = ("gif",)
 
 
-def agent_states(trace: pd.DataFrame | None, agents: Sequence[Any], times: Sequence[float]):
-    """Each agent's state at each time, reconstructed from the trace.
+def _figure(size: tuple[float, float]) -> Any:
+    """A matplotlib Figure on its own Agg canvas."""
+    try:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+    except ModuleNotFoundError as exc:
+        raise ModuleNotFoundError(
+            "pictures need matplotlib; install the plot extra: pip install 'wospp-des[plot]'",
+            name="matplotlib",
+        ) from exc
+    figure = Figure(figsize=size, layout="constrained")
+    FigureCanvasAgg(figure)
+    return figure
 
-    Parameters
-    ----------
-    trace
-        The event trace (:mod:`wospp_des.engine.trace` schema), or ``None``.
-    agents
-        Agent ids (the columns of the result, in this order).
-    times
-        Times at which to read the state; the state at ``t`` is the one after every
-        event at ``t``.
 
-    Returns
-    -------
-    pandas.DataFrame
-        Index ``times``, one column per agent, values ``"inactive"``, ``"active"``,
-        ``"refractory"`` or ``"failed"``. A failed agent stays failed until it joins.
+def _format(path: str | Path, formats: Sequence[str]) -> tuple[Path, str]:
+    out = Path(path)
+    suffix = out.suffix.lower().lstrip(".")
+    if suffix not in formats:
+        shown = ", ".join(f".{f}" for f in formats)
+        raise ConfigError(f"{str(out)!r}: unsupported picture format; supported formats: {shown}")
+    return out, suffix
+
+
+def _steps(value: float) -> str:
+    return f"{value:g} step" + ("" if value == 1 else "s")
+
+
+def legend_handles(
+    v: SwarmView, times: Sequence[float], states: pd.DataFrame, *, arrows: bool, trail: float
+) -> list[Any]:
+    """The legend entries of a picture of ``v`` at ``times``.
+
+    One entry per state colour (``failed`` only if an agent is failed at one of the
+    times), then the trail (if ``trail > 0`` and there is a trace), periphery rings,
+    direction arrows, trajectories and the object, where the picture has them.
     """
-    times = [float(t) for t in times]
-    out = pd.DataFrame("inactive", index=pd.Index(times, name="time"), columns=list(agents))
-    if trace is None or trace.empty:
-        return out
-    ev = trace[trace["event"].isin(list(_STATE_OF_EVENT))]
-    order = np.argsort(times, kind="stable")
-    sorted_times = [times[i] for i in order]
-    for agent, rows in ev.groupby("agent", sort=False, observed=True):
-        if agent not in out.columns:
-            continue
-        t_ev = rows["time"].to_numpy(dtype=float)
-        kinds = rows["event"].astype(str).to_numpy()
-        states = []
-        state = "inactive"
-        for k in kinds:
-            if state == "failed" and k != "join":
-                states.append(state)
-                continue
-            state = _STATE_OF_EVENT[k]
-            states.append(state)
-        col = []
-        for t in sorted_times:
-            j = int(np.searchsorted(t_ev, t, side="right")) - 1
-            col.append(states[j] if j >= 0 else "inactive")
-        values: list[str | None] = [None] * len(times)
-        for pos, i in enumerate(order):
-            values[i] = col[pos]
-        out[agent] = values
-    return out
+    from matplotlib.lines import Line2D
+
+    def dot(colour: str, label: str, **style: Any) -> Any:
+        spec: dict[str, Any] = {"marker": "o", "linestyle": "", "markersize": 6}
+        spec.update(markerfacecolor=colour, markeredgecolor=colour)
+        spec.update(style)
+        return Line2D([], [], label=label, **spec)
+
+    failed = bool((states == "failed").to_numpy().any())
+    handles = [
+        dot(colour, state) for state, colour in STATE_COLOURS.items() if state != "failed" or failed
+    ]
+    if trail > 0 and v.trace is not None:
+        label = f"broadcast in the last {_steps(trail)}"
+        handles.append(dot(TRAIL_COLOUR, label, markersize=11, alpha=0.6))
+    if any(v.column_at("periphery", t) is not None for t in times):
+        handles.append(
+            dot("none", "periphery", markersize=10, markeredgecolor="orange", markeredgewidth=1.5)
+        )
+    if arrows and any(v.column_at("estimate", t) is not None for t in times):
+        handles.append(Line2D([], [], color="tab:blue", label="direction estimate"))
+    if v.moving:
+        handles.append(Line2D([], [], color="0.6", linewidth=0.6, label="trajectory"))
+    if v.obj is not None:
+        handles.append(dot("red", "object", marker="s", markersize=8, markeredgecolor="black"))
+    return handles
 
 
-@dataclass
-class SwarmView:
-    """What the pictures need, gathered from a run.
-
-    Attributes
-    ----------
-    agents
-        Agent ids, in result order.
-    positions
-        ``time, agent, x, y`` (at least time 0).
-    trace
-        The event trace or ``None``.
-    history
-        Per-agent values over time (``time, agent`` plus ``estimate`` and/or
-        ``periphery``), or ``None``.
-    final
-        ``Result.agents`` (final per-agent state).
-    horizon
-        The run's horizon.
-    obj
-        Object position or ``None``.
-    edges
-        Graph edges as pairs of agent ids (drawn for static swarms), or ``None``.
-    title
-        Figure title prefix.
-    """
-
-    agents: list
-    positions: pd.DataFrame
-    trace: pd.DataFrame | None
-    history: pd.DataFrame | None
-    final: pd.DataFrame
-    horizon: float
-    obj: tuple[float, float] | None = None
-    edges: list[tuple[Any, Any]] | None = None
-    title: str = ""
-
-    @property
-    def moving(self) -> bool:
-        """True if positions were recorded at more than one time."""
-        return self.positions["time"].nunique() > 1
-
-    def positions_at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """x and y of every agent at time ``t`` (latest recorded position at or before t)."""
-        pos = self.positions[self.positions["time"] <= t]
-        if pos.empty:
-            pos = self.positions[self.positions["time"] == self.positions["time"].min()]
-        last = pos.groupby("agent", sort=False).tail(1).set_index("agent")
-        last = last.reindex(self.agents)
-        return last["x"].to_numpy(dtype=float), last["y"].to_numpy(dtype=float)
-
-    def column_at(self, name: str, t: float) -> np.ndarray | None:
-        """Per-agent ``name`` (``estimate``, ``periphery``) at time ``t``, or ``None``."""
-        h = self.history
-        if h is not None and name in h.columns and not h.empty:
-            past = h[h["time"] <= t]
-            if past.empty:
-                return None
-            tt = past["time"].max()
-            return past[past["time"] == tt].set_index("agent")[name].reindex(self.agents).to_numpy()
-        if name in self.final.columns and t >= self.horizon:
-            return self.final[name].to_numpy()
-        return None
-
-
-def view(result: Result, sim: Simulation | None = None, *, title: str = "") -> SwarmView:
-    """A :class:`SwarmView` of a run.
-
-    Parameters
-    ----------
-    result
-        The run's result (needs positions; a trace gives the state colours).
-    sim
-        The simulation that produced ``result`` (optional): gives per-agent estimates
-        over time and the graph's edges.
-    title
-        Figure title prefix.
-    """
-    if result.positions is None or result.positions.empty:
-        raise ConfigError("pictures need agent positions; the topology has none ('pos')")
-    agents = list(result.agents["agent"])
-    history = None
-    edges = None
-    if sim is not None:
-        hist = getattr(sim.primitive, "agent_history", None)
-        if callable(hist):
-            history = hist(sim)
-        edges = list(sim.graph.edges())
-    s = result.summary
-    obj = None
-    if "object_x" in s and "object_y" in s:
-        obj = (float(s["object_x"]), float(s["object_y"]))
-    return SwarmView(
-        agents=agents,
-        positions=result.positions,
-        trace=result.trace,
-        history=history,
-        final=result.agents,
-        horizon=float(s.get("horizon", math.inf)),
-        obj=obj,
-        edges=edges,
-        title=title,
-    )
-
-
-def _as_view(data: Any) -> SwarmView:
-    if isinstance(data, SwarmView):
-        return data
-    if isinstance(data, tuple) and len(data) == 2:
-        return view(data[1], data[0]) if hasattr(data[0], "primitive") else view(data[0], data[1])
-    return view(data)
-
-
-def _draw(ax: Any, v: SwarmView, t: float, states: pd.Series, *, arrows: bool) -> None:
+def _draw(
+    ax: Any, v: SwarmView, t: float, states: pd.Series, recent: pd.Series, *, arrows: bool
+) -> None:
     """Draw the swarm at time ``t`` on ``ax``."""
     from matplotlib.collections import LineCollection
 
@@ -247,6 +160,9 @@ def _draw(ax: Any, v: SwarmView, t: float, states: pd.Series, *, arrows: bool) -
             ax.plot(p["x"], p["y"], color="0.6", linewidth=0.6, zorder=1)
     colours = [STATE_COLOURS[states[a]] for a in v.agents]
     alive = np.array([states[a] != "failed" for a in v.agents])
+    lit = np.array([bool(recent[a]) for a in v.agents], dtype=bool)
+    if lit.any():
+        ax.scatter(x[lit], y[lit], s=150, c=TRAIL_COLOUR, alpha=0.6, linewidths=0, zorder=2)
     per = v.column_at("periphery", t)
     if per is not None:
         ring = np.array([bool(p) if p is not None else False for p in per]) & alive
@@ -296,6 +212,46 @@ def _limits(v: SwarmView) -> tuple[tuple[float, float], tuple[float, float]]:
     return (xs.min() - pad, xs.max() + pad), (ys.min() - pad, ys.max() + pad)
 
 
+def snapshot_figure(
+    data: Any,
+    times: Sequence[float],
+    *,
+    arrows: bool = True,
+    ncols: int | None = None,
+    trail: float = 0.0,
+) -> Any:
+    """The figure :func:`snapshot` saves: one panel per time and a legend below.
+
+    Parameters are those of :func:`snapshot`; returns the
+    :class:`matplotlib.figure.Figure` (on an Agg canvas), for inspection or a
+    ``savefig`` of one's own.
+    """
+    v = as_view(data)
+    times = [float(t) for t in times]
+    if not times:
+        raise ConfigError("snapshot needs at least one time")
+    if not trail >= 0:
+        raise ConfigError(f"trail must be >= 0, got {trail}")
+    states = agent_states(v.trace, v.agents, times)
+    recent = recent_broadcasts(v.trace, v.agents, times, trail)
+    n = len(times)
+    cols = ncols or min(n, 4)
+    rows = math.ceil(n / cols)
+    fig = _figure((3.6 * cols, 3.6 * rows + 0.5))
+    axes = fig.subplots(rows, cols, squeeze=False)
+    xl, yl = _limits(v)
+    for k, ax in enumerate(axes.flat):
+        if k >= n:
+            ax.axis("off")
+            continue
+        _draw(ax, v, times[k], states.iloc[k], recent.iloc[k], arrows=arrows)
+        ax.set_xlim(*xl)
+        ax.set_ylim(*yl)
+    handles = legend_handles(v, times, states, arrows=arrows, trail=trail)
+    fig.legend(handles=handles, loc="outside lower center", ncols=min(len(handles), 4))
+    return fig
+
+
 def snapshot(
     data: Any,
     times: Sequence[float],
@@ -304,8 +260,9 @@ def snapshot(
     arrows: bool = True,
     ncols: int | None = None,
     dpi: int = 100,
+    trail: float = 0.0,
 ) -> Path:
-    """Draw the swarm at each of ``times`` side by side into a PNG file.
+    """Draw the swarm at each of ``times`` side by side into a picture file.
 
     Parameters
     ----------
@@ -315,46 +272,111 @@ def snapshot(
     times
         Times of the panels (steps).
     path
-        Output file (``.png``).
+        Output file; the format follows the extension (``.png``, ``.svg``, ``.pdf``).
     arrows
         Draw direction estimates where available.
     ncols
         Panels per row (default: all in one row, at most 4).
     dpi
         Resolution.
+    trail
+        Agents that broadcast in ``(t - trail, t]`` get a halo (default 0: none).
 
     Returns
     -------
     pathlib.Path
         The file written.
+
+    Raises
+    ------
+    ConfigError
+        No times, a negative trail or an unsupported file extension.
     """
-    import matplotlib
+    out, fmt = _format(path, SNAPSHOT_FORMATS)
+    fig = snapshot_figure(data, times, arrows=arrows, ncols=ncols, trail=trail)
+    fig.savefig(out, dpi=dpi, format=fmt)
+    return out
 
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
 
-    v = _as_view(data)
-    times = [float(t) for t in times]
+@dataclass
+class Frames:
+    """An animation's figure and its frames, as :func:`animate` saves them.
+
+    Attributes
+    ----------
+    figure
+        The :class:`matplotlib.figure.Figure` (Agg canvas), with the legend.
+    times
+        Time of each frame.
+    trail
+        The trail of the frames (see the module docstring).
+    draw
+        ``draw(k)`` draws frame ``k`` on the figure.
+    """
+
+    figure: Any
+    times: list[float]
+    trail: float
+    draw: Callable[[int], None]
+
+
+def frame_times(data: Any, frames: int) -> list[float]:
+    """``frames`` times evenly spaced over ``[0, horizon]``, rounded to whole steps.
+
+    The horizon is the run's, or the last recorded position's time when it is unknown.
+    """
+    if frames < 1:
+        raise ConfigError(f"animate needs frames >= 1, got {frames}")
+    v = as_view(data)
+    end = v.horizon if math.isfinite(v.horizon) else float(v.positions["time"].max())
+    grid = np.linspace(0.0, end, frames) if frames > 1 else np.zeros(1)
+    return [float(round(t)) for t in grid]
+
+
+def default_trail(times: Sequence[float]) -> float:
+    """The longest time between two consecutive frames (0 for a single frame).
+
+    With it, the windows ``(t - trail, t]`` of the frames cover the whole animation, so
+    every broadcast after the first frame's window starts shows in some frame.
+    """
+    gaps = np.diff(np.sort(np.asarray(times, dtype=float)))
+    return float(gaps.max()) if gaps.size else 0.0
+
+
+def animation_frames(
+    data: Any,
+    *,
+    frames: int = 60,
+    times: Sequence[float] | None = None,
+    arrows: bool = True,
+    trail: float | None = None,
+) -> Frames:
+    """The figure and frames of :func:`animate` (same parameters), without saving them."""
+    v = as_view(data)
+    times = frame_times(v, frames) if times is None else [float(t) for t in times]
     if not times:
-        raise ConfigError("snapshot needs at least one time")
+        raise ConfigError("animate needs at least one frame time")
+    if trail is None:
+        trail = default_trail(times)
+    if not trail >= 0:
+        raise ConfigError(f"trail must be >= 0, got {trail}")
     states = agent_states(v.trace, v.agents, times)
-    n = len(times)
-    cols = ncols or min(n, 4)
-    rows = math.ceil(n / cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 3.6 * rows), squeeze=False)
+    recent = recent_broadcasts(v.trace, v.agents, times, trail)
+    fig = _figure((4.5, 5.1))
+    ax = fig.add_subplot()
+    handles = legend_handles(v, times, states, arrows=arrows, trail=trail)
+    fig.legend(
+        handles=handles, loc="outside lower center", ncols=min(len(handles), 2), fontsize="small"
+    )
     xl, yl = _limits(v)
-    for k, ax in enumerate(axes.flat):
-        if k >= n:
-            ax.axis("off")
-            continue
-        _draw(ax, v, times[k], states.iloc[k], arrows=arrows)
+
+    def draw(k: int) -> None:
+        ax.clear()
+        _draw(ax, v, times[k], states.iloc[k], recent.iloc[k], arrows=arrows)
         ax.set_xlim(*xl)
         ax.set_ylim(*yl)
-    fig.tight_layout()
-    out = Path(path)
-    fig.savefig(out, dpi=dpi, format="png")
-    plt.close(fig)
-    return out
+
+    return Frames(figure=fig, times=times, trail=trail, draw=draw)
 
 
 def animate(
@@ -366,6 +388,7 @@ def animate(
     fps: int = 10,
     arrows: bool = True,
     dpi: int = 80,
+    trail: float | None = None,
 ) -> Path:
     """Animate the swarm into a GIF (matplotlib animation, Pillow writer).
 
@@ -386,39 +409,31 @@ def animate(
         Draw direction estimates where available.
     dpi
         Resolution.
+    trail
+        Agents that broadcast in ``(t - trail, t]`` get a halo; default: the longest
+        time between two frames, so that every broadcast shows in some frame.
 
     Returns
     -------
     pathlib.Path
         The file written.
-    """
-    import matplotlib
 
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
+    Raises
+    ------
+    ConfigError
+        No frames, a negative trail, ``fps < 1`` or a file that is not ``.gif``.
+    """
     from matplotlib.animation import FuncAnimation, PillowWriter
 
-    v = _as_view(data)
-    if times is None:
-        if frames < 1:
-            raise ConfigError(f"animate needs frames >= 1, got {frames}")
-        end = v.horizon if math.isfinite(v.horizon) else float(v.positions["time"].max())
-        grid = np.linspace(0.0, end, frames) if frames > 1 else [0.0]
-        times = [float(round(t)) for t in grid]
-    times = [float(t) for t in times]
-    states = agent_states(v.trace, v.agents, times)
-    fig, ax = plt.subplots(figsize=(4.5, 4.5))
-    xl, yl = _limits(v)
+    out, _fmt = _format(path, ANIMATION_FORMATS)
+    if fps < 1:
+        raise ConfigError(f"animate needs fps >= 1, got {fps}")
+    anim = animation_frames(data, frames=frames, times=times, arrows=arrows, trail=trail)
 
     def frame(k: int) -> list:
-        ax.clear()
-        _draw(ax, v, times[k], states.iloc[k], arrows=arrows)
-        ax.set_xlim(*xl)
-        ax.set_ylim(*yl)
+        anim.draw(k)
         return []
 
-    anim = FuncAnimation(fig, frame, frames=len(times), blit=False)
-    out = Path(path)
-    anim.save(str(out), writer=PillowWriter(fps=fps), dpi=dpi)
-    plt.close(fig)
+    player = FuncAnimation(anim.figure, frame, frames=len(anim.times), blit=False)
+    player.save(str(out), writer=PillowWriter(fps=fps), dpi=dpi)
     return out

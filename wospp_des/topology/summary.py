@@ -283,7 +283,7 @@ def format_description(info: Mapping[str, Any]) -> str:
     return "\n".join(line for line in lines if line is not None)
 
 
-def plot_topology(g: nx.Graph, path: str | os.PathLike[str], *, title: str | None = None) -> None:
+def plot_topology(g: nx.Graph, path: str | os.PathLike[str], *, title: str | None = None) -> Any:
     """Draw a topology to an image file (needs matplotlib, the ``plot`` extra).
 
     Nodes are drawn at their ``pos`` (a spring layout, seed 0, when some node has
@@ -299,6 +299,12 @@ def plot_topology(g: nx.Graph, path: str | os.PathLike[str], *, title: str | Non
         Output file; the format follows the extension (``.png``, ``.pdf``, ``.svg``).
     title
         Figure title; defaults to ``G.graph["name"]``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure saved, for inspection (its one-way links are the quiver labelled
+        ``one-way links (k)``).
     """
     from matplotlib.collections import Collection, LineCollection
     from matplotlib.figure import Figure
@@ -383,3 +389,4 @@ def plot_topology(g: nx.Graph, path: str | os.PathLike[str], *, title: str | Non
         ax.set_xlabel(f"x ({units})")
         ax.set_ylabel(f"y ({units})")
     fig.savefig(path, dpi=150)
+    return fig
