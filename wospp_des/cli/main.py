@@ -26,8 +26,9 @@ import warnings
 from collections.abc import Sequence
 
 from wospp_des.errors import ConfigError
+from wospp_des.version import __version__
 
-__all__ = ["LINE_LIMIT", "VERBS", "build_parser", "main", "shorten"]
+__all__ = ["EPILOG", "LINE_LIMIT", "VERBS", "build_parser", "main", "shorten"]
 
 #: Longest word of an error message printed (a value or a line echoed from an input
 #: file is cut there, with an ellipsis).
@@ -43,11 +44,37 @@ VERBS = (
 )
 
 
+#: Examples and exit statuses, shown by ``wospp --help`` (the statuses of :func:`main`).
+EPILOG = """\
+examples:
+  wospp run experiments/quickstart.toml --out results/quickstart
+  wospp run experiments/quickstart.toml --dry-run
+  wospp report results/quickstart --html
+  wospp topology info intel_lab
+  wospp topology plot random_disc:n=50,radius=3.34,seed=1 -o swarm.png
+  wospp snapshot experiments/fig05_synchronization.toml -o sync.png --times 0,"1 tp_max"
+  wospp animate experiments/fig05_synchronization.toml -o sync.gif --frames 40
+  wospp COMMAND --help      the options of one command
+
+exit status:
+  0    success
+  1    internal error (rerun with --debug for the traceback); some runs of a sweep
+       failed (stored with status 'failed'); 'wospp check' found problems
+  2    invalid input: config, topology, option or output format (the message names
+       the file, line, key or option); usage error
+  130  interrupted (rerun the same command to resume a sweep)
+"""
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``wospp`` parser with every verb of :data:`VERBS`."""
     parser = argparse.ArgumentParser(
-        prog="wospp", description="WOSPP discrete-event simulation: experiments and tools."
+        prog="wospp",
+        description="WOSPP discrete-event simulation: experiments and tools.",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    parser.add_argument("--version", action="version", version=f"wospp {__version__}")
     parser.add_argument(
         "--debug", action="store_true", help="show the traceback of internal errors"
     )

@@ -66,21 +66,46 @@ def run_for_pictures(
     return sim, sim.run(horizon)
 
 
+def _check_trail(trail: float | None) -> None:
+    if trail is not None and not trail >= 0:
+        raise ConfigError(f"--trail must be a number >= 0, got {trail}")
+
+
 def _cmd_snapshot(args: argparse.Namespace) -> int:
     from wospp_des.analysis.drawing import snapshot, view
+    from wospp_des.cli.options import IMAGE_FORMATS, check_output_format
 
+    out = check_output_format(args.output, "-o/--output", IMAGE_FORMATS)
+    _check_trail(args.trail)
     sim, result = run_for_pictures(args.config, seed=args.seed, point=args.point)
     times = _parse_times(args.times, sim.params.tp_max)
-    snapshot(view(result, sim, title=sim.primitive.name), times, args.output)
+    trail = args.trail or 0.0
+    snapshot(view(result, sim, title=sim.primitive.name), times, out, trail=trail)
+    shown = ", ".join(f"{t:g}" for t in times)
+    lit = f"; gold halo: broadcast in the last {trail:g} steps" if trail else ""
+    print(f"wrote {out} ({len(times)} panel(s) at t = {shown}; {len(result.agents)} agents{lit})")
     return 0
 
 
 def _cmd_animate(args: argparse.Namespace) -> int:
-    from wospp_des.analysis.drawing import animate, view
+    from wospp_des.analysis.drawing import animate, default_trail, frame_times, view
+    from wospp_des.cli.options import ANIMATION_FORMATS, check_output_format
 
+    out = check_output_format(args.output, "-o/--output", ANIMATION_FORMATS)
+    if args.frames < 1:
+        raise ConfigError(f"--frames must be >= 1, got {args.frames}")
+    if args.fps < 1:
+        raise ConfigError(f"--fps must be >= 1, got {args.fps}")
+    _check_trail(args.trail)
     sim, result = run_for_pictures(args.config, seed=args.seed, point=args.point)
-    animate(
-        view(result, sim, title=sim.primitive.name), args.output, frames=args.frames, fps=args.fps
+    v = view(result, sim, title=sim.primitive.name)
+    times = frame_times(v, args.frames)
+    trail = default_trail(times) if args.trail is None else args.trail
+    animate(v, out, times=times, fps=args.fps, trail=trail)
+    lit = f"; gold halo: broadcast in the last {trail:g} steps" if trail else ""
+    print(
+        f"wrote {out} ({len(times)} frame(s), t = {times[0]:g} to {times[-1]:g}, "
+        f"{args.fps} fps; {len(result.agents)} agents{lit})"
     )
     return 0
 
@@ -89,26 +114,76 @@ def register_cli(subparsers: Any) -> None:
     """Add ``snapshot`` and ``animate`` to an ``argparse`` subparsers object.
 
     Each verb's parser sets ``func`` (``args.func(args) -> int``); invalid input
-    raises :class:`~wospp_des.errors.ConfigError`, which ``wospp`` turns into exit
-    status 2::
+    (including an output format the verb does not write) raises
+    :class:`~wospp_des.errors.ConfigError`, which ``wospp`` turns into exit status 2.
+    Each prints the file it wrote, with its panels or frames::
 
-        wospp snapshot CONFIG -o FILE.png --times 0,2500,"4 tp_max" [--seed K] [--point I]
-        wospp animate CONFIG -o FILE.gif [--seed K] [--frames N] [--fps F] [--point I]
+        wospp snapshot CONFIG -o FILE.png --times 0,2500,"4 tp_max" [--trail T] [--seed K]
+        wospp animate CONFIG -o FILE.gif [--frames N] [--fps F] [--trail T] [--seed K]
     """
     common = argparse.ArgumentParser(add_help=False)
-    common.add_argument("config", help="experiment config (TOML); one run of it is drawn")
-    common.add_argument("--seed", type=int, default=None, help="seed (default: first run's)")
-    common.add_argument("--point", type=int, default=0, help="sweep point index (default 0)")
-    snap = subparsers.add_parser(
-        "snapshot", parents=[common], help="draw the swarm at given times into a PNG"
+    common.add_argument(
+        "config", metavar="CONFIG", help="experiment config (TOML); one run of it is drawn"
     )
-    snap.add_argument("-o", "--output", required=True, help="output PNG file")
-    snap.add_argument("--times", required=True, help="comma-separated times: steps or '<k> tp_max'")
+    common.add_argument(
+        "--seed", metavar="K", type=int, default=None, help="seed (default: first run's)"
+    )
+    common.add_argument(
+        "--point", metavar="I", type=int, default=0, help="sweep point index (default 0)"
+    )
+    snap = subparsers.add_parser(
+        "snapshot",
+        parents=[common],
+        help="draw the swarm at given times into a picture (PNG, SVG, PDF)",
+        description=(
+            "Run one run of CONFIG with traces on and draw the swarm at each of TIMES "
+            "side by side: agents coloured by state (inactive black, active red, "
+            "refractory green, failed grey), with a legend. With --trail T, agents that "
+            "broadcast in the last T steps before a panel get a gold halo."
+        ),
+    )
+    snap.add_argument(
+        "-o", "--output", metavar="FILE", required=True, help="picture file (.png, .svg or .pdf)"
+    )
+    snap.add_argument(
+        "--times",
+        metavar="TIMES",
+        required=True,
+        help="comma-separated times: steps or '<k> tp_max'",
+    )
+    snap.add_argument(
+        "--trail",
+        metavar="T",
+        type=float,
+        default=None,
+        help="halo agents that broadcast in the last T steps before each panel (default: none)",
+    )
     snap.set_defaults(func=_cmd_snapshot)
     anim = subparsers.add_parser(
-        "animate", parents=[common], help="animate one run of a config into a GIF"
+        "animate",
+        parents=[common],
+        help="animate one run of a config into a GIF",
+        description=(
+            "Run one run of CONFIG with traces on and animate it into a GIF: N frames "
+            "evenly spaced over the horizon, agents coloured by state, with a legend. "
+            "Waves show as a trail: agents that broadcast in the last T steps before a "
+            "frame get a gold halo; by default T is the time between two frames, so every "
+            "broadcast shows in some frame."
+        ),
     )
-    anim.add_argument("-o", "--output", required=True, help="output GIF file")
-    anim.add_argument("--frames", type=int, default=60, help="number of frames (default 60)")
-    anim.add_argument("--fps", type=int, default=10, help="frames per second (default 10)")
+    anim.add_argument("-o", "--output", metavar="FILE", required=True, help="GIF file (.gif)")
+    anim.add_argument(
+        "--frames", metavar="N", type=int, default=60, help="number of frames (default 60)"
+    )
+    anim.add_argument(
+        "--fps", metavar="F", type=int, default=10, help="frames per second (default 10)"
+    )
+    anim.add_argument(
+        "--trail",
+        metavar="T",
+        type=float,
+        default=None,
+        help="halo agents that broadcast in the last T steps before each frame "
+        "(default: the time between frames; 0: no halo)",
+    )
     anim.set_defaults(func=_cmd_animate)

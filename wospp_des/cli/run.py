@@ -64,7 +64,9 @@ def register_cli(subparsers: argparse._SubParsersAction) -> argparse.ArgumentPar
         default=None,
         help="results directory (default: results/<experiment name>)",
     )
-    p.add_argument("--workers", type=int, default=None, help="parallel runs (default: all cores)")
+    p.add_argument(
+        "--workers", metavar="N", type=int, default=None, help="parallel runs (default: all cores)"
+    )
     p.add_argument(
         "--executor",
         choices=("local", "dask"),

@@ -47,12 +47,36 @@ def load_source(source: str, *, seed: int = 0, on_disconnected: str | None = Non
     """
     import numpy as np
 
-    from wospp_des.topology.kinds import build_topology, parse_source
+    from wospp_des.topology.kinds import KINDS, build_topology, parse_source
 
+    check_file_source(source, KINDS)
     spec = parse_source(source)
     if on_disconnected is not None:
         spec["on_disconnected"] = on_disconnected
     return build_topology(spec, rng=np.random.default_rng(seed))
+
+
+def check_file_source(source: str, kinds: object) -> None:
+    """Say "file not found" for a SOURCE that names a file which does not exist.
+
+    A SOURCE that is not a kind (``kind`` or ``kind:...``) and looks like a path (it has
+    an extension or a folder) but names nothing is a missing file, not an unknown name;
+    the generic message (with its "did you mean" hint) stays for bare names.
+
+    Raises
+    ------
+    ConfigError
+        SOURCE looks like a path and nothing is there.
+    """
+    from wospp_des.errors import ConfigError
+
+    kind = source.partition(":")[0]
+    if kind in kinds:  # type: ignore[operator]
+        return
+    path = Path(source).expanduser()
+    looks_like_path = "=" not in source and (bool(path.suffix) or len(path.parts) > 1)
+    if looks_like_path and not path.exists():
+        raise ConfigError(f"SOURCE: file not found: {source!r}")
 
 
 def load_config_topology(path: str, *, on_disconnected: str | None = None) -> nx.Graph:
@@ -76,13 +100,18 @@ def load_config_topology(path: str, *, on_disconnected: str | None = None) -> nx
 
 def cmd_export(args: argparse.Namespace) -> int:
     """Write SOURCE (or a config's topology) to ``args.output`` as GraphML; return 0."""
+    from wospp_des.cli.options import check_output_format
     from wospp_des.topology.export import export_graphml
 
+    out = check_output_format(args.output, "-o/--output", ("graphml",))
     if args.source.endswith(".toml"):
+        if not Path(args.source).expanduser().is_file():
+            from wospp_des.errors import ConfigError
+
+            raise ConfigError(f"SOURCE: file not found: {args.source!r}")
         g = load_config_topology(args.source, on_disconnected=args.on_disconnected)
     else:
         g = load_source(args.source, seed=args.seed, on_disconnected=args.on_disconnected)
-    out = Path(args.output)
     written = export_graphml(g, out)
     kind = "directed " if written.is_directed() else ""
     print(
@@ -140,19 +169,26 @@ def cmd_info(args: argparse.Namespace) -> int:
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
-    """Draw SOURCE to ``args.output`` with :func:`plot_topology`; return 0."""
+    """Draw SOURCE to ``args.output`` with :func:`plot_topology`; return 0.
+
+    The output format (``.png``, ``.svg``, ``.pdf``) is checked before the topology is
+    built; one-way links of a directed topology are drawn as red arrows.
+    """
+    from wospp_des.cli.options import IMAGE_FORMATS, check_output_format
     from wospp_des.topology.summary import plot_topology
 
+    out = check_output_format(args.output, "-o/--output", IMAGE_FORMATS)
     g = load_source(args.source, seed=args.seed, on_disconnected=args.on_disconnected)
-    out = Path(args.output)
     plot_topology(g, out)
-    print(f"wrote {out}")
+    one_way = sum(1 for u, v in g.edges() if not g.has_edge(v, u)) if g.is_directed() else 0
+    shown = f", {one_way} one-way link(s) in red" if one_way else ""
+    print(f"wrote {out} ({g.number_of_nodes()} nodes, {g.number_of_edges()} edges{shown})")
     return 0
 
 
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("source", metavar="SOURCE", help=_SOURCE_HELP)
-    p.add_argument("--seed", type=int, default=0, help="generator seed (default 0)")
+    p.add_argument("--seed", metavar="K", type=int, default=0, help="generator seed (default 0)")
     p.add_argument(
         "--on-disconnected",
         metavar="RULE",
@@ -164,11 +200,12 @@ def _common(p: argparse.ArgumentParser) -> None:
 def kinds_help() -> str:
     """The kinds and their keys, as listed by ``wospp topology --help``.
 
-    Generated from :data:`KINDS` (each builder's signature), :data:`COMMON_KEYS` and
-    :data:`LINK_KEYS`, so it cannot fall behind them. Keys without a default are
-    required; ``key=value`` shows a default.
+    Generated from :data:`KINDS` (each builder's signature), grouped into generators,
+    files (:data:`FILE_KINDS`) and shipped datasets (:data:`DATASETS`), with
+    :data:`COMMON_KEYS` and :data:`LINK_KEYS`, so it cannot fall behind them. Keys
+    without a default are required; ``key=value`` shows a default.
     """
-    from wospp_des.topology.kinds import KINDS, kind_parameters
+    from wospp_des.topology.kinds import FILE_KINDS, GENERATOR_KINDS, KINDS, kind_parameters
     from wospp_des.topology.link_models import LOG_NORMAL_KEYS
 
     def show(value: object) -> str:
@@ -181,33 +218,46 @@ def kinds_help() -> str:
         )
 
     width = max(map(len, KINDS))
-    lines = [
-        "kinds and their keys (the same keys as a config's [topology] table; a SOURCE",
-        "spec is kind:key=value,key=value):",
-    ]
-    for kind in KINDS:
-        optional, required = kind_parameters(kind)
-        keys = [*required, *(f"{k}={show(v)}" for k, v in optional.items())]
-        lines += textwrap.wrap(
-            ", ".join(keys) or "(no keys)",
-            width=88,
-            initial_indent=f"  {kind:<{width}}  ",
-            subsequent_indent=" " * (width + 4),
-        )
+
+    def rows(kinds: list[str]) -> list[str]:
+        out = []
+        for kind in kinds:
+            optional, required = kind_parameters(kind)
+            keys = [*required, *(f"{k}={show(v)}" for k, v in optional.items())]
+            out += textwrap.wrap(
+                ", ".join(keys) or "(no keys)",
+                width=88,
+                initial_indent=f"  {kind:<{width}}  ",
+                subsequent_indent=" " * (width + 4),
+            )
+        return out
+
+    datasets = [k for k in KINDS if k not in FILE_KINDS and k not in GENERATOR_KINDS]
     link = ", ".join(f"{k}={show(v)}" if v is not None else k for k, v in LOG_NORMAL_KEYS.items())
-    lines += [
-        "every kind: on_disconnected=fail|largest|keep (keep for info/plot/export), seed",
-        "kinds with positions: link_model=unit_disc|log_normal; log_normal takes",
-        *textwrap.wrap(
-            f"{link} (d50 required; r defaults to d50)",
-            86,
-            initial_indent="  ",
-            subsequent_indent="  ",
-        ),
-        "a position-only input (positions_csv, graphml without edges) needs r or d50,",
-        "in the file's units",
-    ]
-    return "\n".join(lines)
+    return "\n".join(
+        [
+            "kinds and their keys (the same keys as a config's [topology] table; a SOURCE",
+            "spec is kind:key=value,key=value):",
+            "generators:",
+            *rows(list(GENERATOR_KINDS)),
+            "files (SOURCE FILE picks the kind from the extension: .graphml/.xml graphml,",
+            ".gml gml, .csv/.tsv positions_csv with x, y columns, link_table with a",
+            "probability column, else edgelist; give keys as kind:path=FILE,key=value):",
+            *rows(list(FILE_KINDS)),
+            "shipped datasets (SOURCE is the name, or name:key=value,...):",
+            *rows(datasets),
+            "every kind: on_disconnected=fail|largest|keep (keep for info/plot/export), seed",
+            "kinds with positions: link_model=unit_disc|log_normal; log_normal takes",
+            *textwrap.wrap(
+                f"{link} (d50 required; r defaults to d50)",
+                86,
+                initial_indent="  ",
+                subsequent_indent="  ",
+            ),
+            "a position-only input (positions_csv, graphml without edges) needs r or d50,",
+            "in the file's units",
+        ]
+    )
 
 
 def register_cli(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -239,7 +289,12 @@ def register_cli(subparsers: argparse._SubParsersAction) -> argparse.ArgumentPar
 
     top.format_help = format_help
     verbs = top.add_subparsers(dest="topology_command", metavar="{info,plot,export}", required=True)
-    info = verbs.add_parser("info", help="print size, degrees, components, diameter, loss")
+    info = verbs.add_parser(
+        "info",
+        help="print size, degrees, components, diameter, loss",
+        description="Print the size, degrees, components, diameter and link loss of SOURCE "
+        "(with --t-ref: whether a lossless wave can re-enter).",
+    )
     _common(info)
     info.add_argument("--json", action="store_true", help="print JSON instead of text")
     info.add_argument(
@@ -264,9 +319,16 @@ def register_cli(subparsers: argparse._SubParsersAction) -> argparse.ArgumentPar
         help="active phase before the broadcast (default 1), for the bound",
     )
     info.set_defaults(func=cmd_info)
-    plot = verbs.add_parser("plot", help="draw the topology to an image file")
+    plot = verbs.add_parser(
+        "plot",
+        help="draw the topology to an image file",
+        description="Draw SOURCE to FILE: nodes at their positions, links shaded by "
+        "reception probability, one-way links of a directed topology as red arrows.",
+    )
     _common(plot)
-    plot.add_argument("-o", "--output", required=True, metavar="FILE", help="image file (.png...)")
+    plot.add_argument(
+        "-o", "--output", required=True, metavar="FILE", help="image file (.png, .svg or .pdf)"
+    )
     plot.set_defaults(func=cmd_plot)
     export = verbs.add_parser(
         "export",
@@ -276,7 +338,7 @@ def register_cli(subparsers: argparse._SubParsersAction) -> argparse.ArgumentPar
     )
     _common(export)
     export.add_argument(
-        "-o", "--output", required=True, metavar="FILE", help="GraphML file to write"
+        "-o", "--output", required=True, metavar="FILE", help="GraphML file to write (.graphml)"
     )
     export.set_defaults(func=cmd_export)
     return top
