@@ -38,6 +38,7 @@ from pathlib import Path
 import pandas as pd
 
 from wospp_des.analysis.load import load_results
+from wospp_des.analysis.report_html import write_html_report
 from wospp_des.analysis.report_sections import (
     DEVIATION,
     SECTIONS,
@@ -59,6 +60,7 @@ def write_report(
     level: float = 0.95,
     include_failed: bool = False,
     max_lines: int = 12,
+    html: bool = False,
 ) -> list[Path]:
     """Write ``report.md``, PNG figures and CSV tables for a results directory.
 
@@ -75,12 +77,16 @@ def write_report(
     max_lines
         Most lines drawn in one figure; beyond it, evenly spaced parameter points are
         drawn and the caption says how many are shown.
+    html
+        Also write ``report.html``: the same report as one self-contained file, with
+        the figures and CSV tables embedded
+        (:func:`~wospp_des.analysis.report_html.write_html_report`).
 
     Returns
     -------
     list of pathlib.Path
         The files written: figures and CSV tables in the order they appear in the
-        report, then ``report.md``.
+        report, then ``report.md`` (then ``report.html`` with ``html``).
 
     Raises
     ------
@@ -106,6 +112,8 @@ def write_report(
             section(report)
     path = out / "report.md"
     path.write_text("\n".join(report.lines).rstrip() + "\n", encoding="utf-8")
+    if html:
+        return [*report.written, path, write_html_report(path)]
     return [*report.written, path]
 
 

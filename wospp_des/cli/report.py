@@ -40,8 +40,9 @@ def register_cli(subparsers: argparse._SubParsersAction) -> argparse.ArgumentPar
         help="write report.md with figures and tables for a results directory",
         description=(
             "Read DIR (written by 'wospp run CONFIG --out DIR') and write report.md, PNG "
-            "figures and CSV tables into OUT. Failed runs are left out unless "
-            "--include-failed is given."
+            "figures and CSV tables into OUT; with --html also report.html, the same "
+            "report as one self-contained file (figures and tables embedded). Failed runs "
+            "are left out unless --include-failed is given."
         ),
     )
     parser.add_argument("results_dir", metavar="DIR", type=Path, help="results directory")
@@ -62,6 +63,11 @@ def register_cli(subparsers: argparse._SubParsersAction) -> argparse.ArgumentPar
     parser.add_argument(
         "--include-failed", action="store_true", help="keep runs whose status is not 'ok'"
     )
+    parser.add_argument(
+        "--html",
+        action="store_true",
+        help="also write OUT/report.html: one file with the figures and tables embedded",
+    )
     parser.set_defaults(func=report_command)
     return parser
 
@@ -72,13 +78,14 @@ def report_command(args: argparse.Namespace) -> int:
     Parameters
     ----------
     args
-        Namespace with ``results_dir``, ``out`` (None for ``DIR/report``), ``level`` and
-        ``include_failed``.
+        Namespace with ``results_dir``, ``out`` (None for ``DIR/report``), ``level``,
+        ``include_failed`` and ``html``.
 
     Returns
     -------
     int
-        0 on success. The path of ``report.md`` is written to standard output.
+        0 on success. The path of ``report.md`` (and of ``report.html``) is written to
+        standard output.
 
     Raises
     ------
@@ -90,13 +97,19 @@ def report_command(args: argparse.Namespace) -> int:
     out = args.out if args.out is not None else args.results_dir / "report"
     try:
         written = write_report(
-            args.results_dir, out, level=args.level, include_failed=args.include_failed
+            args.results_dir,
+            out,
+            level=args.level,
+            include_failed=args.include_failed,
+            html=bool(getattr(args, "html", False)),
         )
     except ModuleNotFoundError as exc:
         if exc.name is None or exc.name.split(".")[0] != "matplotlib":
             raise
         raise ConfigError(f"wospp report: {exc}") from exc
-    sys.stdout.write(f"{written[-1]}\n")
+    for path in written:
+        if path.suffix in (".md", ".html"):
+            sys.stdout.write(f"{path}\n")
     return 0
 
 
