@@ -20,7 +20,15 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     import networkx as nx
 
-__all__ = ["cmd_export", "cmd_info", "cmd_plot", "kinds_help", "load_source", "register_cli"]
+__all__ = [
+    "check_file_source",
+    "cmd_export",
+    "cmd_info",
+    "cmd_plot",
+    "kinds_help",
+    "load_source",
+    "register_cli",
+]
 
 _SOURCE_HELP = (
     "topology file (.graphml, .gml, .csv, .edgelist/.txt), shipped dataset name "
@@ -47,16 +55,16 @@ def load_source(source: str, *, seed: int = 0, on_disconnected: str | None = Non
     """
     import numpy as np
 
-    from wospp_des.topology.kinds import KINDS, build_topology, parse_source
+    from wospp_des.topology.kinds import build_topology, parse_source
 
-    check_file_source(source, KINDS)
+    check_file_source(source)
     spec = parse_source(source)
     if on_disconnected is not None:
         spec["on_disconnected"] = on_disconnected
     return build_topology(spec, rng=np.random.default_rng(seed))
 
 
-def check_file_source(source: str, kinds: object) -> None:
+def check_file_source(source: str) -> None:
     """Say "file not found" for a SOURCE that names a file which does not exist.
 
     A SOURCE that is not a kind (``kind`` or ``kind:...``) and looks like a path (it has
@@ -69,9 +77,9 @@ def check_file_source(source: str, kinds: object) -> None:
         SOURCE looks like a path and nothing is there.
     """
     from wospp_des.errors import ConfigError
+    from wospp_des.topology.kinds import KINDS
 
-    kind = source.partition(":")[0]
-    if kind in kinds:  # type: ignore[operator]
+    if source.partition(":")[0] in KINDS:
         return
     path = Path(source).expanduser()
     looks_like_path = "=" not in source and (bool(path.suffix) or len(path.parts) > 1)
@@ -105,10 +113,7 @@ def cmd_export(args: argparse.Namespace) -> int:
 
     out = check_output_format(args.output, "-o/--output", ("graphml",))
     if args.source.endswith(".toml"):
-        if not Path(args.source).expanduser().is_file():
-            from wospp_des.errors import ConfigError
-
-            raise ConfigError(f"SOURCE: file not found: {args.source!r}")
+        check_file_source(args.source)
         g = load_config_topology(args.source, on_disconnected=args.on_disconnected)
     else:
         g = load_source(args.source, seed=args.seed, on_disconnected=args.on_disconnected)
