@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import re
+import shlex
 import subprocess
 import sys
 from pathlib import Path
@@ -77,6 +78,10 @@ def test_help_has_examples_of_real_verbs_and_the_exit_statuses(capsys):
     verbs = {name.split()[1] for name, _ in verb_parsers(build_parser())}
     used = re.findall(r"^\s+wospp (\w+)", examples, flags=re.MULTILINE)
     assert len(used) >= 5 and set(used) - {"COMMAND"} <= verbs
+    for line in examples.splitlines():
+        if line.strip().startswith("wospp ") and "COMMAND" not in line:
+            args = build_parser().parse_args(shlex.split(line)[1:])  # exits 2 if invalid
+            assert callable(args.func), line
     statuses = text.split("exit status:")[1]
     for code in ("0", "1", "2", "130"):
         assert re.search(rf"^\s+{code}\s+\S", statuses, flags=re.MULTILINE), code
