@@ -40,6 +40,7 @@ VERBS = (
     "wospp_des.cli.report",
     "wospp_des.cli.pictures",
     "wospp_des.cli.check",
+    "wospp_des.cli.primitives",
 )
 
 

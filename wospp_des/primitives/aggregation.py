@@ -36,9 +36,15 @@ import numpy as np
 import pandas as pd
 
 from wospp_des.engine.mobility import disc_components
+from wospp_des.engine.primitive import Metric, Option
 from wospp_des.errors import ConfigError
 from wospp_des.metrics import first_time_stays
-from wospp_des.primitives.locomotion import Locomotion, positions, positive_or_none
+from wospp_des.primitives.locomotion import (
+    AGGREGATE_METRICS,
+    Locomotion,
+    positions,
+    positive_or_none,
+)
 
 if TYPE_CHECKING:
     from wospp_des.engine.agent import Agent
@@ -113,6 +119,107 @@ class Aggregation(Locomotion):
     """
 
     name = "aggregation"
+    about = "Paper 5.7, Algorithm 8: relays step towards the pings, so the swarm gathers."
+    option_specs: ClassVar[tuple[Option, ...]] = (
+        *Locomotion.option_specs,
+        Option(
+            "object",
+            '[x, y], "edge", or absent',
+            "Only agents within sense_range of this "
+            "point initiate; edge: at the initial swarm's easternmost agent, level with the "
+            "centroid; absent: every agent may initiate.",
+            "r",
+        ),
+        Option(
+            "sense_range",
+            "number > 0, or absent",
+            "Distance up to which an agent perceives the object; absent: r.",
+            "r",
+        ),
+        Option(
+            "aggregate_fraction",
+            "number in (0, 1]",
+            "time_to_aggregate threshold, as a fraction of the initial R_rms.",
+            "fraction",
+        ),
+    )
+    _obj = "with an object"
+    metric_specs: ClassVar[tuple[Metric, ...]] = (
+        *Locomotion.metric_specs,
+        *AGGREGATE_METRICS,
+        Metric(
+            "time_to_aggregate",
+            "summary",
+            "First sample time from which R_rms stays at or "
+            "below aggregate_fraction times its first sample.",
+            "steps",
+            nan="never",
+        ),
+        Metric(
+            "dist_to_object",
+            "series",
+            "Mean distance of the alive agents to the object.",
+            "r",
+            when=_obj,
+        ),
+        Metric(
+            "centroid_to_object",
+            "series",
+            "Distance of the centroid to the object.",
+            "r",
+            when=_obj,
+        ),
+        Metric(
+            "perceive_fraction",
+            "series",
+            "Fraction of alive agents within sense_range of the object.",
+            "fraction",
+            when=_obj,
+        ),
+        Metric("object_x", "summary", "Object position, x.", "r", when=_obj),
+        Metric("object_y", "summary", "Object position, y.", "r", when=_obj),
+        Metric(
+            "dist_to_object_initial",
+            "summary",
+            "dist_to_object at the first sample.",
+            "r",
+            nan="no sample",
+            when=_obj,
+        ),
+        Metric(
+            "dist_to_object_final",
+            "summary",
+            "dist_to_object at the last sample.",
+            "r",
+            nan="no sample",
+            when=_obj,
+        ),
+        Metric(
+            "centroid_to_object_final",
+            "summary",
+            "centroid_to_object at the last sample.",
+            "r",
+            nan="no sample",
+            when=_obj,
+        ),
+        Metric(
+            "perceive_fraction_final",
+            "summary",
+            "perceive_fraction at the last sample.",
+            "fraction",
+            nan="no sample",
+            when=_obj,
+        ),
+        Metric(
+            "time_to_object",
+            "summary",
+            "First sample time from which dist_to_object stays within sense_range.",
+            "steps",
+            nan="never",
+            when=_obj,
+        ),
+    )
+    del _obj
     options: ClassVar[dict[str, Any]] = {
         **Locomotion.options,
         "object": None,
@@ -231,6 +338,7 @@ class AggregationObject(Aggregation):
     """Aggregation at an object (figure 13): :class:`Aggregation` with ``object="edge"``."""
 
     name = "aggregation_object"
+    about = "Paper 5.7, figure 13: aggregation where only agents near an object initiate."
     options: ClassVar[dict[str, Any]] = {**Aggregation.options, "object": "edge"}
 
     def validate(self) -> None:

@@ -95,11 +95,19 @@ import pandas as pd
 from wospp_des.engine.kernel import Phase
 from wospp_des.engine.mobility import MobileChannel, centroid, disc_components, hull_area, r_rms
 from wospp_des.engine.params import Params
-from wospp_des.engine.primitive import Primitive
+from wospp_des.engine.primitive import Metric, Primitive
 from wospp_des.engine.simulation import Simulation
 from wospp_des.errors import ConfigError
 from wospp_des.primitives import registry
 from wospp_des.primitives.aggregation import geometry_summary
+from wospp_des.primitives.composition_specs import (
+    INTERLEAVED_METRICS,
+    INTERLEAVED_OPTIONS,
+    SEQUENTIAL_METRICS,
+    SEQUENTIAL_OPTIONS,
+    interleaved_metrics,
+    sequential_metrics,
+)
 
 if TYPE_CHECKING:
     from wospp_des.engine.agent import Agent
@@ -253,6 +261,9 @@ class Sequential(Primitive):
 
     name = "sequential"
     options: ClassVar[dict[str, Any]] = {"phases": None, "loop": True}
+    about = "Paper 6: phases of primitives with fixed durations, one after another, looped."
+    option_specs = SEQUENTIAL_OPTIONS
+    metric_specs = SEQUENTIAL_METRICS
 
     def validate(self) -> None:
         """Parse the phases (each with a duration) and take direction sensing and mobility from
@@ -266,6 +277,10 @@ class Sequential(Primitive):
             )
         self.needs_direction = any(p.proto.needs_direction for p in self.parts)
         self.mobile = any(p.proto.mobile for p in self.parts)
+
+    def declared_metrics(self) -> tuple[Metric, ...]:
+        """Its own metrics and the series of its phases."""
+        return sequential_metrics(self.parts)
 
     def check_params(self, params: Params) -> None:
         """Check every phase's parameters (the run's with the phase's overrides)."""
@@ -363,12 +378,19 @@ class Interleaved(Primitive):
 
     name = "interleaved"
     options: ClassVar[dict[str, Any]] = {"layers": None}
+    about = "Paper 6: primitives at once, each on its own independent 1-bit layer."
+    option_specs = INTERLEAVED_OPTIONS
+    metric_specs = INTERLEAVED_METRICS
 
     def validate(self) -> None:
         """Parse the layers and take direction sensing and mobility from them."""
         self.parts = parse_parts("layers", self.opts["layers"], timed=False)
         self.needs_direction = any(p.proto.needs_direction for p in self.parts)
         self.mobile = any(p.proto.mobile for p in self.parts)
+
+    def declared_metrics(self) -> tuple[Metric, ...]:
+        """Its own metrics and its layers', prefixed with their labels."""
+        return interleaved_metrics(self.parts)
 
     def check_params(self, params: Params) -> None:
         """Check every layer's parameters (the run's with the layer's overrides)."""

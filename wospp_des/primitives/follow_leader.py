@@ -48,6 +48,7 @@ import numpy as np
 from wospp_des.engine import rng as keyed
 from wospp_des.engine.kernel import Phase
 from wospp_des.engine.mobility import disc_components
+from wospp_des.engine.primitive import Metric, Option
 from wospp_des.errors import ConfigError
 from wospp_des.primitives.aggregation import series
 from wospp_des.primitives.locomotion import Locomotion, positions, positive_or_none
@@ -99,6 +100,107 @@ class FollowLeader(Locomotion):
     """
 
     name = "follow_leader"
+    about = "Paper 5.8, Algorithm 9: a leader pings and moves; the others follow its waves."
+    option_specs: ClassVar[tuple[Option, ...]] = (
+        *Locomotion.option_specs,
+        Option(
+            "leader",
+            '"farthest", "elect", or a node id',
+            "The leader: the agent farthest "
+            "along the heading; the candidates left by leader election (a preceding "
+            "leader_election phase, or Algorithm 9 verbatim); or that agent.",
+        ),
+        Option(
+            "heading",
+            'number, or "random"',
+            "Direction of the leaders' straight "
+            "trajectory (0 = +x); random: uniform, a keyed draw when the primitive begins.",
+            "rad",
+        ),
+        Option(
+            "speed",
+            "number >= 0, or absent",
+            "Leader speed; absent: step / tp_max (about half a follower's mean speed).",
+            "r/step",
+        ),
+        Option(
+            "start",
+            "number >= 0",
+            "Steps after the primitive began at which the leaders start moving.",
+            "steps",
+        ),
+        Option(
+            "follow_range",
+            "number > 0, or absent",
+            "Range of the unit-disc graph used for follow_fraction; absent: the perception range.",
+            "r",
+        ),
+    )
+    _lead = "no leader left"
+    metric_specs: ClassVar[tuple[Metric, ...]] = (
+        *Locomotion.metric_specs,
+        Metric("leaders", "series", "Alive agents that are leaders.", "agents"),
+        Metric(
+            "leader_dist",
+            "series",
+            "Mean distance of the followers to their nearest leader.",
+            "r",
+            nan=_lead,
+        ),
+        Metric("leader_x", "series", "Position of the lowest-index leader, x.", "r", nan=_lead),
+        Metric("leader_y", "series", "Position of the lowest-index leader, y.", "r", nan=_lead),
+        Metric(
+            "follow_fraction",
+            "both",
+            "Share of followers in a component (unit-disc graph at "
+            "follow_range) that holds a leader: those still following (0 without a "
+            "leader).",
+            "fraction",
+            nan="no sample",
+        ),
+        Metric(
+            "leader",
+            "summary",
+            "Node id of the lowest-index leader at the end.",
+            type="node id",
+            nan=_lead + " (missing)",
+        ),
+        Metric("leaders_final", "summary", "Leaders at the end.", "agents", "int"),
+        Metric(
+            "leader_dist_mean",
+            "summary",
+            "Mean of leader_dist over the samples from start on.",
+            "r",
+            nan="no sample from start on, or " + _lead,
+        ),
+        Metric(
+            "leader_dist_max",
+            "summary",
+            "Largest leader_dist from start on.",
+            "r",
+            nan="no sample from start on, or " + _lead,
+        ),
+        Metric(
+            "leader_dist_final",
+            "summary",
+            "leader_dist at the last sample.",
+            "r",
+            nan="no sample, or " + _lead,
+        ),
+        Metric(
+            "follow_fraction_min",
+            "summary",
+            "Smallest follow_fraction from start on.",
+            "fraction",
+            nan="no sample from start on",
+        ),
+        Metric("heading", "summary", "The leaders' heading used (the draw, for random).", "rad"),
+        Metric("leader_travel", "summary", "Distance the final leader moved.", "r", nan=_lead),
+        Metric(
+            "centroid_travel", "summary", "Displacement of the centroid along the heading.", "r"
+        ),
+    )
+    del _lead
     options: ClassVar[dict[str, Any]] = {
         **Locomotion.options,
         "leader": "farthest",

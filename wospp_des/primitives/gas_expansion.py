@@ -28,6 +28,7 @@ import math
 from typing import TYPE_CHECKING, Any, ClassVar
 
 from wospp_des.engine.mobility import disc_components, hull_area, nearest_neighbour_mean
+from wospp_des.engine.primitive import Metric
 from wospp_des.primitives.aggregation import series
 from wospp_des.primitives.locomotion import Locomotion, positions
 
@@ -54,6 +55,42 @@ class GasExpansion(Locomotion):
 
     name = "gas_expansion"
     options: ClassVar[dict[str, Any]] = dict(Locomotion.options)
+    about = "Paper 5.9, Algorithm 10: relays step away from the pings, so the swarm spreads."
+    metric_specs: ClassVar[tuple[Metric, ...]] = (
+        *Locomotion.metric_specs,
+        Metric("area", "series", "Area of the alive agents' convex hull.", "r^2"),
+        Metric(
+            "components",
+            "series",
+            "Connected components of the unit-disc graph at the topology's range r.",
+            "components",
+        ),
+        Metric("connected", "series", "1 if that graph is connected, else 0.", "flag"),
+        Metric("nn_dist", "series", "Mean nearest-neighbour distance.", "r"),
+        Metric("area_initial", "summary", "Hull area at the first sample.", "r^2"),
+        Metric("area_final", "summary", "Hull area at the last sample.", "r^2"),
+        Metric(
+            "area_ratio",
+            "summary",
+            "area_final / area_initial.",
+            "fraction",
+            nan="area_initial is 0",
+        ),
+        Metric("connected_final", "summary", "Connected at the last sample.", type="bool"),
+        Metric(
+            "components_final", "summary", "Components at the last sample.", "components", "int"
+        ),
+        Metric("components_max", "summary", "Most components at any sample.", "components", "int"),
+        Metric(
+            "connected_fraction",
+            "summary",
+            "Fraction of samples in which the swarm was connected.",
+            "fraction",
+        ),
+        Metric("nn_dist_final", "summary", "nn_dist at the last sample.", "r"),
+        Metric("r_rms_initial", "summary", "R_rms at the first sample.", "r"),
+        Metric("r_rms_final", "summary", "R_rms at the last sample.", "r"),
+    )
 
     def setup(self, agent: Agent) -> None:
         """Every agent starts a random timer."""

@@ -45,10 +45,16 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 
 from wospp_des.engine.mobility import disc_components
+from wospp_des.engine.primitive import Metric, Option
 from wospp_des.errors import ConfigError
 from wospp_des.metrics import first_time_stays
 from wospp_des.primitives.aggregation import geometry_summary, series
-from wospp_des.primitives.locomotion import Locomotion, positions, positive_or_none
+from wospp_des.primitives.locomotion import (
+    AGGREGATE_METRICS,
+    Locomotion,
+    positions,
+    positive_or_none,
+)
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -91,6 +97,68 @@ class GradientTaxis(Locomotion):
     """
 
     name = "gradient_taxis"
+    about = "Paper 5.7: aggregation whose timers follow a sensed field; the swarm climbs it."
+    option_specs: ClassVar[tuple[Option, ...]] = (
+        *Locomotion.option_specs,
+        Option(
+            "field",
+            '"gaussian" or "linear"',
+            "The field: exp(-dist^2 / (2 width^2)), or "
+            "max(0, 1 - dist / width), dist the distance to optimum.",
+        ),
+        Option("optimum", "[x, y]", "Position of the field's maximum.", "r"),
+        Option(
+            "width",
+            "number > 0",
+            "Gaussian standard deviation, or the distance at which the linear field reaches 0.",
+            "r",
+        ),
+        Option(
+            "relay_timer",
+            '"field" or "tp_max"',
+            "What a relay does to the timer: restart "
+            "the field-proportional timer, or reset it to tp_max (aggregation's Relay).",
+        ),
+        Option(
+            "jitter",
+            "number in [0, 1)",
+            "Each timer is shortened by a uniform random fraction up to jitter.",
+            "fraction",
+        ),
+        Option(
+            "reach",
+            "number > 0",
+            "Distance of the centroid to the optimum counted as arrived (time_to_optimum).",
+            "r",
+        ),
+    )
+    metric_specs: ClassVar[tuple[Metric, ...]] = (
+        *Locomotion.metric_specs,
+        *AGGREGATE_METRICS,
+        Metric(
+            "time_to_aggregate",
+            "summary",
+            "First sample time from which R_rms stays at or below 0.3 times its first sample.",
+            "steps",
+            nan="never",
+        ),
+        Metric(
+            "dist_to_optimum", "series", "Mean distance of the alive agents to the optimum.", "r"
+        ),
+        Metric("centroid_to_optimum", "series", "Distance of the centroid to the optimum.", "r"),
+        Metric("dist_to_optimum_initial", "summary", "dist_to_optimum at the first sample.", "r"),
+        Metric("dist_to_optimum_final", "summary", "dist_to_optimum at the last sample.", "r"),
+        Metric(
+            "centroid_to_optimum_final", "summary", "centroid_to_optimum at the last sample.", "r"
+        ),
+        Metric(
+            "time_to_optimum",
+            "summary",
+            "First sample time from which the centroid stays within reach of the optimum.",
+            "steps",
+            nan="never",
+        ),
+    )
     options: ClassVar[dict[str, Any]] = {
         **Locomotion.options,
         "field": "gaussian",

@@ -35,7 +35,7 @@ import networkx as nx
 import numpy as np
 import pandas as pd
 
-from wospp_des.engine.primitive import Primitive
+from wospp_des.engine.primitive import Metric, Option, Primitive
 from wospp_des.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -87,6 +87,67 @@ class HopCount(Primitive):
 
     name = "hop_count"
     options = {"limit": None, "source": None}
+    about = "Waves carrying a hop count (paper 7): range-limited waves, local counts, hops."
+    option_specs = (
+        Option(
+            "limit",
+            "integer >= 1, or absent",
+            "Largest hop count that is heard (a wave "
+            "reaches the agents within limit hops of its initiator); absent: no limit.",
+            "hops",
+        ),
+        Option(
+            "source",
+            "node id, or absent",
+            "The only initiator; absent: every agent initiates with random timers.",
+        ),
+    )
+    _src = "source set"
+    _nosrc = "no source"
+    metric_specs = (
+        Metric(
+            "local_est_mean",
+            "both",
+            "Mean estimate over alive agents of the number of other agents within limit hops.",
+            "agents",
+            when=_nosrc,
+        ),
+        Metric(
+            "local_true_mean",
+            "both",
+            "Mean true number of other alive agents within limit hops (on the alive subgraph).",
+            "agents",
+            when=_nosrc,
+        ),
+        Metric(
+            "local_est_dev",
+            "summary",
+            "(local_est_mean - local_true_mean) / local_true_mean.",
+            "fraction",
+            nan="local_true_mean is 0",
+            when=_nosrc,
+        ),
+        Metric(
+            "reached_frac",
+            "both",
+            "Fraction of the other alive agents that have heard a wave.",
+            "fraction",
+            nan="no other alive agent",
+            when=_src,
+        ),
+        Metric(
+            "hops_exact_frac",
+            "both",
+            "Of those, the fraction whose hop count equals their hop distance from the source.",
+            "fraction",
+            nan="no agent reached",
+            when=_src,
+        ),
+        Metric(
+            "hop_limit", "summary", "The option limit.", "hops", "int", nan="no limit (missing)"
+        ),
+    )
+    del _src, _nosrc
 
     def validate(self) -> None:
         """Check ``limit``: an integer >= 1 or absent."""

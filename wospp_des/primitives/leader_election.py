@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from wospp_des.engine.primitive import Primitive
+from wospp_des.engine.primitive import Metric, Primitive
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -37,6 +37,28 @@ class LeaderElection(Primitive):
     time_to_one: float
 
     name = "leader_election"
+    about = "Paper 5.1, Algorithm 2: relaying a wave ends candidacy; the last candidate leads."
+    metric_specs = (
+        Metric("candidates", "series", "Alive agents that are still candidates.", "agents"),
+        Metric("candidates_final", "summary", "Candidates left at the horizon.", "agents", "int"),
+        Metric(
+            "leader_found", "summary", "Exactly one candidate is left at the horizon.", type="bool"
+        ),
+        Metric(
+            "time_to_one_leader",
+            "summary",
+            "Time from which exactly one candidate is left until the horizon (exact, not sampled).",
+            "steps",
+            nan="not exactly one candidate at the horizon",
+        ),
+        Metric(
+            "leader",
+            "summary",
+            "Node id of the one candidate left.",
+            type="node id",
+            nan="not exactly one candidate at the horizon (missing)",
+        ),
+    )
 
     def begin(self, sim: Simulation) -> None:
         """No candidates counted yet."""

@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pandas as pd
 
+from wospp_des.engine.primitive import Metric, Option
 from wospp_des.errors import ConfigError
 from wospp_des.primitives.spatial import angle_error, bearings_to, farthest_point_object
 from wospp_des.primitives.swarm_center import DirectionPrimitive
@@ -73,6 +74,58 @@ class LocalizeObject(DirectionPrimitive):
     """
 
     name = "localize_object"
+    about = (
+        "Paper 5.3, Algorithm 4: agents near an object initiate; the others learn its direction."
+    )
+    option_specs = (
+        Option(
+            "object",
+            "[x, y], or absent",
+            "Object position; absent: object_offset beyond the "
+            "agent farthest from the centroid, on the ray through it (the swarm's edge).",
+            "r",
+        ),
+        Option(
+            "object_offset",
+            "number >= 0",
+            "Distance beyond the farthest agent of the default object position.",
+            "r",
+        ),
+        Option(
+            "sense_radius",
+            "number >= 0",
+            "Agents within this distance of the object sense it (and initiate).",
+            "r",
+        ),
+    )
+    metric_specs = (
+        Metric(
+            "angle_err_median_deg",
+            "both",
+            "Median angular error of the estimates of the "
+            "alive agents that do not sense the object, against their bearing to it.",
+            "deg",
+            nan="every alive agent senses the object",
+        ),
+        Metric(
+            "angle_err_mean_deg",
+            "both",
+            "Mean of the same angular errors.",
+            "deg",
+            nan="every alive agent senses the object",
+        ),
+        Metric(
+            "informed_frac",
+            "both",
+            "Fraction of the alive agents that do not sense the "
+            "object and have recorded a direction.",
+            "fraction",
+            nan="every alive agent senses the object",
+        ),
+        Metric("n_sensing", "summary", "Alive agents that sense the object.", "agents", "int"),
+        Metric("object_x", "summary", "Object position, x.", "r"),
+        Metric("object_y", "summary", "Object position, y.", "r"),
+    )
     #: Vector form (wospp_des.engine.vector): these code blocks run agent by agent on
     #: the vector engine's agent views, so directions and their sums are the same code.
     vector_agents = True

@@ -32,7 +32,7 @@ import numpy as np
 
 from wospp_des.engine.kernel import Phase
 from wospp_des.engine.mobility import MobileChannel, centroid, mean_bearing, r_rms
-from wospp_des.engine.primitive import Primitive
+from wospp_des.engine.primitive import Metric, Option, Primitive
 from wospp_des.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -40,7 +40,7 @@ if TYPE_CHECKING:
     from wospp_des.engine.channel import Ping
     from wospp_des.engine.simulation import Simulation
 
-__all__ = ["Locomotion", "positions", "positive_or_none"]
+__all__ = ["AGGREGATE_METRICS", "GEOMETRY_METRICS", "Locomotion", "positions", "positive_or_none"]
 
 
 def positive_or_none(name: str, value: Any) -> None:
@@ -74,6 +74,43 @@ def positions(sim: Simulation, alive_only: bool = True) -> tuple[np.ndarray, np.
     return x, y
 
 
+#: The swarm geometry every moving primitive samples (:meth:`Locomotion.geometry`).
+GEOMETRY_METRICS: tuple[Metric, ...] = (
+    Metric(
+        "r_rms",
+        "series",
+        "R_rms: root-mean-square distance of the alive agents to their "
+        "centroid (the paper's figure 12).",
+        "r",
+    ),
+    Metric("centroid_x", "series", "Centroid of the alive agents, x.", "r"),
+    Metric("centroid_y", "series", "Centroid of the alive agents, y.", "r"),
+)
+
+#: The summary of :func:`~wospp_des.primitives.aggregation.geometry_summary` and the
+#: ``components`` series it reads.
+AGGREGATE_METRICS: tuple[Metric, ...] = (
+    Metric(
+        "components",
+        "series",
+        "Connected components of the unit-disc graph of the alive "
+        "agents at the topology's range r.",
+        "components",
+    ),
+    Metric("r_rms_initial", "summary", "R_rms at the first sample.", "r"),
+    Metric("r_rms_final", "summary", "R_rms at the last sample.", "r"),
+    Metric(
+        "r_rms_ratio",
+        "summary",
+        "r_rms_final / r_rms_initial.",
+        "fraction",
+        nan="r_rms_initial is 0",
+    ),
+    Metric("components_final", "summary", "Components at the last sample.", "components", "int"),
+    Metric("connected_final", "summary", "One component at the last sample.", type="bool"),
+)
+
+
 class Locomotion(Primitive):
     """Base of primitives whose agents move; not registered itself.
 
@@ -97,6 +134,29 @@ class Locomotion(Primitive):
         "perception_range": None,
         "move_at": "broadcast",
     }
+    option_specs: ClassVar[tuple[Option, ...]] = (
+        Option(
+            "step",
+            "number > 0, or absent",
+            "Locomotion step d per move; absent: r / 6 (the paper's), r the topology's range.",
+            "r",
+        ),
+        Option(
+            "perception_range",
+            "number > 0, or absent",
+            "Range up to which agents hear "
+            "pings while this primitive runs; absent: the topology's range r.",
+            "r",
+        ),
+        Option(
+            "move_at",
+            '"broadcast" or "relay"',
+            "When a relaying agent steps: as its relayed "
+            "ping goes out (the ping leaves from where it heard the wave), or inside Relay "
+            "before the broadcast (Algorithm 8 read literally).",
+        ),
+    )
+    metric_specs: ClassVar[tuple[Metric, ...]] = GEOMETRY_METRICS
 
     def validate(self) -> None:
         """Check ``step``, ``perception_range`` and ``move_at``."""

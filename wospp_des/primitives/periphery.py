@@ -42,7 +42,7 @@ import numpy as np
 import pandas as pd
 
 from wospp_des.engine import rng as keyed
-from wospp_des.engine.primitive import Primitive
+from wospp_des.engine.primitive import Metric, Option, Primitive
 from wospp_des.errors import ConfigError
 from wospp_des.primitives.spatial import (
     distance_score,
@@ -100,6 +100,77 @@ class Periphery(Primitive):
     """
 
     name = "periphery"
+    about = "Paper 5.6, Algorithm 7: an empty direction bin in a cycle means 'on the periphery'."
+    option_specs = (
+        Option(
+            "bins",
+            "even integer >= 2",
+            "Direction bins (sectors) pings are counted in; the paper uses 4.",
+            "bins",
+        ),
+        Option(
+            "orientation",
+            '"fixed" or "random"',
+            "fixed: every agent's bins are in the "
+            "global frame; random: turned by a keyed random heading per agent (no shared "
+            "compass).",
+        ),
+        Option("bin_offset", "finite number", "Centre of bin 0 in the agent's frame.", "rad"),
+        Option(
+            "truth",
+            '"hull" or "empty_disc"',
+            "Ground truth of the periphery: distance to "
+            "the convex hull's boundary below truth_depth, or an empty disc of radius "
+            "truth_alpha touches the agent.",
+        ),
+        Option(
+            "truth_depth",
+            "number >= 0",
+            'truth = "hull": depth below which an agent is on the periphery.',
+            "r",
+        ),
+        Option("truth_alpha", "number > 0", 'truth = "empty_disc": radius of the empty disc.', "r"),
+    )
+    metric_specs = (
+        Metric(
+            "periphery_precision",
+            "both",
+            "Of the agents that believe they are on the periphery, the fraction that are.",
+            "fraction",
+            nan="no agent believes it",
+        ),
+        Metric(
+            "periphery_recall",
+            "both",
+            "Of the agents on the periphery, the fraction that believe it.",
+            "fraction",
+            nan="no agent is on the periphery",
+        ),
+        Metric(
+            "periphery_frac",
+            "both",
+            "Fraction of alive agents that believe they are on the periphery.",
+            "fraction",
+        ),
+        Metric(
+            "distance_spearman",
+            "both",
+            "Spearman correlation of distance_score (1 - "
+            "min/max of the two most unequal half-plane counts) with the true distance to "
+            "the centroid, agents with a ping.",
+            nan="fewer than two agents with a ping, or no variation",
+        ),
+        Metric(
+            "periphery_f1",
+            "summary",
+            "F1 score of precision and recall.",
+            "fraction",
+            nan="precision or recall is NaN, or both are 0",
+        ),
+        Metric(
+            "n_periphery_true", "summary", "Alive agents on the true periphery.", "agents", "int"
+        ),
+    )
     #: Vector form (wospp_des.engine.vector): these code blocks run agent by agent on
     #: the vector engine's agent views, so directions and their sums are the same code.
     vector_agents = True

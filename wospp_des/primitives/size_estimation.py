@@ -43,7 +43,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from wospp_des.engine.params import Params
-from wospp_des.engine.primitive import Primitive
+from wospp_des.engine.primitive import Metric, Option, Primitive
 from wospp_des.errors import ConfigError
 from wospp_des.primitives.size_correction import (
     DEFAULT_MARGIN,
@@ -142,21 +142,8 @@ def _whole_steps(sim, threshold: float) -> bool:
 class SizeEstimation(Primitive):
     """Algorithm 6: count relays per own cycle; the estimate is their mean.
 
-    Options
-    -------
-    skip_first
-        If true, the first (partial) cycle's count is not stored. The paper stores
-        every cycle (default false).
-    window
-        If set (an integer >= 1), the estimate is the mean of the last ``window``
-        stored counts; ``None`` (default) is the paper's mean of all of them.
-    correct
-        Also keep the collision-corrected estimate ``n_est_corr`` (default false).
-    quiet_margin
-        Steps beyond ``t_activate + t_ref`` after which an activation gap is quiet
-        (default 4, calibrated on the figure-9 grid).
-    min_quiet
-        Quiet gaps an agent needs for a corrected estimate (default 100).
+    Options (type, meaning, unit): :attr:`option_specs`; metrics: :attr:`metric_specs`
+    (``wospp primitives size_estimation`` prints both).
     """
 
     name = "size_estimation"
@@ -167,6 +154,97 @@ class SizeEstimation(Primitive):
         "quiet_margin": DEFAULT_MARGIN,
         "min_quiet": DEFAULT_MIN_QUIET,
     }
+    about = "Paper 5.5, Algorithm 6: each agent counts the waves of its own cycles to estimate N."
+    option_specs = (
+        Option(
+            "skip_first",
+            "boolean",
+            "Do not store the first (partial) cycle's count; the paper stores every cycle.",
+        ),
+        Option(
+            "window",
+            "integer >= 1, or absent",
+            "Estimate from the last window stored "
+            "counts only, so it follows a changing swarm; absent: the mean of all counts "
+            "(the paper's).",
+            "cycles",
+        ),
+        Option(
+            "correct",
+            "boolean",
+            "Also keep the collision-corrected estimate n_est_corr "
+            "(quiet-gap maximum likelihood, wospp_des.primitives.size_correction).",
+        ),
+        Option(
+            "quiet_margin",
+            "number >= 0",
+            "Steps beyond t_activate + t_ref after which an "
+            "activation gap counts as quiet (the corrected estimate's one calibrated "
+            "parameter).",
+            "steps",
+        ),
+        Option(
+            "min_quiet",
+            "integer >= 1",
+            "Quiet gaps an agent needs before it gives a "
+            "corrected estimate (relative standard error about 1 / sqrt(min_quiet)).",
+            "gaps",
+        ),
+    )
+    _corr = "correct = true"
+    metric_specs = (
+        Metric(
+            "n_est_mean",
+            "both",
+            "Mean estimate N_est over alive agents (an agent with no stored count yet counts 0).",
+            "agents",
+        ),
+        Metric("n_est_std", "both", "Standard deviation of N_est over alive agents.", "agents"),
+        Metric(
+            "n_est_corr_mean",
+            "both",
+            "Mean corrected estimate over the alive agents that have one.",
+            "agents",
+            nan="no agent has min_quiet quiet gaps yet",
+            when=_corr,
+        ),
+        Metric(
+            "n_est_corr_valid",
+            "both",
+            "Fraction of alive agents that have a corrected estimate.",
+            "fraction",
+            nan="no alive agent",
+            when=_corr,
+        ),
+        Metric("n_true", "summary", "Alive agents at the horizon (the true N).", "agents", "int"),
+        Metric(
+            "n_est_dev", "summary", "Relative deviation (n_est_mean - n_true) / n_true.", "fraction"
+        ),
+        Metric(
+            "n_err_pct",
+            "summary",
+            "The paper's percentage deviation 100 (n_true - n_est_mean) / n_true.",
+            "%",
+        ),
+        Metric(
+            "n_est_corr_std",
+            "summary",
+            "Standard deviation of the corrected estimates.",
+            "agents",
+            nan="no agent has a corrected estimate",
+            when=_corr,
+        ),
+        Metric("quiet_gaps_mean", "summary", "Quiet gaps per alive agent.", "gaps", when=_corr),
+        Metric(
+            "n_corr_err_pct",
+            "summary",
+            "100 (n_true - n_est_corr_mean) / n_true.",
+            "%",
+            nan="no agent has a corrected estimate",
+            when=_corr,
+        ),
+    )
+    del _corr
 
     def validate(self) -> None:
         """Check ``window``, ``skip_first``, ``correct``, ``quiet_margin`` and ``min_quiet``."""

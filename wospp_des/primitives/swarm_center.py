@@ -33,7 +33,7 @@ import numpy as np
 import pandas as pd
 
 from wospp_des.engine import rng as keyed
-from wospp_des.engine.primitive import Primitive
+from wospp_des.engine.primitive import Metric, Option, Primitive
 from wospp_des.errors import ConfigError
 from wospp_des.primitives.spatial import angle_error, bearings_to, outer_mask
 
@@ -190,6 +190,42 @@ class SwarmCenter(DirectionPrimitive):
     """
 
     name = "swarm_center"
+    about = "Paper 5.4, Algorithm 5: the average origin of relayed pings points to the centre."
+    option_specs = (
+        Option(
+            "per_cycle",
+            "boolean",
+            "Average the directions of each own cycle and publish "
+            "the mean of the cycle estimates at each initiation (Algorithm 5's Initiate "
+            "line read literally); false: the running mean of all directions.",
+        ),
+    )
+    metric_specs = (
+        Metric(
+            "center_err_median_deg",
+            "both",
+            "Median angular error of the outer agents' "
+            "estimates against the bearing to the centroid of the alive agents (outer: "
+            "farther from it than half the largest distance).",
+            "deg",
+            nan="no alive agent",
+        ),
+        Metric(
+            "center_err_mean_deg",
+            "both",
+            "Mean of the same angular errors.",
+            "deg",
+            nan="no alive agent",
+        ),
+        Metric(
+            "informed_frac",
+            "both",
+            "Fraction of alive agents that have recorded a direction.",
+            "fraction",
+            nan="no alive agent",
+        ),
+        Metric("n_outer", "summary", "Outer agents the errors are measured on.", "agents", "int"),
+    )
     #: Vector form (wospp_des.engine.vector): these code blocks run agent by agent on
     #: the vector engine's agent views, so directions and their sums are the same code.
     vector_agents = True

@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from wospp_des.engine.primitive import Primitive
+from wospp_des.engine.primitive import Metric, Option, Primitive
 from wospp_des.errors import ConfigError
 from wospp_des.metrics import dphi_max, first_time_stays, hop_diameter
 
@@ -46,6 +46,51 @@ class Synchronization(Primitive):
 
     name = "synchronization"
     options = {"threshold": None}
+    about = "Paper 5.2, Algorithm 3: both code blocks reset the timer, so the swarm pings in step."
+    option_specs = (
+        Option(
+            "threshold",
+            "number in (0, 2 pi], or absent",
+            "Δφ_max counted as synchronised; absent: 2 pi (D + 1) / tp_max, the phase a wave "
+            "needs to cross the swarm (D its hop diameter).",
+            "rad",
+        ),
+    )
+    metric_specs = (
+        Metric(
+            "dphi_max",
+            "series",
+            "Order parameter Δφ_max: the largest phase difference between the alive agents' "
+            "timers (phase = 2 pi timer / tp_max).",
+            "rad",
+        ),
+        Metric(
+            "dphi_max_final",
+            "summary",
+            "Δφ_max at the last sample.",
+            "rad",
+            nan="no sample was taken",
+        ),
+        Metric(
+            "synced",
+            "summary",
+            "Δφ_max stays at or below the threshold from some sample to the last.",
+            type="bool",
+        ),
+        Metric(
+            "time_to_sync",
+            "summary",
+            "First sample time from which Δφ_max stays at or below the threshold.",
+            "steps",
+            nan="not synced",
+        ),
+        Metric(
+            "sync_threshold",
+            "summary",
+            "The threshold used: option threshold, or its default for this run's graph and tp_max.",
+            "rad",
+        ),
+    )
 
     def validate(self) -> None:
         """Check ``threshold``: in (0, 2 pi] or absent."""
