@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any
 from wospp_des.errors import ConfigError, TopologyError
 
 if TYPE_CHECKING:
-    from wospp_des.api import simulate
+    from wospp_des.api import run_config, simulate
     from wospp_des.engine.channel import ChannelSpec, DelayDistribution, Ping
     from wospp_des.engine.params import Params
     from wospp_des.engine.primitive import Primitive
@@ -35,6 +35,7 @@ if TYPE_CHECKING:
 #: Where each public name lives.
 _LAZY = {
     "simulate": "wospp_des.api",
+    "run_config": "wospp_des.api",
     "ChannelSpec": "wospp_des.engine.channel",
     "DelayDistribution": "wospp_des.engine.channel",
     "Ping": "wospp_des.engine.channel",
@@ -60,6 +61,7 @@ __all__ = [
     "__version__",
     "random_disc",
     "register",
+    "run_config",
     "simulate",
 ]
 

@@ -1,8 +1,16 @@
-"""The shortest way in: a random-disc swarm, a primitive, a seed, a horizon -> a Result."""
+"""The shortest ways in.
+
+:func:`simulate`: a random-disc swarm (or any graph), a primitive, a seed, a horizon ->
+a :class:`~wospp_des.engine.simulation.Result`. :func:`run_config`: an experiment
+config (a TOML file or a dict shaped like one) -> its results directory, loaded as
+:class:`~wospp_des.analysis.load.Results`, as ``wospp run`` would make it.
+"""
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Mapping
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import networkx as nx
 
@@ -13,7 +21,10 @@ from wospp_des.engine.simulation import Result, Simulation
 from wospp_des.primitives import Primitive, get
 from wospp_des.topology.generators import random_disc
 
-__all__ = ["simulate", "topology_rng"]
+if TYPE_CHECKING:
+    from wospp_des.analysis.load import Results
+
+__all__ = ["run_config", "simulate", "topology_rng"]
 
 
 def simulate(
@@ -59,3 +70,77 @@ def simulate(
         trace=trace,
         sample_every=sample_every,
     ).run(horizon)
+
+
+def run_config(
+    config: str | Path | Mapping[str, Any],
+    out: str | Path | None = None,
+    *,
+    workers: int = 1,
+    overrides: Mapping[str, Any] | None = None,
+    engine: str | None = None,
+    force: bool = False,
+    retry_failed: bool = False,
+    allow_import: bool = False,
+    progress: bool = False,
+) -> Results:
+    """Run an experiment config into a results directory and load it, as ``wospp run`` does.
+
+    Parameters
+    ----------
+    config
+        A TOML file (``experiments/README.md``), or a dict in the same shape
+        (``{"experiment": {...}, "primitive": {...}, "params": {...}, ...}``), which is
+        validated exactly as the file would be (errors name the key).
+    out
+        The results directory; default ``results/<experiment name>`` under the working
+        directory. Runs already there are not redone (a rerun resumes).
+    workers
+        Runs at a time; 1 (the default) runs them in this process, more start worker
+        processes (spawned: a script calling this needs ``if __name__ == "__main__":``).
+    overrides
+        Dotted keys set before validation, e.g. ``{"experiment.seeds": 2,
+        "channel.p_loss": 0.1, "sweep.topology.n": [10, 20]}`` (``None`` removes a key;
+        see :func:`wospp_des.experiment.config_dict.apply_overrides`).
+    engine, force, retry_failed, allow_import
+        As ``wospp run --engine``, ``--force``, ``--retry-failed``, ``--allow-import``.
+    progress
+        Show a progress bar on standard error.
+
+    Returns
+    -------
+    Results
+        The whole directory (:func:`wospp_des.analysis.load_results`): ``runs`` (one row
+        per run, failed ones included, status in ``status``), ``metrics``, ``traces``.
+
+    Raises
+    ------
+    ConfigError
+        An invalid config or override, or ``out`` holds another config's results.
+
+    Examples
+    --------
+    >>> res = run_config(
+    ...     {"experiment": {"name": "demo", "seeds": 2, "horizon": 200},
+    ...      "primitive": {"name": "synchronization"},
+    ...      "params": {"t_ref": 5, "tp_max": 50},
+    ...      "topology": {"kind": "random_disc", "n": 10, "radius": 1.5}},
+    ...     out=getfixture("tmp_path") / "demo")  # doctest: +SKIP
+    >>> len(res.runs)  # doctest: +SKIP
+    2
+    """
+    from wospp_des.analysis.load import load_results
+    from wospp_des.experiment.config_dict import experiment_from
+    from wospp_des.experiment.runner import run_experiment
+
+    experiment = experiment_from(config, overrides, engine=engine, allow_import=allow_import)
+    folder = Path(out) if out is not None else Path.cwd() / "results" / experiment.name
+    run_experiment(
+        experiment,
+        folder,
+        workers=workers,
+        force=force,
+        retry_failed=retry_failed,
+        progress=progress,
+    )
+    return load_results(folder)

@@ -15,6 +15,10 @@ A results directory holds (design brief, section 5, "The result contract"):
     the config.
 
 Each table may be a single Parquet file or a Parquet dataset folder of that name.
+:func:`load_results` reads them into a :class:`Results` with tidy ``runs``
+(:func:`~wospp_des.analysis.tables.tidy_runs`: a ``topology`` label column, float NaN
+instead of object columns of ``None``, nullable integer node ids); the page
+``docs/results.md`` shows how to use them.
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ from typing import Any
 import pandas as pd
 
 from wospp_des.analysis.labels import is_parameter_column
+from wospp_des.analysis.tables import join_metrics, tidy_runs
 from wospp_des.errors import ConfigError
 from wospp_des.experiment.columns import METRICS_COLUMNS
 from wospp_des.experiment.store import read_manifest
@@ -53,7 +58,8 @@ class Results:
     path
         The results directory.
     runs
-        One row per run (all runs, failed ones included).
+        One row per run (all runs, failed ones included), with the derived
+        ``topology`` label column (:func:`~wospp_des.analysis.tables.topology_labels`).
     metrics
         Metric time series in long format: ``run_id, time, metric, value``.
     traces
@@ -85,6 +91,29 @@ class Results:
             Column name to value, see :func:`fixed_parameters`.
         """
         return fixed_parameters(self.runs, self.sweep_keys)
+
+    def tidy(
+        self, metric: str | Sequence[str] | None = None, *, columns: Sequence[str] = ()
+    ) -> pd.DataFrame:
+        """The metric series joined to their runs (long format, one row per value).
+
+        Parameters
+        ----------
+        metric
+            Keep only this metric (or these).
+        columns
+            Further ``runs`` columns to carry, e.g. a summary metric.
+
+        Returns
+        -------
+        pandas.DataFrame
+            ``run_id, primitive, topology``, the sweep keys, ``replicate, seed``,
+            ``columns``, then ``time, metric, value``
+            (:func:`~wospp_des.analysis.tables.join_metrics`).
+        """
+        return join_metrics(
+            self.runs, self.metrics, sweep_keys=self.sweep_keys, metric=metric, columns=columns
+        )
 
     @property
     def name(self) -> str:
@@ -135,6 +164,8 @@ def load_results(
     if not folder.is_dir():
         raise ConfigError("not a results directory (no such folder)", source=str(folder))
     runs = _read_table(folder, "runs", required=True, columns=RUNS_COLUMNS)
+    assert runs is not None
+    runs = tidy_runs(runs)
     if "metrics" in tables:
         metrics = _read_table(folder, "metrics", required=True, columns=METRICS_COLUMNS)
     else:
