@@ -20,6 +20,10 @@ estimate in every run (the estimator abstains when the swarm saturates: waves co
 faster than the busy period ``t_activate + t_ref``). Usage::
 
     python analysis/calibrate_size_correction.py results -o results/report/size_correction
+    python analysis/calibrate_size_correction.py my/grid -o out
+
+The argument is the results directory (any name) or a folder holding
+``fig09_size_correction``.
 """
 
 from __future__ import annotations
@@ -32,9 +36,12 @@ import pandas as pd
 
 from wospp_des.analysis import load_results
 from wospp_des.analysis.figures import plot_heatmap
+from wospp_des.analysis.folders import pick_results, results_dirs, script_arguments
 from wospp_des.analysis.markdown import markdown_table
-from wospp_des.cli.report import script_paths
 from wospp_des.primitives.size_correction import dead_time_size
+
+#: The experiment this script reads.
+FOLDER = "fig09_size_correction"
 
 N, TP, MARGIN = "topology.n", "params.tp_max", "params.quiet_margin"
 #: Dead times tried when calibrating the dead-time baseline (steps).
@@ -193,7 +200,7 @@ def summary_rows(cells: pd.DataFrame, tau: float) -> list[list[str]]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Command line: ``calibrate_size_correction.py RESULTS_ROOT -o OUT``.
+    """Command line: ``calibrate_size_correction.py RESULTS [RESULTS ...] -o OUT``.
 
     Parameters
     ----------
@@ -205,8 +212,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     int
         Exit status.
     """
-    root, out = script_paths(argv, __doc__, "folder holding fig09_size_correction/")
-    results = load_results(root / "fig09_size_correction")
+    roots, out = script_arguments(
+        argv, __doc__, "the fig09_size_correction results directory, or a folder holding it"
+    )
+    folder = pick_results(results_dirs(roots, (FOLDER,)), FOLDER)
+    if folder is None:
+        shown = ", ".join(str(r) for r in roots)
+        print(f"calibrate_size_correction.py: no {FOLDER} results in {shown}", file=sys.stderr)
+        return 1
+    results = load_results(folder)
     all_cells = cell_table(results.runs)
     margin = calibrate_margin(all_cells)
     cells = all_cells[all_cells[MARGIN] == margin].copy()

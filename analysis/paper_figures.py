@@ -1,12 +1,13 @@
 """The paper's figures that carry numbers, regenerated from result tables.
 
-Reads, under a results root, the directories written by ``wospp run`` for the shipped
-figure configs and writes one PNG per figure into ``OUT``, plus ``numbers.csv`` and
+Reads the results directories written by ``wospp run`` (or ``run_config``) for the
+shipped figure configs -- given one by one, or found in folders holding them, by their
+experiment name (so any ``--out`` folder works) -- and writes one PNG per figure into ``OUT``, plus ``numbers.csv`` and
 ``numbers.md``: each quantity the paper states in numbers, the paper's value and ours
 (mean and 95 % Student-t confidence interval over seeds).
 
 ==============================  =================================================
-results directory               figure
+experiment                      figure
 ==============================  =================================================
 ``fig04_leader_election``       4: candidates left over time
 ``fig05_synchronization``       5: order parameter Δφ_max over time
@@ -18,9 +19,10 @@ results directory               figure
 ``fig11_aggregation``           12: R_rms over time (figure 11's swarm)
 ==============================  =================================================
 
-Missing directories are skipped. Usage::
+Missing experiments are skipped. Usage::
 
     python analysis/paper_figures.py results -o results/report/figures
+    python analysis/paper_figures.py my/fig05 my/fig08 -o out   # any folders
 """
 
 from __future__ import annotations
@@ -36,8 +38,8 @@ import pandas as pd
 
 from wospp_des.analysis import Results, load_results, summarize, summarize_series
 from wospp_des.analysis.figures import plot_heatmap
+from wospp_des.analysis.folders import results_dirs, script_arguments
 from wospp_des.analysis.markdown import markdown_table
-from wospp_des.cli.report import script_paths
 
 #: The paper's values (section 5) that the figures let us compare with.
 PAPER = {
@@ -426,7 +428,9 @@ FIGURES: tuple[tuple[tuple[str, ...], Callable[..., tuple[Path, list[dict]]], st
 )
 
 
-def make_figures(root: str | Path, out: str | Path) -> tuple[list[Path], pd.DataFrame]:
+def make_figures(
+    root: str | Path | Sequence[str | Path], out: str | Path
+) -> tuple[list[Path], pd.DataFrame]:
     """Draw every figure whose results are under ``root``.
 
     Parameters
@@ -442,14 +446,17 @@ def make_figures(root: str | Path, out: str | Path) -> tuple[list[Path], pd.Data
         The PNGs written and the numbers table (one row per quantity).
     """
     out_dir = Path(out)
+    roots = [root] if isinstance(root, str | Path) else list(root)
+    known = [n for names, _, companion in FIGURES for n in (*names, companion) if n]
+    dirs = results_dirs(roots, known)
     written, rows = [], []
     for names, draw, companion in FIGURES:
         for name in names:
-            folder = Path(root) / name
-            if (folder / "runs.parquet").exists():
+            folder = dirs.get(name)
+            if folder is not None:
                 extra = []
-                if companion and (Path(root) / companion / "runs.parquet").exists():
-                    extra.append(load_results(Path(root) / companion))
+                if companion and companion in dirs:
+                    extra.append(load_results(dirs[companion]))
                 path, new_rows = draw(load_results(folder), out_dir, *extra)
                 written.append(path)
                 rows.extend({**row, "results": name} for row in new_rows)
@@ -463,7 +470,7 @@ def make_figures(root: str | Path, out: str | Path) -> tuple[list[Path], pd.Data
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Command line: ``paper_figures.py RESULTS_ROOT -o OUT``.
+    """Command line: ``paper_figures.py RESULTS [RESULTS ...] -o OUT``.
 
     Parameters
     ----------
@@ -475,8 +482,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     int
         Exit status: 0, or 1 if no figure could be drawn.
     """
-    root, out = script_paths(argv, __doc__, "folder with the results directories (results/<name>)")
-    written, numbers = make_figures(root, out)
+    roots, out = script_arguments(
+        argv, __doc__, "results directories, or folders holding them (e.g. results)"
+    )
+    written, numbers = make_figures(roots, out)
     for path in written:
         print(path)
     if not numbers.empty:

@@ -14,8 +14,10 @@ Reads the results of ``experiments/reentry_intel_lab.toml`` (leader election, li
 Usage::
 
     python analysis/reentry.py results -o results/report/reentry
+    python analysis/reentry.py my/reentry -o out
 
-with ``results/reentry_intel_lab`` made by ``wospp run``.
+The argument is the results directory of ``reentry_intel_lab.toml`` (any name) or a
+folder holding ``reentry_intel_lab``.
 """
 
 from __future__ import annotations
@@ -28,9 +30,9 @@ from pathlib import Path
 import pandas as pd
 
 from wospp_des.analysis import load_results
+from wospp_des.analysis.folders import pick_results, results_dirs, script_arguments
 from wospp_des.analysis.markdown import markdown_table
 from wospp_des.analysis.outcomes import wilson_interval
-from wospp_des.cli.report import script_paths
 from wospp_des.topology import load_dataset
 from wospp_des.topology.summary import reentry_bound
 
@@ -150,7 +152,7 @@ def plot(table: pd.DataFrame, path: Path) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Command line: ``reentry.py RESULTS_ROOT -o OUT``.
+    """Command line: ``reentry.py RESULTS [RESULTS ...] -o OUT``.
 
     Parameters
     ----------
@@ -160,13 +162,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     Returns
     -------
     int
-        Exit status (1 if ``RESULTS_ROOT/reentry_intel_lab`` is missing).
+        Exit status (1 if no ``reentry_intel_lab`` results are found).
     """
-    root, out = script_paths(argv, __doc__, f"folder with the {FOLDER} results directory")
-    folder = root / FOLDER
-    if not folder.is_dir():
+    roots, out = script_arguments(
+        argv, __doc__, f"the {FOLDER} results directory, or a folder holding it"
+    )
+    folder = pick_results(results_dirs(roots, (FOLDER,)), FOLDER)
+    if folder is None:
+        shown = ", ".join(str(r) for r in roots)
         print(
-            f"reentry.py: {folder} is missing; run experiments/{FOLDER}.toml first", file=sys.stderr
+            f"reentry.py: no {FOLDER} results in {shown}; run experiments/{FOLDER}.toml first",
+            file=sys.stderr,
         )
         return 1
     res = load_results(folder)

@@ -25,9 +25,10 @@ one (``channel.edge_loss = "combine"``), so the loss applied is higher than the 
 Usage::
 
     python analysis/resilience.py results -o results/report/resilience
+    python analysis/resilience.py my/sweep other/sweep -o out
 
-with ``results/resilience`` and (optionally) ``results/resilience_locomotion`` made by
-``wospp run``.
+The arguments are results directories (each read, whatever its experiment) or folders
+holding them (in which the experiments named above are read).
 """
 
 from __future__ import annotations
@@ -42,8 +43,8 @@ import numpy as np
 import pandas as pd
 
 from wospp_des.analysis import compare, first_significant_difference, load_results, summarize
+from wospp_des.analysis.folders import results_dirs, script_arguments
 from wospp_des.analysis.markdown import markdown_table
-from wospp_des.cli.report import script_paths
 
 LOSS = "channel.p_loss"
 #: Derived column naming a topology: its kind, and N and R_s for a random disc.
@@ -112,20 +113,22 @@ MEASURES: tuple[Measure, ...] = (
 )
 
 
-def load_sweeps(root: str | Path, folders: Sequence[str] = FOLDERS) -> pd.DataFrame:
-    """Concatenate the ``runs`` tables of the resilience results under ``root``.
+def load_sweeps(
+    root: str | Path | Sequence[str | Path], folders: Sequence[str] = FOLDERS
+) -> pd.DataFrame:
+    """Concatenate the ``runs`` tables of the resilience results in ``root``.
 
     Parameters
     ----------
     root
-        Folder holding one results directory per experiment.
+        Results directories (each read), or folders holding them, or one of either.
     folders
-        Names of the results directories to read; missing ones are skipped.
+        Experiment names to read inside folders; missing ones are skipped.
 
     Returns
     -------
     pandas.DataFrame
-        All runs, with a column ``experiment`` (the folder name) and
+        All runs, with a column ``experiment`` (the experiment name) and
         ``effective_loss`` (``pings_lost / pings_sent`` of the run).
 
     Raises
@@ -133,14 +136,13 @@ def load_sweeps(root: str | Path, folders: Sequence[str] = FOLDERS) -> pd.DataFr
     FileNotFoundError
         If none of the folders exists.
     """
-    frames = []
-    for name in folders:
-        path = Path(root) / name
-        if (path / "runs.parquet").exists():
-            runs = load_results(path).runs.assign(experiment=name)
-            frames.append(runs)
+    roots = [root] if isinstance(root, str | Path) else list(root)
+    dirs = results_dirs(roots, folders)
+    order = [n for n in folders if n in dirs] + [n for n in dirs if n not in folders]
+    frames = [load_results(dirs[name]).runs.assign(experiment=name) for name in order]
     if not frames:
-        raise FileNotFoundError(f"no resilience results under {root} (looked for {folders})")
+        shown = ", ".join(str(r) for r in roots)
+        raise FileNotFoundError(f"no resilience results in {shown} (looked for {folders})")
     runs = pd.concat(frames, ignore_index=True, sort=False)
     sent = runs["pings_sent"].astype(float).replace(0.0, np.nan)
     return runs.assign(
@@ -443,7 +445,7 @@ def write_markdown(table: pd.DataFrame, runs: pd.DataFrame, out: str | Path) -> 
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Command line: ``resilience.py RESULTS_ROOT -o OUT``.
+    """Command line: ``resilience.py RESULTS [RESULTS ...] -o OUT``.
 
     Parameters
     ----------
@@ -455,8 +457,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     int
         Exit status.
     """
-    root, out = script_paths(argv, __doc__, "folder with the resilience results directories")
-    runs = load_sweeps(root)
+    roots, out = script_arguments(
+        argv, __doc__, "resilience results directories, or folders holding them (e.g. results)"
+    )
+    runs = load_sweeps(roots)
     table = thresholds(runs)
     table.to_csv(out / "resilience.csv", index=False)
     write_markdown(table, runs, out / "resilience.md")

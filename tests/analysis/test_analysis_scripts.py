@@ -191,3 +191,48 @@ def test_size_correction_calibrates_on_half_and_reports_held_out(tmp_path: Path)
     assert "| quiet-gap correction | 4/4 | 2.0 % |" in text
     for name in ("size_raw", "size_corrected", "size_corrected_heldout", "size_deadtime"):
         assert is_png(out / f"{name}.png")
+
+
+def test_scripts_take_any_results_folder(tmp_path: Path) -> None:
+    """A results directory of any name is found by its experiment name, or read as given."""
+    runs, metrics = [], []
+    for rep in range(3):
+        runs.append(
+            {
+                "run_id": f"s{rep}",
+                "replicate": rep,
+                "primitive": "synchronization",
+                "topology.kind": "random_disc",
+                "topology.n": 15,
+                "topology.radius": 1.67,
+                "params.t_ref": 20,
+                "params.tp_max": 100,
+                "dphi_max_final": 0.3,
+                "time_to_sync": 20.0 + rep,
+                "experiment.horizon": "3 tp_max",
+            }
+        )
+        metrics += [(f"s{rep}", float(t), "dphi_max", 0.3) for t in range(0, 300, 10)]
+    mine = write_dir(tmp_path / "somewhere" / "my_sync_run", runs, metrics)
+    (mine / "manifest.json").write_text('{"name": "fig05_synchronization"}')
+    out = tmp_path / "out"
+    assert script("paper_figures", mine, out) == 0  # the directory itself
+    assert {p.name for p in out.glob("*.png")} == {"fig05_synchronization.png"}
+    out2 = tmp_path / "out2"
+    assert script("paper_figures", tmp_path / "somewhere", out2) == 0  # a folder holding it
+    assert (out2 / "fig05_synchronization.png").is_file()
+
+    lossy = [
+        {**run, "run_id": f"{run['run_id']}-{loss}", "channel.p_loss": loss}
+        for run in runs
+        for loss in (0.0, 0.5)
+    ]
+    for run in lossy:
+        run.update(primitive="size_estimation", n_est_mean=30.0 - 10 * run["channel.p_loss"])
+        run.update(pings_sent=100, pings_lost=50, horizon=300.0, n_agents=15)
+    sweep = write_dir(tmp_path / "loss_sweep_2024", lossy, [])
+    out3 = tmp_path / "out3"
+    assert script("resilience", sweep, out3) == 0
+    table = pd.read_csv(out3 / "resilience.csv")
+    assert set(table["primitive"]) == {"size_estimation"}
+    assert (out3 / "resilience_size_estimation.png").is_file()
