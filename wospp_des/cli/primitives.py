@@ -31,10 +31,11 @@ def register_cli(subparsers: argparse._SubParsersAction) -> argparse.ArgumentPar
         "primitives",
         help="list the primitives, or print one's options and metrics",
         description=(
-            "Without NAME, list the primitives a config's [primitive] name may be. With "
-            "NAME, print that primitive's options (keys of [params], with type, default "
-            "and unit) and metrics (series of the metrics table and summary columns of "
-            "runs, with unit and when they are NaN). Exit status 2 for an unknown NAME."
+            "Without NAME, list the primitives a config's [primitive] name may be.\n"
+            "With NAME, print that primitive's options (keys of [params], with type,\n"
+            "default and unit) and metrics (series of the metrics table and summary\n"
+            "columns of runs, with unit and when they are NaN).\n"
+            "Exit status 0, or 2 for an unknown NAME."
         ),
         epilog=(
             "examples:\n  wospp primitives\n  wospp primitives size_estimation\n"

@@ -102,8 +102,8 @@ class HopCount(Primitive):
             "The only initiator; absent: every agent initiates with random timers.",
         ),
     )
-    _src = "source set"
-    _nosrc = "no source"
+    _src = "with a source"
+    _nosrc = "without a source"
     metric_specs = (
         Metric(
             "local_est_mean",

@@ -191,7 +191,7 @@ class SizeEstimation(Primitive):
             "gaps",
         ),
     )
-    _corr = "correct = true"
+    _corr = "with correct = true"
     metric_specs = (
         Metric(
             "n_est_mean",
