@@ -52,8 +52,9 @@ def test_import_does_not_load_matplotlib(code):
 
 def test_the_pytest_plugin_loads_neither_the_engine_nor_pandas_nor_networkx():
     # pytest imports wospp_des.testing in every session of every project that has
-    # wospp-des installed (entry point pytest11).
-    loaded = _loaded_after("import wospp_des.testing", ["pandas", "networkx", "wospp_des.engine"])
+    # wospp-des installed (entry point pytest11); hypothesis is an optional extra.
+    modules = ["pandas", "networkx", "wospp_des.engine", "hypothesis"]
+    loaded = _loaded_after("import wospp_des.testing", modules)
     assert loaded == []
 
 
