@@ -140,3 +140,24 @@ def test_an_indented_block_is_dedented(tmp_path):
     page = _page(tmp_path, "- item\n\n  ```python\n  x = 1\n  x  # -> 1\n  ```\n")
     assert page.blocks[0].code == "x = 1\nx  # -> 1\n"
     assert run_page(page, None) == 1
+
+
+def test_a_marked_output_block_is_compared_with_what_the_block_prints(tmp_path):
+    text = "```python\nprint('a  ')\nprint(1 + 1)\n```\n\n<!-- docs-test: output -->\n```text\n{}\n```\n"
+    page = _page(tmp_path, text.format("a\n2"))
+    assert not page.errors and page.blocks[0].output == "a\n2\n"
+    assert run_page(page, None) == 1
+    with pytest.raises(AssertionError, match="the block printed\na\n2\nthe page states\na\n3"):
+        run_page(_page(tmp_path, text.format("a\n3")), None)
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "<!-- docs-test: output -->\n```text\n2\n```\n",  # no block before
+        "```toml\na = 1\n```\n<!-- docs-test: output -->\n```text\n2\n```\n",
+        "```python\nprint(2)\n```\n<!-- docs-test: output -->\n```python\nprint(2)\n```\n",
+    ],
+)
+def test_an_output_marker_must_mark_a_text_block_after_a_python_block(tmp_path, text):
+    assert any("'docs-test: output' must mark" in e for e in _page(tmp_path, text).errors)

@@ -8,6 +8,9 @@ The conventions (tests/README.md, "Docs that execute"):
 - A ``python`` block that is not meant to run has the comment
   ``<!-- docs-test: skip REASON -->`` on the line before its fence (the reason is
   required).
+- A ```` ```text ```` block right after a ``python`` block, with
+  ``<!-- docs-test: output -->`` on the line before its fence, is what that block
+  prints: the test compares the two (trailing spaces and blank lines aside).
 - A page whose blocks take more than 10 s has ``<!-- docs-test: slow -->`` somewhere
   in it: its test is marked ``slow``.
 - A page's blocks run in order, in one namespace (a later block may use the names of
@@ -23,6 +26,7 @@ The conventions (tests/README.md, "Docs that execute"):
 from __future__ import annotations
 
 import ast
+import contextlib
 import io
 import math
 import re
@@ -50,6 +54,7 @@ class Block:
     code: str
     line: int
     skip: str | None = None
+    output: str | None = None  # for a python block: the output it must print
 
 
 @dataclass
@@ -95,7 +100,7 @@ def parse_page(path: Path) -> Page:
             what, rest = m["what"], m["rest"]
             if what == "slow":
                 page.slow = True
-            elif what == "skip":
+            elif what in ("skip", "output"):
                 marker = (what, rest, i + 1)
             else:
                 page.errors.append(f"{page.name}:{i + 1}: unknown marker docs-test: {what}")
@@ -105,7 +110,7 @@ def parse_page(path: Path) -> Page:
         if not f:
             if lines[i].strip() and marker is not None:
                 page.errors.append(
-                    f"{page.name}:{marker[2]}: 'docs-test: skip' is not followed by a fence"
+                    f"{page.name}:{marker[2]}: 'docs-test: {marker[0]}' is not followed by a fence"
                 )
                 marker = None
             i += 1
@@ -129,6 +134,16 @@ def parse_page(path: Path) -> Page:
             page.errors.append(
                 f"{page.name}:{start}: fence language {lang!r}: use ```python (it runs) or ```text"
             )
+        if marker is not None and marker[0] == "output":
+            before = page.blocks[-1] if page.blocks else None
+            if lang != "text" or before is None or before.lang != "python" or before.skip:
+                page.errors.append(
+                    f"{page.name}:{marker[2]}: 'docs-test: output' must mark a text block "
+                    "right after a python block that runs"
+                )
+            else:
+                before.output = block.code
+            marker = None
         if marker is not None:
             if lang != "python":
                 page.errors.append(
@@ -140,7 +155,9 @@ def parse_page(path: Path) -> Page:
             marker = None
         page.blocks.append(block)
     if marker is not None:
-        page.errors.append(f"{page.name}:{marker[2]}: 'docs-test: skip' is not followed by a fence")
+        page.errors.append(
+            f"{page.name}:{marker[2]}: 'docs-test: {marker[0]}' is not followed by a fence"
+        )
     return page
 
 
@@ -266,8 +283,23 @@ def run_page(page: Page, call_tests: Callable[[dict[str, Any], set[str]], None] 
     done = 0
     for block in page.runnable():
         before = set(namespace)
-        done += run_block(block.code, namespace, page.name, block.line)
+        if block.output is None:
+            done += run_block(block.code, namespace, page.name, block.line)
+        else:
+            printed = io.StringIO()
+            with contextlib.redirect_stdout(printed):
+                done += run_block(block.code, namespace, page.name, block.line)
+            got, want = _normal(printed.getvalue()), _normal(block.output)
+            assert got == want, (
+                f"{page.name}:{block.line}: the block printed\n{got}\nthe page states\n{want}"
+            )
+            done += 1
         new = {n for n in set(namespace) - before if n.startswith("test_")}
         if new and call_tests is not None:
             call_tests(namespace, new)
     return done
+
+
+def _normal(text: str) -> str:
+    """Text without trailing spaces on its lines, or blank lines at its ends."""
+    return "\n".join(line.rstrip() for line in text.strip("\n").splitlines())
