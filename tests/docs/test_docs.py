@@ -58,3 +58,13 @@ def test_the_python_blocks_of_a_page_run_and_give_the_stated_outputs(
             fn(**{p: request.getfixturevalue(p) for p in params})
 
     run_page(page, call_tests)
+
+
+@pytest.mark.parametrize(
+    "where, reason",
+    [(f"{p.name}:{b.line}", b.skip) for p in PAGES for b in p.skipped()] or [("none", None)],
+)
+def test_a_block_marked_skip_is_reported_with_its_reason(where, reason):
+    if reason is None:
+        return
+    pytest.skip(f"{where}: not run: {reason}")

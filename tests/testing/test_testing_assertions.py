@@ -83,6 +83,14 @@ def test_every_assertion_passes_on_a_stored_trace_path_and_frame(stored):
         assert_every_wave_complete(stored)
     with pytest.raises(ValueError, match="n_agents"):
         assert_every_wave_complete(pd.read_parquet(stored / "traces.parquet"))
+    # and the results as load_results gives them
+    from wospp_des.analysis import load_results
+
+    loaded = load_results(stored)
+    assert_relays_follow_hears(loaded)
+    assert_every_wave_complete(loaded, min_coverage=0.0)
+    with pytest.raises(AssertionError, match=r"^run \w+: "):
+        assert_every_wave_complete(loaded)
 
 
 def test_a_stored_trace_reads_with_the_in_memory_dtypes(stored, ring_run):

@@ -40,6 +40,10 @@ def _n_agents(source: Any, n_agents: int | None) -> Callable[[Any], int]:
         return lambda _run: int(n_agents)
     if hasattr(source, "n_agents") and getattr(source, "trace", None) is not None:
         return lambda _run: int(source.n_agents)
+    runs_table = getattr(source, "runs", None)
+    if getattr(source, "traces", None) is not None and runs_table is not None:
+        sizes = dict(zip(runs_table["run_id"], runs_table["n_agents"].astype(int), strict=True))
+        return lambda run: int(sizes[run])
     if isinstance(source, str | Path):
         path = Path(source)
         folder = path if (path / "runs.parquet").exists() else path.parent
@@ -57,8 +61,9 @@ def assert_every_wave_complete(
 ) -> None:
     """Every wave reached at least ``min_coverage`` of the agents.
 
-    ``n_agents`` (the swarm size) comes from a Result, or from the ``runs.parquet``
-    beside a stored trace; give it for a bare trace DataFrame.
+    ``n_agents`` (the swarm size) comes from a Result, from the ``runs`` of loaded
+    results, or from the ``runs.parquet`` beside a stored trace; give it for a bare
+    trace DataFrame.
     """
     from wospp_des.engine.trace import wave_table
 

@@ -6,7 +6,8 @@ A *trace source* is any of
 - a trace DataFrame (in memory, or read from a results directory; with or without a
   ``run_id`` column),
 - the path of a stored ``traces.parquet`` (file or dataset folder) or of the results
-  directory that holds it.
+  directory that holds it,
+- the ``Results`` of :func:`wospp_des.analysis.load_results` (its ``traces``).
 
 Stored traces differ from in-memory ones in their dtypes (``sender`` is a float with
 NaN for none, ``event`` a string); :func:`load_trace` makes them alike, so the same
@@ -96,6 +97,10 @@ def load_trace(source: Any) -> pd.DataFrame:
         if source.trace is None:
             raise ValueError("this result has no trace: run with trace=True")
         df = source.trace
+    elif hasattr(source, "traces") and hasattr(source, "runs"):  # analysis.load_results
+        if source.traces is None:
+            raise ValueError("these results have no traces: run with traces = true in [output]")
+        df = source.traces
     else:
         raise TypeError(f"not a trace source: {type(source).__name__}")
     missing = [c for c in ("time", "agent", "event", "sender") if c not in df.columns]
