@@ -106,8 +106,16 @@ channels = st.fixed_dictionaries(
 
 @pytest.mark.parametrize("name", sorted(PRIMITIVES))
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(g=graphs(), p=timing, c=channels, seed=st.integers(0, 2**40), horizon=st.integers(0, 300))
-def test_vector_engine_matches_simpy(name, g, p, c, seed, horizon):
+@given(
+    g=graphs(),
+    p=timing,
+    c=channels,
+    seed=st.integers(0, 2**40),
+    horizon=st.integers(0, 300),
+    trace=st.booleans(),
+)
+def test_vector_engine_matches_simpy(name, g, p, c, seed, horizon, trace):
+    """Both engines agree; without a trace the vector engine takes its fast paths."""
     cls, options = PRIMITIVES[name]
     if options.get("correct") and p["tp_max"] <= p["t_activate"] + p["t_ref"] + 5:
         p = {**p, "tp_max": p["t_activate"] + p["t_ref"] + 6}
@@ -118,7 +126,7 @@ def test_vector_engine_matches_simpy(name, g, p, c, seed, horizon):
         params=Params(**p),
         channel=ChannelSpec(**c),
         seed=seed,
-        trace=True,
+        trace=trace,
         sample_every=max(1, p["tp_max"] // 4),
         options=options,
     )
@@ -326,4 +334,39 @@ def test_reentries_match_on_intel_lab_with_delay(name):
     )
     assert a.summary["reentries"] > 0
     assert a.summary["waves_reentrant"] > 0
+    assert_same_result(a, b)
+
+
+@pytest.mark.parametrize("delay", [1, 3])
+def test_reentries_match_when_agents_overflow_their_wave_slots(monkeypatch, delay):
+    """With one wave slot per agent and pruning at every doubling, counts still agree.
+
+    Intel Lab with short timers keeps several waves alive per agent at once, so
+    memberships move to the overflow set and are pruned from it; a membership lost on
+    the way would hide a re-entry, one kept wrongly would invent one.
+    """
+    from wospp_des.engine.vector import waves
+    from wospp_des.topology import load_dataset
+
+    monkeypatch.setattr(waves, "SLOTS", 1)
+    monkeypatch.setattr(waves, "_MIN_PRUNE", 1)
+    moved = []
+    prune = waves.WaveTable._prune
+
+    def counting_prune(self, t):
+        moved.append(len(self._over))
+        prune(self, t)
+
+    monkeypatch.setattr(waves.WaveTable, "_prune", counting_prune)
+    g = load_dataset("intel_lab")
+    a, b = both(
+        g,
+        Synchronization,
+        "10 tp_max",
+        params=Params(tp_max=20, t_ref=1, t_activate=1),
+        channel=ChannelSpec(delay=delay),
+        seed=3,
+    )
+    assert len(moved) >= 3
+    assert a.summary["reentries"] > 0
     assert_same_result(a, b)

@@ -19,6 +19,9 @@ from wospp_des.engine.vector.views import PingBatch
 
 __all__: list[str] = []
 
+#: No ping yet (the scratch array of first pings per receiver holds this between instants).
+_NONE = np.iinfo(np.int64).max
+
 
 def _stable_order(r: np.ndarray) -> np.ndarray:
     """``np.argsort(r, kind="stable")`` of non-negative integers below 2**32, in linear time.
@@ -82,29 +85,88 @@ class Phases:
 
     # -- the phases of one instant -----------------------------------------------
     def _deliver(self, t: int) -> None:
-        p = self.params
         bl = self._bc.pop(t, None)
         if bl is not None:
             # an agent has at most one broadcast pending, so the senders are distinct
             b = np.sort(np.concatenate(bl)) if len(bl) > 1 else np.sort(bl[0])
             b = b[self.bpending[b] == t]
+            if self._direct:
+                self._hear_direct(t, *self._send_direct(t, b))
+                return
             self._send(t, b)
         chunks = self._dl.pop(t, None)
         if chunks is None:
             return
+        if len(chunks) == 1 and not self._trace:
+            # pings of one send phase are in (sender, adjacency) order and in creation
+            # order: each receiver's first ping is its lowest sender's, and receivers
+            # are heard in the order of their first ping (the SimPy engine's dict)
+            recv, snd, wid, _seq = chunks[0]
+            fpos = self._first_pings(recv)
+            cand = recv[fpos]
+            ok = ~self.active[cand] & (self.busy[cand] <= t)
+            hearers = cand[ok]
+            fpos = fpos[ok]
+        else:
+            hearers, fpos, recv, snd, wid = self._hearers(t, chunks)
+        if hearers.size:
+            self._relay(
+                t, hearers, wid[fpos], PingBatch(recv, snd, hearers, by_sender=len(chunks) > 1)
+            )
+
+    def _first_pings(self, recv: np.ndarray) -> np.ndarray:
+        """Index of each receiver's first ping, in ping order."""
+        first = self._first
+        idx = np.arange(recv.size)
+        np.minimum.at(first, recv, idx)
+        fpos = np.flatnonzero(first[recv] == idx)
+        first[recv] = _NONE
+        return fpos
+
+    def _hear_direct(self, t: int, recv: np.ndarray, snd: np.ndarray) -> None:
+        """Pings heard the instant they are sent (delay 0 on every link, no trace).
+
+        Nothing runs between the send and the delivery, so a receiver is deaf to all of
+        the instant's pings or to none, and a sender still carries the wave it sent.
+        """
+        fpos = self._first_pings(recv)
+        cand = recv[fpos]
+        ok = ~self.active[cand] & (self.busy[cand] <= t)
+        hearers = cand[ok]
+        if hearers.size:
+            wid = self.wave_id[snd[fpos[ok]]]
+            self._relay(t, hearers, wid, PingBatch(recv, snd, hearers, by_sender=False))
+
+    def _relay(self, t: int, hearers: np.ndarray, hwid: np.ndarray, pings: PingBatch) -> None:
+        """``hearers`` (in wake order) relay the waves ``hwid`` of their first pings."""
+        p = self.params
+        waves = self.kernel.waves
+        self.active[hearers] = True
+        self.busy[hearers] = t + p.t_activate + p.t_ref
+        self.kernel.n_relays += hearers.size
+        self.wave_id[hearers] = hwid
+        self.wave_i[hearers] = waves.init[hwid]
+        self.wave_t[hearers] = waves.start[hwid]
+        waves.relay(hearers, hwid, t)
+        if self._per_agent:
+            self._relay_agents(hearers, pings)
+        else:
+            self.primitive.vector_relay(self, hearers, pings)
+        self._schedule_broadcasts(hearers)
+
+    def _hearers(self, t: int, chunks: list[tuple[np.ndarray, ...]]) -> tuple[np.ndarray, ...]:
+        """Hearers in wake order and their first pings, with the trace rows of hearing."""
         if len(chunks) == 1:
             # pings of one send phase are in (sender, adjacency) order: sorting them
             # stably by receiver leaves each receiver's pings in sender order
-            recv, snd, w0, w1, seq = chunks[0]
+            recv, snd, wid, seq = chunks[0]
             order = _stable_order(recv)
         else:
-            recv, snd, w0, w1, seq = (np.concatenate(c) for c in zip(*chunks, strict=True))
+            recv, snd, wid, seq = (np.concatenate(c) for c in zip(*chunks, strict=True))
             order = np.lexsort((snd, recv))
         r_sorted = recv[order]
-        m = r_sorted.size
         brk = np.flatnonzero(r_sorted[1:] != r_sorted[:-1]) + 1
         starts = np.concatenate(([0], brk))
-        counts = np.diff(np.concatenate((starts, [m])))
         uniq = r_sorted[starts]
         # receivers are heard in the order of their first ping (the SimPy engine's dict)
         if len(chunks) == 1:
@@ -114,52 +176,51 @@ class Phases:
         wake = np.argsort(first_seq)
         deaf_u = self.active[uniq] | (self.busy[uniq] > t)
         if self._trace:
+            waves = self.kernel.waves
+            w0, w1 = waves.init[wid], waves.start[wid]
             self._trace_hear(t, recv, snd, w0, w1, seq, uniq, starts, wake, deaf_u)
         g = wake[~deaf_u[wake]]  # groups of the hearers, in wake order
-        if g.size == 0:
-            return
-        hearers = uniq[g]
-        fpos = order[starts[g]]
-        self.active[hearers] = True
-        self.busy[hearers] = t + p.t_activate + p.t_ref
-        self.kernel.n_relays += hearers.size
-        self.wave_i[hearers] = hw0 = w0[fpos]
-        self.wave_t[hearers] = hw1 = w1[fpos]
-        self.kernel.waves.relay(hearers, hw0, hw1)
-        pings = PingBatch(counts[g], starts[g], order, snd)
-        if self._per_agent:
-            self._relay_agents(hearers, pings)
-        else:
-            self.primitive.vector_relay(self, hearers, pings)
-        self._schedule_broadcasts(hearers)
+        return uniq[g], order[starts[g]], recv, snd, wid
 
-    def _send(self, t: int, b: np.ndarray) -> None:
-        if b.size == 0:
-            return
+    def _fan_out(self, t: int, b: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Broadcasts of ``b`` (sorted): receivers, senders and edge index of each ping."""
         p = self.params
-        ch = self.channel
         self.active[b] = False
         self.bpending[b] = -1
         self.busy[b] = t + p.t_ref
         self.kernel.n_broadcasts += b.size
-        bw0 = self.wave_i[b]
-        bw1 = self.wave_t[b]
         starts = self.indptr[b]
         lens = self.indptr[b + 1] - starts
         total = int(lens.sum())
-        ch.n_sent += total
-        rep = np.repeat(np.arange(b.size), lens)
+        self.channel.n_sent += total
         offs = np.cumsum(lens) - lens
         eidx = np.repeat(starts - offs, lens)
         eidx += np.arange(total)
-        recv = self.indices[eidx]
-        snd = b[rep]
-        lost = None
+        return self.indices[eidx], np.repeat(b, lens), eidx, starts, lens
+
+    def _lost(self, t: int, recv: np.ndarray, snd: np.ndarray, eidx: np.ndarray) -> np.ndarray:
+        """Which pings the links lose: the keyed draw of (sender, time, receiver)."""
+        u = keyed.uniform_arrays(self.keys.loss, snd, keyed.time_key(t), recv)
+        pl = self._ploss[eidx] if isinstance(self._ploss, np.ndarray) else self._ploss
+        lost = u < pl
+        self.channel.n_lost += int(lost.sum())
+        return lost
+
+    def _send_direct(self, t: int, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The pings of ``b`` that the links do not lose, for :meth:`_hear_direct`."""
+        if b.size == 0:
+            return b, b
+        recv, snd, eidx, _, _ = self._fan_out(t, b)
         if self._ploss is not None:
-            u = keyed.uniform_arrays(self.keys.loss, snd, keyed.time_key(t), recv)
-            pl = self._ploss[eidx] if isinstance(self._ploss, np.ndarray) else self._ploss
-            lost = u < pl
-            ch.n_lost += int(lost.sum())
+            kept = ~self._lost(t, recv, snd, eidx)
+            recv, snd = recv[kept], snd[kept]
+        return recv, snd
+
+    def _send(self, t: int, b: np.ndarray) -> None:
+        if b.size == 0:
+            return
+        recv, snd, eidx, starts, lens = self._fan_out(t, b)
+        lost = self._lost(t, recv, snd, eidx) if self._ploss is not None else None
         arrival = (t + self._delay[eidx]) if self._delay is not None else t + self._d0
         deaf = self.busy[recv] > arrival
         if lost is not None:
@@ -168,16 +229,19 @@ class Phases:
         else:
             ok = ~deaf
         if self._trace:
+            rep = np.repeat(np.arange(b.size), lens)
             pos = eidx - starts[rep]
+            bw0, bw1 = self.wave_i[b], self.wave_t[b]
             self._trace_send(t, b, bw0, bw1, rep, pos, recv, snd, arrival, lost, deaf)
-        if not ok.any():
-            return
+        wid = np.repeat(self.wave_id[b], lens)
         if lost is not None or deaf.any():
-            recv, rep, snd = recv[ok], rep[ok], snd[ok]
+            recv, snd, wid = recv[ok], snd[ok], wid[ok]
+        if recv.size == 0:
+            return
         m = recv.size
         seq = np.arange(self._seq, self._seq + m, dtype=np.int64)
         self._seq += m
-        item = (recv, snd, bw0[rep], bw1[rep], seq)
+        item = (recv, snd, wid, seq)
         if self._delay is None:
             self._file_pings(t + self._d0, item)
             return
@@ -219,7 +283,7 @@ class Phases:
         self.kernel.n_initiations += fa.size
         self.wave_i[fa] = fa
         self.wave_t[fa] = t
-        self.kernel.waves.initiate(fa, t)
+        self.wave_id[fa] = self.kernel.waves.initiate(fa, t)
         if rule == "defer":
             if busy_agents.size:
                 self._add_timers(busy_agents, self.busy[busy_agents].copy())
@@ -242,7 +306,7 @@ class Phases:
             self.busy[ref] = t + p.t_activate + p.t_ref
             self.wave_i[ref] = ref
             self.wave_t[ref] = t
-            self.kernel.waves.initiate(ref, t)
+            self.wave_id[ref] = self.kernel.waves.initiate(ref, t)
             woken = due
         if self._trace:
             own = free | (rule == "literal")

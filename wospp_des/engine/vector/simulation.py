@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import heapq
 import itertools
-import math
 import time as _time
 from typing import Any
 
@@ -30,8 +29,8 @@ from wospp_des.engine.vector.views import (
     PingBatch,
     _ChannelView,
     _Counters,
-    _WaveMembers,
 )
+from wospp_des.engine.vector.waves import WaveTable
 from wospp_des.errors import ConfigError
 
 __all__ = ["VectorSimulation"]
@@ -100,6 +99,8 @@ class VectorSimulation(Phases, TraceRows):
         self.bpending = np.full(n, -1, dtype=np.int64)
         self.wave_i = np.full(n, -1, dtype=np.int64)
         self.wave_t = np.full(n, -1, dtype=np.int64)
+        self.wave_id = np.zeros(n, dtype=np.int64)
+        self._first = np.full(n, np.iinfo(np.int64).max, dtype=np.int64)
         self.draws = np.zeros(n, dtype=np.int64)
         self.timer_at = np.full(n, -1, dtype=np.int64)
         self._tkey = np.full(n, -1, dtype=np.int64)
@@ -111,6 +112,8 @@ class VectorSimulation(Phases, TraceRows):
         self._tm: dict[int, tuple[list[int], list[int]]] = {}
         self._heap: list[int] = []
         self._trace = bool(trace)
+        # pings heard the instant they are sent, without filing them (see _hear_direct)
+        self._direct = not self._trace and self._delay is None and self._d0 == 0
         self._rows: list[tuple[np.ndarray, ...]] = []
         self._n_rows = 0
         self._withdrawn: list[int] = []
@@ -199,7 +202,9 @@ class VectorSimulation(Phases, TraceRows):
     def random_timer(self, agents: np.ndarray) -> None:
         """A fresh timer, uniform in 1..tp_max, for each of ``agents`` (keyed draws)."""
         agents = np.asarray(agents, dtype=np.int64)
-        self.set_timer(agents, self.randint(agents, 1, self.params.tp_max))
+        if agents.size:
+            # whole numbers in 1..tp_max: set_timer's checks cannot fail
+            self._add_timers(agents, self._now + self.randint(agents, 1, self.params.tp_max))
 
     def deactivate_timer(self, agents: np.ndarray) -> None:
         """Stop the timers of ``agents``."""
@@ -234,8 +239,9 @@ class VectorSimulation(Phases, TraceRows):
             raise RuntimeError("this Simulation has already run; build a new one")
         self._ran = True
         self.horizon = horizon = parse_horizon(until, self.params.tp_max)
-        bound = math.ceil(horizon) if math.isfinite(horizon) else 2**63
-        self.kernel.waves = _WaveMembers(self.n, bound)
+        delay = int(self._delay.max()) if self._delay is not None and self._delay.size else 0
+        reach = self.params.t_activate + max(self._d0, delay)
+        self.kernel.waves = WaveTable(self.n, reach)
         t0 = _time.perf_counter()
         interval = self.sample_every
         next_sample: int | float | None = 0

@@ -1,8 +1,8 @@
 """Agent views of the vector engine: pings, counters, the channel and single agents.
 
 What primitives' code blocks read from a :class:`VectorSimulation`: the pings a batch
-of relaying agents heard (:class:`PingBatch`), the event counts and re-entry ledger
-``Primitive.counters`` reads, the channel's positions and ping counts, and
+of relaying agents heard (:class:`PingBatch`), the event counts ``Primitive.counters``
+reads, the channel's positions and ping counts, and
 :class:`AgentView`, one agent with the API of :class:`~wospp_des.engine.agent.Agent`
 for primitives whose blocks run agent by agent.
 """
@@ -16,6 +16,7 @@ import numpy as np
 
 from wospp_des.engine.channel import Channel, ChannelSpec
 from wospp_des.engine.params import Params
+from wospp_des.engine.vector.waves import WaveTable
 
 if TYPE_CHECKING:
     from wospp_des.engine.vector.simulation import VectorSimulation
@@ -26,21 +27,40 @@ __all__ = ["AgentView", "PingBatch"]
 class PingBatch:
     """The pings the agents of one vector Relay call heard, grouped by agent.
 
-    Attributes
-    ----------
-    count
-        Pings heard per agent (same order as the call's ``agents``).
+    Built from the ping arrays of the instant; the grouping (a sort of the pings by
+    receiver) is done only when a vector form asks for :attr:`count` or
+    :attr:`senders`, so primitives that only count relays do not pay for it.
     """
 
-    __slots__ = ("_order", "_snd", "_starts", "count")
+    __slots__ = ("_agents", "_by_sender", "_count", "_order", "_recv", "_snd", "_starts")
 
     def __init__(
-        self, count: np.ndarray, starts: np.ndarray, order: np.ndarray, snd: np.ndarray
+        self, recv: np.ndarray, snd: np.ndarray, agents: np.ndarray, *, by_sender: bool
     ) -> None:
-        self.count = count
-        self._starts = starts
-        self._order = order
+        # by_sender: the pings are not in sender order already (several send phases)
+        self._by_sender = by_sender
+        self._recv = recv
         self._snd = snd
+        self._agents = agents
+        self._count: np.ndarray | None = None
+        self._starts = self._order = np.zeros(0, dtype=np.int64)
+
+    def _group(self) -> np.ndarray:
+        if self._count is None:
+            if self._by_sender:
+                order = np.lexsort((self._snd, self._recv))
+            else:
+                order = np.argsort(self._recv, kind="stable")
+            r_sorted = self._recv[order]
+            self._starts = np.searchsorted(r_sorted, self._agents, side="left")
+            self._count = np.searchsorted(r_sorted, self._agents, side="right") - self._starts
+            self._order = order
+        return self._count
+
+    @property
+    def count(self) -> np.ndarray:
+        """Pings heard per agent (same order as the call's ``agents``)."""
+        return self._group()
 
     @property
     def offsets(self) -> np.ndarray:
@@ -57,59 +77,6 @@ class PingBatch:
         return self._snd[self._order[idx]]
 
 
-class _WaveMembers:
-    """Re-entry bookkeeping of :class:`~wospp_des.engine.kernel.WaveLedger` on arrays.
-
-    A wave is its initiator and start time; its members are the agents that became
-    active for it. Each membership is one integer key ``(start * n + initiator) * n +
-    agent`` in a set, so a batch of relays is tested and recorded with one set
-    operation each. A relay whose key is already there is a re-entry; the wave keys
-    that re-entered are kept to count distinct waves. Memory grows with the run's
-    activations (the SimPy engine frees a wave's set when the wave dies out).
-    """
-
-    __slots__ = ("_members", "_n", "_reentered", "_small", "reentries", "waves_reentrant")
-
-    def __init__(self, n: int, horizon_bound: int) -> None:
-        self.reentries = 0
-        self.waves_reentrant = 0
-        self._n = n
-        self._members: set[int] = set()
-        self._reentered: set[int] = set()
-        # int64 keys when they cannot overflow, Python integers otherwise
-        self._small = (horizon_bound + 1) * n * n < 2**62
-
-    def _keys(self, agents: np.ndarray, w0: np.ndarray, w1: np.ndarray) -> list[int]:
-        n = self._n
-        if self._small:
-            return ((w1 * n + w0) * n + agents).tolist()
-        return [
-            (t * n + i) * n + a
-            for a, i, t in zip(agents.tolist(), w0.tolist(), w1.tolist(), strict=True)
-        ]
-
-    def initiate(self, agents: np.ndarray, t: int) -> None:
-        """``agents`` (distinct) start waves of their own at time ``t``."""
-        if agents.size:
-            self._members.update(self._keys(agents, agents, np.full(agents.size, t)))
-
-    def relay(self, agents: np.ndarray, w0: np.ndarray, w1: np.ndarray) -> None:
-        """``agents`` (distinct) become active for the waves ``(w0, w1)``."""
-        members = self._members
-        keys = self._keys(agents, w0, w1)
-        again = [j for j, k in enumerate(keys) if k in members]
-        members.update(keys)
-        if not again:
-            return
-        self.reentries += len(again)
-        n = self._n
-        for j in again:
-            wk = keys[j] // n
-            if wk not in self._reentered:
-                self._reentered.add(wk)
-                self.waves_reentrant += 1
-
-
 class _Counters:
     """The kernel's and channel's event counts (what ``Primitive.counters`` reads)."""
 
@@ -118,7 +85,7 @@ class _Counters:
         self.n_initiations = 0
         self.n_relays = 0
         self.n_broadcasts = 0
-        self.waves = _WaveMembers(n, 0)
+        self.waves = WaveTable(n, 0)
 
 
 class _ChannelView:

@@ -1,0 +1,137 @@
+"""Re-entry bookkeeping of the vector engine: who took part in which wave, on arrays.
+
+The counterpart of :class:`~wospp_des.engine.kernel.WaveLedger`. Every wave gets a
+number when it starts (0 is reserved: no wave); agents and pings in flight carry it,
+and per wave the table keeps its initiator, start time and *reach*: the last instant
+at which it can still do anything, ``t + t_activate + max delay`` after its latest
+activation (an activation at ``t`` broadcasts at ``t + t_activate``, its pings arrive
+at most ``max delay`` later). A wave past its reach is dead: no agent is active for it
+and none of its pings is in flight, so it can never come back.
+
+Who took part. Each agent keeps the numbers of the last :data:`SLOTS` waves it took
+part in, in a column of a ``(SLOTS, n)`` array; a batch of relays (distinct agents) is
+tested against those rows with one comparison. A new membership takes a slot of the
+agent that is empty or holds a dead wave; only if all of its waves are alive is the
+oldest one moved to an overflow set (key ``wave * n + agent``), which is tested too
+while it is not empty and from which dead waves are dropped whenever it has doubled.
+So memory is ``8 * SLOTS`` bytes per agent and 25 bytes per wave, plus the overflow of
+agents that are in more than ``SLOTS`` live waves at once (none in the shipped configs).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["SLOTS", "WaveTable"]
+
+#: Waves remembered per agent in its row (more live ones at once go to the overflow set).
+SLOTS = 4
+_MIN_PRUNE = 1 << 12
+
+
+class WaveTable:
+    """Waves (initiator, start, reach) and the memberships of the live ones.
+
+    Parameters
+    ----------
+    n
+        Number of agents.
+    reach
+        ``t_activate`` plus the largest link delay: how long after an activation a
+        wave can still be heard.
+    """
+
+    __slots__ = ("_count", "_n", "_next_prune", "_over", "_reach", "_rows", "_seen")
+    __slots__ += ("_tagged", "init", "reentries", "start", "waves_reentrant")
+
+    def __init__(self, n: int, reach: int) -> None:
+        #: Activations for a wave the agent had already taken part in.
+        self.reentries = 0
+        #: Distinct waves with at least one re-entry.
+        self.waves_reentrant = 0
+        self._n = n
+        self._reach = int(reach)
+        self._rows = np.zeros((SLOTS, n), dtype=np.int64)
+        self._over: set[int] = set()
+        self._next_prune = _MIN_PRUNE
+        self._count = 1
+        cap = 1024
+        #: Initiator and start time of each wave, by number.
+        self.init = np.full(cap, -1, dtype=np.int64)
+        self.start = np.full(cap, -1, dtype=np.int64)
+        self._seen = np.full(cap, -1, dtype=np.int64)
+        self._tagged = np.zeros(cap, dtype=bool)
+
+    def _grow(self, need: int) -> None:
+        cap = self.init.size
+        while cap < need:
+            cap *= 2
+        for name, fill in (("init", -1), ("start", -1), ("_seen", -1), ("_tagged", False)):
+            old = getattr(self, name)
+            new = np.full(cap, fill, dtype=old.dtype)
+            new[: old.size] = old
+            setattr(self, name, new)
+
+    def initiate(self, agents: np.ndarray, t: int) -> np.ndarray:
+        """``agents`` (distinct) start waves of their own at ``t``; returns their numbers."""
+        m = agents.size
+        c = self._count
+        if c + m > self.init.size:
+            self._grow(c + m)
+        wids = np.arange(c, c + m, dtype=np.int64)
+        self._count = c + m
+        self.init[c : c + m] = agents
+        self.start[c : c + m] = t
+        self._join(agents, wids, t)
+        return wids
+
+    def relay(self, agents: np.ndarray, wids: np.ndarray, t: int) -> None:
+        """``agents`` (distinct) become active at ``t`` for the waves numbered ``wids``."""
+        if agents.size:
+            self._join(agents, wids, t)
+
+    def _join(self, agents: np.ndarray, wids: np.ndarray, t: int) -> None:
+        self._seen[wids] = t + self._reach  # activations at t: nothing later can be earlier
+        slots = [row[agents] for row in self._rows]  # one array per slot: contiguous gathers
+        again = slots[0] == wids
+        for s in slots[1:]:
+            again |= s == wids
+        over = self._over
+        if over:
+            keys = (wids * self._n + agents).tolist()
+            if not over.isdisjoint(keys):
+                again |= np.fromiter((k in over for k in keys), dtype=bool, count=len(keys))
+        if again.any():
+            self._count_again(wids[again])
+            new = ~again
+            agents, wids = agents[new], wids[new]
+            slots = [s[new] for s in slots]
+            if not agents.size:
+                return
+        # the first slot that is empty (0) or holds a dead wave (wave 0's reach is -1)
+        seen = self._seen
+        col = np.full(agents.size, -1, dtype=np.int64)
+        for k in range(len(slots) - 1, -1, -1):
+            col[seen[slots[k]] < t] = k
+        full = col < 0
+        if full.any():
+            # every slot holds a live wave: the oldest (smallest number) overflows
+            held = np.stack([s[full] for s in slots])
+            col[full] = oldest = held.argmin(axis=0)
+            moved = held[oldest, np.arange(oldest.size)]
+            over.update((moved * self._n + agents[full]).tolist())
+            if len(over) >= self._next_prune:
+                self._prune(t)
+        self._rows.reshape(-1)[col * self._n + agents] = wids
+
+    def _count_again(self, wids: np.ndarray) -> None:
+        self.reentries += wids.size
+        fresh = np.unique(wids[~self._tagged[wids]])
+        self._tagged[fresh] = True
+        self.waves_reentrant += fresh.size
+
+    def _prune(self, t: int) -> None:
+        keys = np.fromiter(self._over, dtype=np.int64, count=len(self._over))
+        keep = keys[self._seen[keys // self._n] >= t]
+        self._over = set(keep.tolist())
+        self._next_prune = max(_MIN_PRUNE, 2 * len(self._over))
