@@ -14,6 +14,7 @@ import networkx as nx
 import numpy as np
 from scipy.spatial import cKDTree
 
+from wospp_des.engine.csr import CSRGraph
 from wospp_des.errors import TopologyError
 
 __all__ = [
@@ -109,16 +110,12 @@ def geometric_graph(positions: np.ndarray, r: float = 1.0) -> nx.Graph:
 
 
 def _graph_from_pairs(pts: np.ndarray, pairs: np.ndarray, r: float) -> nx.Graph:
-    """A graph on nodes ``0..N-1`` with ``pos`` from ``pts`` and edges ``pairs``."""
-    g = nx.Graph(range=float(r))
-    n = len(pts)
-    g.add_nodes_from(range(n))
-    nx.set_node_attributes(
-        g, dict(zip(range(n), map(tuple, pts[:, :2].tolist()), strict=True)), "pos"
-    )
-    if len(pairs):
-        g.add_edges_from(zip(pairs[:, 0].tolist(), pairs[:, 1].tolist(), strict=True))
-    return g
+    """A graph on nodes ``0..N-1`` with ``pos`` from ``pts`` and edges ``pairs``.
+
+    A :class:`~wospp_des.engine.csr.CSRGraph`: the networkx dictionaries are built the
+    first time something reads them, the vector engine reads the arrays instead.
+    """
+    return CSRGraph(pts, pairs, r)
 
 
 def _disc_points(n: int, radius: float, rng: np.random.Generator) -> np.ndarray:
@@ -222,8 +219,10 @@ def random_geometric(
 
     Notes
     -----
-    Neighbour search uses a k-d tree (periodic via ``boxsize`` on the torus); building
-    a million agents with mean degree 10 takes seconds, most of it in networkx itself.
+    Neighbour search uses a k-d tree (periodic via ``boxsize`` on the torus). The graph
+    keeps the positions and edge pairs as arrays and builds its networkx dictionaries
+    when first read (:class:`~wospp_des.engine.csr.CSRGraph`); the vector engine reads
+    the arrays, so a million agents with mean degree 10 take seconds, not a minute.
     """
     n = _check_count("n", n)
     r = _check_positive("r", r)

@@ -14,6 +14,7 @@ import itertools
 import numpy as np
 
 from wospp_des.engine import rng as keyed
+from wospp_des.engine.vector.state import ArrayState
 from wospp_des.engine.vector.tracing import _KIND
 from wospp_des.engine.vector.views import PingBatch
 
@@ -36,7 +37,7 @@ def _stable_order(r: np.ndarray) -> np.ndarray:
     return lo[np.argsort(hi, kind="stable")]
 
 
-class Phases:
+class Phases(ArrayState):
     """What happens at one instant, on the arrays of a vector simulation."""
 
     # -- scheduling ----------------------------------------------------------------
@@ -74,7 +75,7 @@ class Phases:
         agents = agents[self.active[agents] & (self.bpending[agents] < 0)]
         if agents.size == 0:
             return
-        t = self._now + self.params.t_activate
+        t = int(self._now + self.params.t_activate)  # whole numbers (check_supported)
         self.bpending[agents] = t
         lst = self._bc.get(t)
         if lst is None:
@@ -131,7 +132,7 @@ class Phases:
         """
         fpos = self._first_pings(recv)
         cand = recv[fpos]
-        ok = ~self.active[cand] & (self.busy[cand] <= t)
+        ok = self.busy[cand] <= t  # an active agent is busy: busy > now from activation on
         hearers = cand[ok]
         if hearers.size:
             wid = self.wave_id[snd[fpos[ok]]]
@@ -245,7 +246,7 @@ class Phases:
         if self._delay is None:
             self._file_pings(t + self._d0, item)
             return
-        arr = arrival[ok]
+        arr = np.asarray(arrival)[ok]
         for a in np.unique(arr).tolist():
             sel = arr == a
             self._file_pings(a, tuple(c[sel] for c in item))

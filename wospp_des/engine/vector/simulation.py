@@ -10,7 +10,8 @@ from __future__ import annotations
 import heapq
 import itertools
 import time as _time
-from typing import Any
+from collections.abc import Iterator
+from typing import Any, cast
 
 import networkx as nx
 import numpy as np
@@ -18,6 +19,7 @@ import pandas as pd
 
 from wospp_des.engine import rng as keyed
 from wospp_des.engine.channel import BLANK_PING, Channel, ChannelSpec, Ping
+from wospp_des.engine.csr import CSRGraph
 from wospp_des.engine.params import Params
 from wospp_des.engine.primitive import Primitive
 from wospp_des.engine.result import Result, parse_horizon, primitive_instance, sampling_interval
@@ -83,10 +85,19 @@ class VectorSimulation(Phases, TraceRows):
         self.sample_every = sampling_interval(sample_every, self.params.tp_max)
         proto = primitive_instance(primitive, options or {})
         check_supported(proto, self.params, self.channel_spec)
-        labels = list(graph.nodes)
-        self.labels = labels
-        n = self.n = len(labels)
-        self._build_graph(graph, labels)
+        csr = graph.csr() if isinstance(graph, CSRGraph) else None
+        if csr is not None:
+            # the generator's arrays: no networkx dictionaries are built
+            labels: list[Any] = list(range(graph.number_of_nodes()))
+            self.labels = labels
+            self.n = len(labels)
+            self._read_csr(graph, csr)
+        else:
+            labels = list(graph.nodes)
+            self.labels = labels
+            self.n = len(labels)
+            self._build_graph(graph, labels)
+        n = self.n
         if proto.needs_direction and self.channel.x is None:
             raise ConfigError(
                 f"primitive {proto.name!r} needs direction of arrival, but the topology has "
@@ -124,14 +135,24 @@ class VectorSimulation(Phases, TraceRows):
         self.agents = (
             [AgentView(self, i, v) for i, v in enumerate(labels)] if self._per_agent else []
         )
-        self.primitive = proto.bind(self)
+        prim: Any = proto.bind(cast(Any, self))  # vector forms are found by name
+        self.primitive = prim
         if self._per_agent:
             for agent in self.agents:
-                self.primitive.setup(agent)
+                prim.setup(agent)
         else:
-            self.primitive.vector_setup(self)
+            prim.vector_setup(self)
 
     # -- inputs --------------------------------------------------------------------
+    def _read_csr(self, graph: CSRGraph, csr: tuple[np.ndarray, np.ndarray]) -> None:
+        self.indptr, self.indices = csr
+        spec = self.channel_spec
+        self._ploss = float(spec.p_loss) if spec.p_loss > 0.0 else None
+        self._d0 = int(cast(int, spec.delay_model))
+        self._delay = None
+        pos = graph.positions()
+        self.channel = _ChannelView(pos[:, 0].tolist(), pos[:, 1].tolist(), spec, self.keys)
+
     def _build_graph(self, graph: nx.Graph, labels: list) -> None:
         # the graph's own dicts of neighbours: iterating them avoids networkx's views
         raw = graph._succ if graph.is_directed() else graph._adj
@@ -140,10 +161,10 @@ class VectorSimulation(Phases, TraceRows):
         lens = np.fromiter(map(len, (raw[v] for v in labels)), dtype=np.int64, count=n)
         self.indptr = np.zeros(n + 1, dtype=np.int64)
         np.cumsum(lens, out=self.indptr[1:])
-        flat = itertools.chain.from_iterable(raw[v] for v in labels)
+        flat_nbrs: Iterator[Any] = itertools.chain.from_iterable(raw[v] for v in labels)
         if labels != list(range(n)):
-            flat = map({v: i for i, v in enumerate(labels)}.__getitem__, flat)
-        self.indices = np.fromiter(flat, dtype=np.int64, count=int(lens.sum()))
+            flat_nbrs = map({v: i for i, v in enumerate(labels)}.__getitem__, flat_nbrs)
+        self.indices = np.fromiter(flat_nbrs, dtype=np.int64, count=int(lens.sum()))
         attrs = set()
         for nbrs in raw.values():
             for d in nbrs.values():
@@ -151,18 +172,17 @@ class VectorSimulation(Phases, TraceRows):
                     attrs.update(d)
         spec = self.channel_spec
         ploss = Channel._link_loss(graph, labels, adj, spec) if "p_loss" in attrs else None
-        self._ploss: np.ndarray | float | None
         if ploss is not None:
             self._ploss = np.concatenate([np.asarray(r, dtype=float) for r in ploss] + [[]])
         elif spec.p_loss > 0.0:
             self._ploss = float(spec.p_loss)
         else:
             self._ploss = None
-        self._d0 = int(spec.delay_model)
+        self._d0 = int(cast(int, spec.delay_model))
         delays = (
             Channel._edge_values(graph, labels, adj, "delay", None) if "delay" in attrs else None
         )
-        self._delay: np.ndarray | None = None
+        self._delay = None
         if delays is not None:
             flat = []
             for v, row in zip(labels, delays, strict=True):
@@ -240,7 +260,7 @@ class VectorSimulation(Phases, TraceRows):
         self._ran = True
         self.horizon = horizon = parse_horizon(until, self.params.tp_max)
         delay = int(self._delay.max()) if self._delay is not None and self._delay.size else 0
-        reach = self.params.t_activate + max(self._d0, delay)
+        reach = int(self.params.t_activate) + max(self._d0, delay)
         self.kernel.waves = WaveTable(self.n, reach)
         t0 = _time.perf_counter()
         interval = self.sample_every
@@ -280,13 +300,15 @@ class VectorSimulation(Phases, TraceRows):
                 prim.relay(self.agents[i], [BLANK_PING] * c)
             return
         ch = self.channel
+        x, y = ch.x, ch.y
+        assert x is not None and y is not None  # needs_direction: checked when built
         now = self._now
         senders = pings.senders.tolist()
         bearing = Channel.bearing
         k = 0
         for i, c in zip(hearers.tolist(), counts, strict=True):
             heard = [
-                Ping(bearing(ch, i, (s, None, ch.x[s], ch.y[s], None), now), None)
+                Ping(bearing(cast(Any, ch), i, (s, None, x[s], y[s], None), now), None)
                 for s in senders[k : k + c]
             ]
             k += c
@@ -329,9 +351,9 @@ class VectorSimulation(Phases, TraceRows):
         agents = pd.DataFrame({"agent": self.labels, **table})
         trace = self._trace_frame() if self._trace else None
         positions = None
-        if self.channel.x is not None:
-            ch = self.channel
-            rows = [(0, v, x, y) for v, x, y in zip(self.labels, ch.x, ch.y, strict=True)]
+        xs, ys = self.channel.x, self.channel.y
+        if xs is not None and ys is not None:
+            rows = [(0, v, x, y) for v, x, y in zip(self.labels, xs, ys, strict=True)]
             positions = pd.DataFrame(rows, columns=["time", "agent", "x", "y"])
         return Result(
             summary=summary,

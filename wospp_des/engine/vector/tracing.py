@@ -13,13 +13,14 @@ import numpy as np
 import pandas as pd
 
 from wospp_des.engine.trace import EVENT_KINDS, TRACE_COLUMNS, Recorder, _label_dtype
+from wospp_des.engine.vector.state import ArrayState
 
 __all__: list[str] = []
 
 _KIND = {k: i for i, k in enumerate(EVENT_KINDS)}
 
 
-class TraceRows:
+class TraceRows(ArrayState):
     """Trace bookkeeping of a vector simulation (its rows, in recorder order)."""
 
     def _emit(self, t: Any, agent: Any, kind: str, sender: Any, w0: Any, w1: Any) -> int:
@@ -140,7 +141,7 @@ class TraceRows:
             {
                 "time": t.astype(float),
                 "agent": pd.Series(labels[a], dtype=dtype),
-                "event": pd.Categorical.from_codes(e, categories=list(EVENT_KINDS)),
+                "event": pd.Categorical.from_codes(e, categories=list(EVENT_KINDS)),  # type: ignore[call-overload]
                 "sender": lab(s),
                 "wave_initiator": lab(wi),
                 "wave_start": ws_f,

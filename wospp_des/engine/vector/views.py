@@ -153,7 +153,9 @@ class AgentView:
     def pos(self) -> tuple[float, float] | None:
         """The agent's position, or ``None`` on graphs without positions."""
         ch = self._vs.channel
-        return None if ch.x is None else (ch.x[self.index], ch.y[self.index])
+        if ch.x is None or ch.y is None:
+            return None
+        return (ch.x[self.index], ch.y[self.index])
 
     def set_timer(self, steps: int) -> None:
         """``Agent.set_timer``."""

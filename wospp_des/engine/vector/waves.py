@@ -41,8 +41,20 @@ class WaveTable:
         wave can still be heard.
     """
 
-    __slots__ = ("_count", "_n", "_next_prune", "_over", "_reach", "_rows", "_seen")
-    __slots__ += ("_tagged", "init", "reentries", "start", "waves_reentrant")
+    __slots__ = (
+        "_count",
+        "_n",
+        "_next_prune",
+        "_over",
+        "_reach",
+        "_rows",
+        "_seen",
+        "_tagged",
+        "init",
+        "reentries",
+        "start",
+        "waves_reentrant",
+    )
 
     def __init__(self, n: int, reach: int) -> None:
         #: Activations for a wave the agent had already taken part in.

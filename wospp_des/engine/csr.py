@@ -1,0 +1,148 @@
+"""Graphs held as arrays: node positions and edge pairs, networkx dictionaries on demand.
+
+A geometric graph of a million agents has about five million edges; building its
+networkx dictionaries takes most of the time (and memory) of generating it. A
+:class:`CSRGraph` is a :class:`networkx.Graph` that keeps the positions and the edge
+pairs (from the k-d tree) as arrays and builds the dictionaries the first time anything
+reads them, with the same code as a plain build, so the graph is the same in every
+respect once built. The vector engine reads the arrays directly (:meth:`CSRGraph.csr`)
+and never builds them.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import networkx as nx
+import numpy as np
+
+__all__ = ["CSRGraph", "graph_from_pairs"]
+
+
+def graph_from_pairs(pts: np.ndarray, pairs: np.ndarray, r: float) -> nx.Graph:
+    """A graph on nodes ``0..N-1`` with ``pos`` from ``pts`` and edges ``pairs``."""
+    g = nx.Graph(range=float(r))
+    n = len(pts)
+    g.add_nodes_from(range(n))
+    nx.set_node_attributes(
+        g, dict(zip(range(n), map(tuple, pts[:, :2].tolist()), strict=True)), "pos"
+    )
+    if len(pairs):
+        g.add_edges_from(zip(pairs[:, 0].tolist(), pairs[:, 1].tolist(), strict=True))
+    return g
+
+
+class CSRGraph(nx.Graph):
+    """An undirected graph on nodes ``0..N-1`` with positions, built lazily.
+
+    Parameters
+    ----------
+    pts
+        Node positions, shape ``(N, 2)`` (the ``pos`` attribute of node ``i`` is row ``i``).
+    pairs
+        Edges as index pairs ``(i, j)``, ``i < j``, sorted lexicographically (as
+        :func:`~wospp_des.topology.generators.geometric_pairs` returns them).
+    r
+        The range, kept as ``graph["range"]``.
+
+    Without arguments (as networkx's ``copy`` and ``subgraph`` call it) it is an empty
+    ordinary graph. Memory before the dictionaries are built: 16 bytes per node and per
+    edge (positions and pairs), plus the CSR arrays once :meth:`csr` has been called
+    (8 bytes per node and 16 per edge).
+    """
+
+    def __init__(
+        self, pts: np.ndarray | None = None, pairs: np.ndarray | None = None, r: float = 1.0
+    ) -> None:
+        if pts is None:
+            self.__dict__["_lazy"] = None
+            super().__init__()
+            return
+        self.__dict__["_lazy"] = (np.asarray(pts, dtype=float), np.asarray(pairs), float(r))
+        self.__dict__["_csr"] = None
+        self.graph = {"range": float(r)}
+        self.__networkx_cache__: dict[str, Any] = {}
+
+    # -- the dictionaries, built on first use ----------------------------------------
+    def _build(self) -> None:
+        pts, pairs, r = self.__dict__["_lazy"]
+        g = graph_from_pairs(pts, pairs, r)
+        attrs = self.graph
+        self.__dict__["_lazy"] = None
+        self.__dict__["_node_d"] = g._node
+        self.__dict__["_adj_d"] = g._adj
+        self.graph = {**g.graph, **attrs}
+
+    @property
+    def _node(self) -> dict[Any, Any]:
+        if self.__dict__.get("_lazy") is not None:
+            self._build()
+        return self.__dict__["_node_d"]
+
+    @_node.setter
+    def _node(self, value: dict[Any, Any]) -> None:
+        self.__dict__["_node_d"] = value
+        self.__dict__.pop("nodes", None)
+
+    @property
+    def _adj(self) -> dict[Any, Any]:
+        if self.__dict__.get("_lazy") is not None:
+            self._build()
+        return self.__dict__["_adj_d"]
+
+    @_adj.setter
+    def _adj(self, value: dict[Any, Any]) -> None:
+        self.__dict__["_adj_d"] = value
+        for name in ("adj", "edges", "degree"):
+            self.__dict__.pop(name, None)
+
+    # -- what is known without building ----------------------------------------------
+    @property
+    def built(self) -> bool:
+        """Whether the networkx dictionaries exist (then the arrays are not used)."""
+        return self.__dict__.get("_lazy") is None
+
+    def number_of_nodes(self) -> int:
+        """Number of nodes."""
+        lazy = self.__dict__.get("_lazy")
+        return len(lazy[0]) if lazy is not None else super().number_of_nodes()
+
+    def __len__(self) -> int:
+        return self.number_of_nodes()
+
+    def number_of_edges(self, u: Any = None, v: Any = None) -> int:
+        """Number of edges (or of edges between ``u`` and ``v``)."""
+        lazy = self.__dict__.get("_lazy")
+        if lazy is not None and u is None:
+            return len(lazy[1])
+        return int(super().number_of_edges(u, v))
+
+    def positions(self) -> np.ndarray:
+        """Node positions, shape ``(N, 2)``, without building the graph."""
+        lazy = self.__dict__.get("_lazy")
+        if lazy is not None:
+            return lazy[0][:, :2]
+        return np.array([self._node[v]["pos"] for v in range(len(self._node))], dtype=float)
+
+    def csr(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """``(indptr, indices)`` of the adjacency, neighbours in networkx's order.
+
+        ``None`` once the dictionaries are built (they may have been changed since).
+        networkx lists the neighbours of ``v`` in the order their edges were added;
+        with the pairs sorted, that is ascending, which a stable sort by row gives.
+        """
+        if self.__dict__.get("_lazy") is None:
+            return None
+        got = self.__dict__["_csr"]
+        if got is None:
+            pts, pairs, _ = self.__dict__["_lazy"]
+            n = len(pts)
+            # rows then columns: (j, i) before (i, j), so row v lists u < v, then w > v
+            rows = np.concatenate((pairs[:, 1], pairs[:, 0])).astype(np.int64)
+            cols = np.concatenate((pairs[:, 0], pairs[:, 1])).astype(np.int64)
+            order = np.argsort(rows, kind="stable")
+            indices = cols[order]
+            indptr = np.zeros(n + 1, dtype=np.int64)
+            np.cumsum(np.bincount(rows, minlength=n), out=indptr[1:])
+            got = self.__dict__["_csr"] = (indptr, indices)
+        return got

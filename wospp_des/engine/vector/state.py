@@ -1,0 +1,103 @@
+"""The array state of a vector simulation, as the mix-ins that work on it see it.
+
+:class:`~wospp_des.engine.vector.phases.Phases` and
+:class:`~wospp_des.engine.vector.tracing.TraceRows` are mix-ins of
+:class:`~wospp_des.engine.vector.simulation.VectorSimulation`; this base declares the
+attributes and methods they use from it (annotations only: nothing is set here), so
+each mix-in is type-checked on its own.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from wospp_des.engine import rng as keyed
+from wospp_des.engine.params import Params
+
+if TYPE_CHECKING:
+    from wospp_des.engine.vector.views import AgentView, PingBatch, _ChannelView, _Counters
+
+__all__: list[str] = []
+
+
+class ArrayState:
+    """Attributes of :class:`VectorSimulation` that its mix-ins read and write."""
+
+    n: int
+    labels: list[Any]
+    params: Params
+    keys: keyed.Keys
+    horizon: float
+    primitive: Any  # a Primitive with vector forms (found by name)
+    agents: list[AgentView]
+    kernel: _Counters
+    channel: _ChannelView
+    # graph
+    indptr: np.ndarray
+    indices: np.ndarray
+    _ploss: np.ndarray | float | None
+    _d0: int
+    _delay: np.ndarray | None
+    # agent state
+    active: np.ndarray
+    busy: np.ndarray
+    bpending: np.ndarray
+    wave_i: np.ndarray
+    wave_t: np.ndarray
+    wave_id: np.ndarray
+    timer_at: np.ndarray
+    _tkey: np.ndarray
+    _first: np.ndarray
+    # scheduling
+    _now: int | float
+    _tcount: int
+    _seq: int
+    _heap: list[int]
+    _bc: dict[int, list[np.ndarray]]
+    _dl: dict[int, list[tuple[np.ndarray, ...]]]
+    _tm: dict[int, tuple[list[int], list[int]]]
+    _per_agent: bool
+    _direct: bool
+    # trace
+    _trace: bool
+    _rows: list[tuple[np.ndarray, ...]]
+    _n_rows: int
+    _withdrawn: list[int]
+    _inactive_row: np.ndarray
+
+    if TYPE_CHECKING:
+
+        def _relay_agents(self, hearers: np.ndarray, pings: PingBatch) -> None: ...
+
+        def _emit_cols(self, cols: tuple[np.ndarray, ...]) -> int: ...
+
+        def _trace_send(
+            self,
+            t: int,
+            b: np.ndarray,
+            bw0: np.ndarray,
+            bw1: np.ndarray,
+            rep: np.ndarray,
+            pos: np.ndarray,
+            recv: np.ndarray,
+            snd: np.ndarray,
+            arrival: np.ndarray | int,
+            lost: np.ndarray | None,
+            deaf: np.ndarray,
+        ) -> None: ...
+
+        def _trace_hear(
+            self,
+            t: int,
+            recv: np.ndarray,
+            snd: np.ndarray,
+            w0: np.ndarray,
+            w1: np.ndarray,
+            seq: np.ndarray,
+            uniq: np.ndarray,
+            starts: np.ndarray,
+            wake: np.ndarray,
+            deaf_u: np.ndarray,
+        ) -> None: ...
