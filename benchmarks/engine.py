@@ -11,17 +11,20 @@ memory of the process that ran the case, for
 and the ratio of their relay rates on the same graph and horizon. Each case runs in a
 fresh process so peak memory is its own.
 
-With ``--engines`` it compares the SimPy engine with the vector engine
-(``engine="vector"``) instead: the same job, graph and horizon on both, their relay
-rates and ratio (and a check that both give the same summary), at N = 1,000, 10,000
-and 100,000; ``--million`` adds the vector engine alone at N = 1,000,000 (wall time
-with the set-up, and peak memory).
+With ``--engines`` it compares, on the same job, graph and horizon (5 tp_max) at
+N = 50, 1,000, 10,000 and 100,000: the SimPy engine, the vector engine
+(``engine="vector"``, with a check that both give the same summary), a numpy
+time-step loop (``baselines/numpy_loop.py``) and an idiomatic Mesa model
+(``baselines/mesa_model.py``, only with the ``bench`` extra installed; skipped with a
+note otherwise), and prints the vector engine's relay rate over each of theirs.
+``--million`` adds the vector engine alone at N = 1,000,000 for 5 tp_max (graph,
+set-up and run times, and peak memory).
 
 Usage::
 
     python benchmarks/engine.py            # the full table (several minutes)
     python benchmarks/engine.py --quick    # small horizons, for a smoke run
-    python benchmarks/engine.py --engines [--million]   # SimPy engine vs vector engine
+    python benchmarks/engine.py --engines [--million]   # engines and baselines
 
 Run it on an otherwise idle machine; the figures are wall-clock.
 """
@@ -53,6 +56,7 @@ def make_graph(n: int, seed: int = 1):
 
 
 def run_engine(n: int, horizon: float, engine: str = "simpy") -> dict:
+    t_graph = time.perf_counter()
     g = make_graph(n)
     t_build = time.perf_counter()
     sim = Simulation(
@@ -71,6 +75,7 @@ def run_engine(n: int, horizon: float, engine: str = "simpy") -> dict:
         "pings": res.summary["pings_sent"],
         "wall": wall,
         "build": t0 - t_build,
+        "graph": t_build - t_graph,
         "summary": dict(res.summary),
     }
 
@@ -130,11 +135,34 @@ def run_naive(n: int, horizon: float) -> dict:
     return {**stats, "wall": time.perf_counter() - t0}
 
 
+def run_baseline(kind: str, n: int, horizon: float) -> dict:
+    """The numpy time-step loop or the Mesa model (``benchmarks/baselines``)."""
+    g = make_graph(n)
+    if kind == "numpy":
+        from baselines import numpy_loop as model
+    else:
+        from baselines import mesa_model as model
+    t0 = time.perf_counter()
+    stats = model.run(g, T_REF, TP_MAX, int(horizon))
+    return {**stats, "wall": time.perf_counter() - t0}
+
+
+def have_mesa() -> bool:
+    """Whether the Mesa baseline can run (the ``bench`` extra is installed)."""
+    try:
+        import mesa  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
 def _case(kind: str, n: int, horizon: float, out: mp.Queue) -> None:
     if kind == "naive":
         stats = run_naive(n, horizon)
+    elif kind in ("numpy", "mesa"):
+        stats = run_baseline(kind, n, horizon)
     else:
-        stats = run_engine(n, horizon, "vector" if kind == "vector" else "simpy")
+        stats = run_engine(n, horizon, "simpy" if kind == "simpy" else "vector")
     stats["peak_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     out.put(stats)
 
@@ -157,39 +185,54 @@ def row(label: str, n: int, horizon: float, s: dict) -> str:
     )
 
 
+def rate(s: dict) -> float:
+    return s["relays"] / s["wall"]
+
+
 def engines(scale: float, million: bool) -> None:
-    """SimPy engine against vector engine: same job, graph and horizon, one run each."""
-    # (N, horizon): the SimPy engine is the slow one, so large N run shorter horizons
-    cases = [(1000, 5 * TP_MAX), (10000, 1 * TP_MAX), (100000, 0.1 * TP_MAX)]
+    """The engines and the baselines on the same job, graph and horizon, one run each."""
+    # (N, models): all at 5 tp_max; the slow models sit out the large swarms
+    mesa = have_mesa()
+    cases = [
+        (50, ["simpy", "vector", "numpy", "mesa"]),
+        (1000, ["simpy", "vector", "numpy", "mesa"]),
+        (10000, ["simpy", "vector", "numpy"]),
+        (100000, ["vector", "numpy"]),
+    ]
+    h = 5 * TP_MAX * scale
     print("size estimation, t_ref=5, tp_max=1000, random geometric graph, mean degree ~10")
-    print("SimPy engine against vector engine on the same graph and horizon (run time only)")
+    print(f"every model on the same graph and horizon ({h:.0f} steps), run time only")
+    if not mesa:
+        print("Mesa baseline skipped: mesa is not installed (pip install 'wospp-des[bench]')")
+    print("Mesa sits out N = 10,000 and the SimPy engine and Mesa N = 100,000 (hours)")
     print(
         f"{'model':<10} {'N':>8} {'horizon':>8} {'wall s':>8} {'relays':>10} "
         f"{'relays/s':>11} {'pings/s':>12} {'peak MB':>8}"
     )
-    for n, h in cases:
-        h *= scale
-        a = measure("engine", n, h)
-        print(row("simpy", n, h, a), flush=True)
-        b = measure("vector", n, h)
-        print(row("vector", n, h, b), flush=True)
-        same = all(
-            x == y or (x != x and y != y)  # NaN equals NaN here
-            for x, y in zip(a["summary"].values(), b["summary"].values(), strict=True)
-        ) and list(a["summary"]) == list(b["summary"])
-        ratio = (b["relays"] / b["wall"]) / (a["relays"] / a["wall"])
-        print(
-            f"{'ratio':<10} {n:>8}   vector / simpy relay rate on {h:.0f} steps: {ratio:.1f}x"
-            f" (summaries {'identical' if same else 'DIFFERENT'})",
-            flush=True,
-        )
+    for n, kinds in cases:
+        got = {}
+        for kind in kinds:
+            if kind == "mesa" and not mesa:
+                continue
+            got[kind] = measure(kind, n, h)
+            print(row(kind, n, h, got[kind]), flush=True)
+        v = rate(got["vector"])
+        parts = [f"vector / {k} {v / rate(s):.1f}x" for k, s in got.items() if k != "vector"]
+        if "simpy" in got:
+            a, b = got["simpy"]["summary"], got["vector"]["summary"]
+            same = list(a) == list(b) and all(
+                x == y or (x != x and y != y)  # NaN equals NaN here
+                for x, y in zip(a.values(), b.values(), strict=True)
+            )
+            parts.append(f"summaries {'identical' if same else 'DIFFERENT'}")
+        print(f"{'ratio':<10} {n:>8}   " + ", ".join(parts), flush=True)
     if million:
-        n, h = 1_000_000, 0.1 * TP_MAX * scale
-        c = measure("vector", n, h)
+        n = 1_000_000
+        c = measure("million", n, h)
         print(row("vector", n, h, c), flush=True)
         print(
-            f"{'':<10} {n:>8}   set-up {c['build']:.1f} s + run {c['wall']:.1f} s, "
-            f"peak {c['peak_mb']:.0f} MB",
+            f"{'':<10} {n:>8}   graph {c['graph']:.1f} s + set-up {c['build']:.1f} s + "
+            f"run {c['wall']:.1f} s, peak {c['peak_mb']:.0f} MB",
             flush=True,
         )
 
@@ -217,9 +260,9 @@ def main() -> None:
     print(hdr)
     for n, h_engine, h_naive in cases:
         h_engine, h_naive = h_engine * scale, h_naive * scale
-        e = measure("engine", n, h_engine)
+        e = measure("simpy", n, h_engine)
         print(row("wospp-des", n, h_engine, e), flush=True)
-        e2 = measure("engine", n, h_naive)
+        e2 = measure("simpy", n, h_naive)
         print(row("wospp-des", n, h_naive, e2), flush=True)
         b = measure("naive", n, h_naive)
         print(row("naive", n, h_naive, b), flush=True)

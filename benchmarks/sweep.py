@@ -9,10 +9,18 @@ sweep ran, with two or more workers; with one worker the runs execute in the dri
 its RSS includes them and tracing, which would slow them down, is off).
 It also checks that both worker counts wrote identical tables.
 
+With ``--engines simpy vector`` it runs the grid once per engine instead (on the first
+of ``--workers``, each in a fresh process), prints both wall times and their ratio and
+checks that both engines wrote the same tables. ``--seeds``, ``--n`` and ``--tp-max``
+select a subset of the grid (seeds 0..K-1; the listed values of each swept key), for
+when the SimPy engine's full grid takes too long.
+
 Usage::
 
     python benchmarks/sweep.py                       # full horizon, 25 tp_max
     python benchmarks/sweep.py --horizon "5 tp_max"  # a fifth of the work
+    python benchmarks/sweep.py --engines simpy vector --workers 2 --seeds 10
+    python benchmarks/sweep.py --engines simpy vector --workers 2 --seeds 2 --n 10 50 100
 """
 
 from __future__ import annotations
@@ -34,11 +42,25 @@ CONFIG = ROOT / "experiments" / "fig09_size_estimation.toml"
 FULL_HORIZON = "25 tp_max"
 
 
-def scaled_config(seeds: int, horizon: str) -> str:
-    """The figure 9 config text with ``seeds`` and ``horizon`` replaced."""
+def scaled_config(
+    seeds: int,
+    horizon: str,
+    engine: str | None = None,
+    ns: list[int] | None = None,
+    tp_maxes: list[int] | None = None,
+) -> str:
+    """The figure 9 config text with ``seeds``, ``horizon`` (and the engine and the
+    swept values, if given) replaced."""
     text = CONFIG.read_text(encoding="utf-8")
     text = re.sub(r"(?m)^seeds = .*$", f"seeds = {seeds}", text)
-    return re.sub(r"(?m)^horizon = .*$", f'horizon = "{horizon}"', text)
+    text = re.sub(r"(?m)^horizon = .*$", f'horizon = "{horizon}"', text)
+    if engine is not None:
+        text = re.sub(r"(?m)^(horizon = .*)$", rf'\1\nengine = "{engine}"', text, count=1)
+    if ns is not None:
+        text = re.sub(r'(?m)^"topology.n" = .*$', f'"topology.n" = {ns}', text)
+    if tp_maxes is not None:
+        text = re.sub(r'(?ms)^"params.tp_max" = \[.*?\]', f'"params.tp_max" = {tp_maxes}', text)
+    return text
 
 
 def measure(config: Path, out: Path, workers: int) -> dict:
@@ -104,7 +126,7 @@ def same_tables(a: Path, b: Path) -> bool:
     for table, keys in (("runs", ["run_id"]), ("metrics", ["run_id", "time", "metric"])):
         x, y = (
             pd.read_parquet(d / f"{table}.parquet")
-            .drop(columns=["wall_s", "sim_wall_s"], errors="ignore")
+            .drop(columns=["wall_s", "sim_wall_s", "experiment.engine"], errors="ignore")
             .sort_values(keys, kind="stable")
             .reset_index(drop=True)
             for d in (a, b)
@@ -114,12 +136,58 @@ def same_tables(a: Path, b: Path) -> bool:
     return True
 
 
+def _child(config: Path, out: Path, workers: int) -> dict:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT), *filter(None, [env.get("PYTHONPATH")])])
+    proc = subprocess.run(
+        [sys.executable, __file__, "--child", str(config), str(out), str(workers)],
+        capture_output=True,
+        text=True,
+        env=env,
+        check=True,
+    )
+    return json.loads(proc.stdout.strip().splitlines()[-1])  # type: ignore[no-any-return]
+
+
+def compare_engines(args: argparse.Namespace) -> int:
+    """The grid (or the chosen subset) once per engine; wall times, ratio, same tables."""
+    workers = args.workers[0]
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        points = len(args.n or range(10)) * len(args.tp_max or range(15))
+        print(
+            f"figure 9 grid: {points} points x {args.seeds} seeds = {points * args.seeds} "
+            f"runs, horizon {args.horizon}, {workers} workers"
+        )
+        print(f"  machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}")
+        walls = {}
+        for engine in args.engines:
+            config = tmp / f"fig09_{engine}.toml"
+            text = scaled_config(args.seeds, args.horizon, engine, args.n, args.tp_max)
+            config.write_text(text, encoding="utf-8")
+            r = _child(config, tmp / f"out-{engine}", workers)
+            walls[engine] = r["wall_s"]
+            print(
+                f"engine={engine}: {r['runs']} runs ({r['failed']} failed) in "
+                f"{r['wall_s']:.1f} s = {r['runs_per_s']:.2f} runs/s",
+                flush=True,
+            )
+        if "simpy" in walls and "vector" in walls:
+            print(f"vector engine {walls['simpy'] / walls['vector']:.2f}x the SimPy engine")
+            a, b = tmp / "out-simpy", tmp / "out-vector"
+            print(f"identical tables across engines: {same_tables(a, b)}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and print its figures."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--horizon", default=FULL_HORIZON, help='e.g. "5 tp_max"')
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
+    parser.add_argument("--engines", nargs="+", choices=["simpy", "vector"])
+    parser.add_argument("--n", type=int, nargs="+", help="swept N values (a subset)")
+    parser.add_argument("--tp-max", type=int, nargs="+", help="swept tp_max values (a subset)")
     parser.add_argument(
         "--child", nargs=3, metavar=("CONFIG", "OUT", "WORKERS"), help=argparse.SUPPRESS
     )
@@ -129,6 +197,8 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(measure(Path(config), Path(out), int(workers))))
         return 0
 
+    if args.engines:
+        return compare_engines(args)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         config = tmp / "fig09_bench.toml"

@@ -1,0 +1,1 @@
+"""Baselines of the engine benchmark: the same job written without the framework."""
