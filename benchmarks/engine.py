@@ -18,13 +18,16 @@ time-step loop (``baselines/numpy_loop.py``) and an idiomatic Mesa model
 (``baselines/mesa_model.py``, only with the ``bench`` extra installed; skipped with a
 note otherwise), and prints the vector engine's relay rate over each of theirs.
 ``--million`` adds the vector engine alone at N = 1,000,000 for 5 tp_max (graph,
-set-up and run times, and peak memory).
+set-up and run times, and peak memory). ``--memory`` fits the vector engine's memory
+(graph included) to bytes per agent and per edge from N = 100,000 and 200,000 at mean
+degree 10 and N = 100,000 at mean degree 20.
 
 Usage::
 
     python benchmarks/engine.py            # the full table (several minutes)
     python benchmarks/engine.py --quick    # small horizons, for a smoke run
     python benchmarks/engine.py --engines [--million]   # engines and baselines
+    python benchmarks/engine.py --memory   # vector engine: bytes per agent and per edge
 
 Run it on an otherwise idle machine; the figures are wall-clock.
 """
@@ -48,9 +51,9 @@ T_REF = 5
 TP_MAX = 1000
 
 
-def make_graph(n: int, seed: int = 1):
-    """Random geometric graph in a square sized for mean degree ~10 (range 1)."""
-    side = math.sqrt(n * math.pi / 10.0)
+def make_graph(n: int, seed: int = 1, degree: float = 10.0):
+    """Random geometric graph in a square sized for mean degree ~``degree`` (range 1)."""
+    side = math.sqrt(n * math.pi / degree)
     pts = np.random.default_rng(seed).random((n, 2)) * side
     return geometric_graph(pts, 1.0)
 
@@ -237,12 +240,52 @@ def engines(scale: float, million: bool) -> None:
         )
 
 
+def _memory_case(n: int, degree: float, out: mp.Queue) -> None:
+    import tracemalloc
+
+    tracemalloc.start()
+    g = make_graph(n, degree=degree)
+    sim = Simulation(
+        g, SizeEstimation, params=Params(t_ref=T_REF, tp_max=TP_MAX), seed=1, engine="vector"
+    )
+    sim.run(0.1 * TP_MAX)
+    held, peak = tracemalloc.get_traced_memory()
+    out.put({"held": held, "peak": peak, "edges": g.number_of_edges()})
+
+
+def memory() -> None:
+    """Bytes per agent and per edge of the vector engine, from three fitted sizes."""
+    ctx = mp.get_context("spawn")
+    got = {}
+    for n, degree in ((100_000, 10.0), (200_000, 10.0), (100_000, 20.0)):
+        q = ctx.Queue()
+        p = ctx.Process(target=_memory_case, args=(n, degree, q))
+        p.start()
+        got[n, degree] = q.get()
+        p.join()
+        r = got[n, degree]
+        print(
+            f"N={n:>7} degree~{degree:g}: {r['edges']} edges, held {r['held'] / 2**20:.0f} MiB "
+            f"after 0.1 tp_max, peak {r['peak'] / 2**20:.0f} MiB (traced allocations)",
+            flush=True,
+        )
+    a, b, c = got[100_000, 10.0], got[200_000, 10.0], got[100_000, 20.0]
+    for what in ("held", "peak"):
+        per_edge = (c[what] - a[what]) / (c["edges"] - a["edges"])
+        per_agent = (b[what] - a[what] - per_edge * (b["edges"] - a["edges"])) / 100_000
+        print(f"{what}: {per_agent:.0f} bytes per agent + {per_edge:.0f} bytes per edge")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="short horizons (smoke run)")
     ap.add_argument("--engines", action="store_true", help="SimPy engine vs vector engine")
     ap.add_argument("--million", action="store_true", help="with --engines: also N = 10^6")
+    ap.add_argument("--memory", action="store_true", help="vector engine bytes per agent/edge")
     args = ap.parse_args()
+    if args.memory:
+        memory()
+        return
     scale = 0.1 if args.quick else 1.0
     if args.engines:
         engines(scale, args.million)
