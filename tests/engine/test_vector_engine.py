@@ -337,9 +337,12 @@ def test_reentries_match_on_intel_lab_with_delay(name):
     assert_same_result(a, b)
 
 
+@pytest.mark.parametrize("few", [0, 1000])
 @pytest.mark.parametrize("delay", [1, 3])
-def test_reentries_match_when_agents_overflow_their_wave_slots(monkeypatch, delay):
+def test_reentries_match_when_agents_overflow_their_wave_slots(monkeypatch, delay, few):
     """With one wave slot per agent and pruning at every doubling, counts still agree.
+
+    ``few`` sends every batch down the array path (0) or the agent-by-agent one (1000).
 
     Intel Lab with short timers keeps several waves alive per agent at once, so
     memberships move to the overflow set and are pruned from it; a membership lost on
@@ -349,6 +352,7 @@ def test_reentries_match_when_agents_overflow_their_wave_slots(monkeypatch, dela
     from wospp_des.topology import load_dataset
 
     monkeypatch.setattr(waves, "SLOTS", 1)
+    monkeypatch.setattr(waves, "_FEW", few)
     monkeypatch.setattr(waves, "_MIN_PRUNE", 1)
     moved = []
     prune = waves.WaveTable._prune

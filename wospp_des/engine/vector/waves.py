@@ -27,6 +27,8 @@ __all__ = ["SLOTS", "WaveTable"]
 #: Waves remembered per agent in its row (more live ones at once go to the overflow set).
 SLOTS = 4
 _MIN_PRUNE = 1 << 12
+#: Batches up to this size are joined agent by agent (:meth:`WaveTable._join_few`).
+_FEW = 8
 
 
 class WaveTable:
@@ -104,6 +106,9 @@ class WaveTable:
 
     def _join(self, agents: np.ndarray, wids: np.ndarray, t: int) -> None:
         self._seen[wids] = t + self._reach  # activations at t: nothing later can be earlier
+        if agents.size <= _FEW:
+            self._join_few(agents.tolist(), wids.tolist(), t)
+            return
         slots = [row[agents] for row in self._rows]  # one array per slot: contiguous gathers
         again = slots[0] == wids
         for s in slots[1:]:
@@ -135,6 +140,28 @@ class WaveTable:
             if len(over) >= self._next_prune:
                 self._prune(t)
         self._rows.reshape(-1)[col * self._n + agents] = wids
+
+    def _join_few(self, agents: list[int], wids: list[int], t: int) -> None:
+        """:meth:`_join` agent by agent: for a handful, cheaper than array calls."""
+        rows, seen, n = self._rows, self._seen, self._n
+        again = []
+        for a, w in zip(agents, wids, strict=True):
+            held = rows[:, a].tolist()
+            if w in held or (self._over and w * n + a in self._over):
+                again.append(w)
+                continue
+            dead = [k for k, x in enumerate(held) if seen[x] < t]
+            if dead:
+                k = dead[0]
+            else:
+                # every slot holds a live wave: the oldest (smallest number) overflows
+                k = held.index(min(held))
+                self._over.add(held[k] * n + a)
+                if len(self._over) >= self._next_prune:
+                    self._prune(t)
+            rows[k, a] = w
+        if again:
+            self._count_again(np.asarray(again, dtype=np.int64))
 
     def _count_again(self, wids: np.ndarray) -> None:
         self.reentries += wids.size
