@@ -110,6 +110,13 @@ class Aggregation(Locomotion):
         Distance up to which an agent perceives the object; ``None`` means ``r``.
     aggregate_fraction
         ``time_to_aggregate`` threshold, as a fraction of the initial ``r_rms``.
+    step_scale
+        Factor on the step ``d`` (default 1: Algorithm 8 as written, one step ``d`` per
+        wave). ``3`` is the *paper-pace reading* of figure 12: Algorithm 8 as written
+        aggregates about 3 times slower than the paper's figure, and a step three
+        times as large gets R_rms below 30 % of its start within about 2 tp_max
+        (``experiments/fig12_paper_pace.toml``). A reading, not the algorithm as
+        written: the paper does not give the step length.
     """
 
     name = "aggregation"
@@ -118,6 +125,7 @@ class Aggregation(Locomotion):
         "object": None,
         "sense_range": None,
         "aggregate_fraction": 0.3,
+        "step_scale": 1.0,
     }
 
     def validate(self) -> None:
@@ -141,10 +149,18 @@ class Aggregation(Locomotion):
                 f"primitive.aggregate_fraction must be in (0, 1], got {f!r}",
                 key="params.aggregate_fraction",
             )
+        positive_or_none("step_scale", self.opts["step_scale"])
+        if self.opts["step_scale"] is None:
+            raise ConfigError(
+                "primitive.step_scale must be a finite number > 0, got None",
+                key="params.step_scale",
+            )
 
     def begin(self, sim: Simulation) -> None:
         """Fix the sensing range and place the object (``"edge"``: just outside the swarm)."""
         super().begin(sim)
+        # A factor of 1.0 leaves the step bit for bit as it was.
+        self.step *= float(self.opts["step_scale"])
         sr = self.opts["sense_range"]
         self.sense = float(sr) if sr is not None else self.r
         obj = self.opts["object"]
