@@ -270,18 +270,37 @@ def test_localize_object_figure6():
     assert float(np.median(med)) < 27.0
 
 
+def _mcc(pred: np.ndarray, truth: np.ndarray) -> float:
+    """Matthews correlation of two boolean arrays (0 when a margin is empty)."""
+    p, t = np.asarray(pred, bool), np.asarray(truth, bool)
+    tp, tn = float((p & t).sum()), float((~p & ~t).sum())
+    fp, fn = float((p & ~t).sum()), float((~p & t).sum())
+    den = math.sqrt((tp + fp) * (tp + fn) * (tn + fp) * (tn + fn))
+    return (tp * tn - fp * fn) / den if den > 0 else 0.0
+
+
+def test_mcc_of_a_constant_classifier_is_zero():
+    truth = np.array([True, True, False, True, False])
+    assert _mcc(np.ones(5, bool), truth) == 0.0
+    assert _mcc(truth, truth) == pytest.approx(1.0)
+    assert _mcc(~truth, truth) == pytest.approx(-1.0)
+
+
 @pytest.mark.slow
 def test_periphery_figure10():
     """Figure 10 (N=100, R_s=4, t_ref=5, tp_max=2500), 3 tp_max instead of 10.
 
-    The decisions have converged by 3 tp_max (same values at 10 tp_max, measured).
-    Against the default truth (hull depth < 1 r), seeds 0-4 measured: precision min
-    0.59, mean 0.65; recall min 0.71, mean 0.75; distance_spearman min 0.41, mean 0.47.
-    The sparse swarm (mean degree ~6) leaves a 90-degree bin empty for many interior
-    agents too, which bounds the precision.
+    Algorithm 7 is compared with the base rate, not only through precision and recall:
+    58 % of the agents are truly peripheral (hull depth < 1 r), so calling every agent
+    peripheral already gets precision 0.58 and recall 1, but MCC 0. Measured over
+    ``simulate`` seeds 0-29: MCC 0.151 ± 0.115 (mean ± sd; SE 0.021), base rate
+    0.583 ± 0.039, ``distance_spearman`` 0.50 ± 0.12 (SE 0.022; lowest seed 0.16, so a
+    per-seed minimum is no test). Checked on fresh seeds 200-211: each mean within three
+    standard errors of the difference of means, ``3 sd sqrt(1/12 + 1/30)`` (MCC 0.033 to
+    0.269, rho above 0.38); the constant classifier's MCC 0 is outside.
     """
-    prec, rec, rho = [], [], []
-    for seed in SEEDS:
+    mcc, rho, base = [], [], []
+    for seed in range(200, 212):
         res = w.simulate(
             "periphery",
             n=100,
@@ -291,10 +310,11 @@ def test_periphery_figure10():
             seed=seed,
             horizon="3 tp_max",
         )
-        s = res.summary
-        prec.append(s["periphery_precision"])
-        rec.append(s["periphery_recall"])
-        rho.append(s["distance_spearman"])
-    assert min(prec) > 0.5 and float(np.mean(prec)) > 0.58
-    assert min(rec) > 0.62 and float(np.mean(rec)) > 0.68
-    assert min(rho) > 0.3
+        a = res.agents
+        mcc.append(_mcc(a["periphery"].to_numpy(bool), a["periphery_true"].to_numpy(bool)))
+        rho.append(res.summary["distance_spearman"])
+        base.append(float(a["periphery_true"].mean()))
+    tol = 3 * math.sqrt(1 / 12 + 1 / 30)
+    assert abs(float(np.mean(mcc)) - 0.151) < tol * 0.115
+    assert abs(float(np.mean(rho)) - 0.501) < tol * 0.118
+    assert abs(float(np.mean(base)) - 0.583) < tol * 0.039

@@ -24,7 +24,32 @@ disc of radius ``truth_alpha`` touches the agent). Only alive agents count.
 In the paper's sparse swarm (figure 10: N = 100, R_s = 4 r, mean degree about 6)
 many interior agents, too, have a 90-degree sector without neighbours, so about 70 %
 of agents end up believing they are on the periphery: measured precision about 0.65
-and recall about 0.75 against the default truth.
+and recall about 0.75 against the default truth. That is little better than chance:
+58 % of the agents are truly peripheral (the base rate), so calling every agent
+peripheral gets precision 0.58 and recall 1. Against the base rate, Algorithm 7's
+Matthews correlation (MCC) is 0.14-0.15 (sd 0.12-0.15 over seeds; 20-30 seeds, at 3
+and at 10 tp_max).
+
+Beyond the paper (1-bit variants, figure-10 swarm, 10 tp_max; MCC mean over 20 seeds,
+fixed rules on seeds 0-19, rules with a tuned threshold re-measured on fresh seeds
+100-119; none is an option here, none reaches MCC 0.5):
+
+* the half-bins variant (one 180-degree half, two adjacent bins, empty): 0.19
+  (22-35 % called peripheral; with 8-16 bins 0.21-0.23); ``bins = 2``: 0.17;
+* largest angular gap between the directions heard above 180-200 degrees: 0.20-0.22;
+* the paper's distance score above a threshold (0.7): 0.31;
+* the length of the mean direction of all pings heard (the swarm-centre estimate's
+  resultant) above 0.65: 0.44 (tuning seeds) / 0.40 (fresh);
+* the same over waves, one unit vector per relay (more waves weigh equally, not more
+  neighbours), above 0.7: 0.49 / 0.45 (sd 0.21 over seeds), the best found;
+* no wave from the half facing away from the swarm-centre estimate (share below 0.1):
+  0.42 / 0.45; each wave's direction replaced by the mean of its neighbour's angular
+  sector: 0.52 / 0.45; combinations with the angular gap: no gain.
+
+The limit is the 1-bit wave itself: a wave arrives from the upstream neighbour, so the
+agent's few (about 6) neighbour directions dominate what it hears. The same resultant
+computed from the true directions to every other agent reaches MCC 0.89, so the truth
+is not the limit.
 
 Metrics (sampled): ``periphery_precision``, ``periphery_recall`` (NaN when nothing is
 predicted / true), ``periphery_frac`` (fraction of agents that believe they are on the
