@@ -15,6 +15,11 @@ N = 10..100 x tp_max = 100..1500, R_s = 1 r, t_ref = 5, 25 tp_max, with the
    ``100 (N̂ - N) / N`` before (Algorithm 6) and after correction, ``size_correction.md``
    with the largest remaining deviations and ``size_correction.csv`` (one row per cell).
 
+The two halves are interleaved on one grid (same R_s, t_ref and no loss), so the
+held-out check is an interpolation between calibration cells, not a test on new
+conditions; ``tests/primitives/test_correction_heldout.py`` tests other t_ref, radii
+and losses, and names where the correction fails.
+
 A cell counts as *estimated* when at least half of its agents have a corrected
 estimate in every run (the estimator abstains when the swarm saturates: waves come
 faster than the busy period ``t_activate + t_ref``). Usage::

@@ -42,6 +42,20 @@ The dead-time estimator (:func:`dead_time_rate`, :func:`dead_time_size`)
     agent takes part in (its counts plus its own initiations per unit time). It needs a
     calibrated ``τ`` and diverges as ``μ τ → 1``; it is kept for comparison.
 
+What is held out and what is not
+    The quiet margin (the one calibrated number, :data:`DEFAULT_MARGIN`) was chosen on
+    the figure-9 grid (R_s = 1 r, t_ref = 5, t_activate = 1, no loss), on the cells
+    whose row + column index is even, and checked on the odd cells. The two halves are
+    interleaved like a chessboard on one grid, so that check is an *interpolation*: it
+    says nothing about another ``t_ref``, radius or loss. Off the grid
+    (``tests/primitives/test_correction_heldout.py``; deviation of the agents' mean
+    from N, mean ± sd over 20 seeds): t_ref = 10 at R_s = 1 r, -1.4 ± 10.2 %; loss 0.2
+    at R_s = 1 r, -2.4 ± 4.2 %; R_s = 2 r, +8.6 ± 5.2 % (the margin is short for a
+    wider swarm); t_ref = 10, R_s = 2 r, loss 0.1, +21.6 ± 10.5 %; the figure-8 swarm
+    (N = 50, R_s = 3.34 r) is unbiased without loss (-1.7 ± 6.1 %) but fails under
+    loss: -14 % at 0.1, -30 % at 0.2, -45 ± 15 % at 0.3. Lost pings cut waves short,
+    so a sparse swarm's agents hear fewer waves and their "quiet" gaps are not quiet.
+
 All functions are pure and vectorised over NumPy arrays (one entry per agent, say).
 """
 
