@@ -35,7 +35,7 @@ fixed rules on seeds 0-19, rules with a tuned threshold re-measured on fresh see
 100-119; none is an option here, none reaches MCC 0.5):
 
 * the half-bins variant (one 180-degree half, two adjacent bins, empty): 0.19
-  (22-35 % called peripheral; with 8-16 bins 0.21-0.23); ``bins = 2``: 0.17;
+  (24-35 % called peripheral; with 8-16 bins 0.21-0.23); ``bins = 2``: 0.17;
 * largest angular gap between the directions heard above 180-200 degrees: 0.20-0.22;
 * the paper's distance score above a threshold (0.7): 0.31;
 * the length of the mean direction of all pings heard (the swarm-centre estimate's
