@@ -81,7 +81,7 @@ def test_corrected_estimate_off_the_calibration_grid(name: str) -> None:
     * loss 0.2 (R_s = 1 r, t_ref 5): -2.4 ± 4.2 % (SE 0.9): works.
     * t_ref 10, radius 2, loss 0.1: +21.6 ± 10.5 % (SE 2.4): fails.
     * figure 8 (N = 50, R_s = 3.34 r, tp_max = 1000, 20 tp_max), loss 0.3:
-      -45.1 ± 14.6 % (SE 3.3): fails (lost pings cut waves short, so the agent hears
+      -45.1 ± 14.6 % (SE 3.3): fails (probably: lost pings cut waves short, so the agent hears
       fewer waves and long quiet gaps that are not quiet).
     Raw Algorithm 6 is far worse in the first four (-22 to -40 %).
     """

@@ -53,7 +53,7 @@ What is held out and what is not
     at R_s = 1 r, -2.4 ± 4.2 %; R_s = 2 r, +8.6 ± 5.2 % (the margin is short for a
     wider swarm); t_ref = 10, R_s = 2 r, loss 0.1, +21.6 ± 10.5 %; the figure-8 swarm
     (N = 50, R_s = 3.34 r) is unbiased without loss (-1.7 ± 6.1 %) but fails under
-    loss: -14 % at 0.1, -30 % at 0.2, -45 ± 15 % at 0.3. Lost pings cut waves short,
+    loss: -14 % at 0.1, -30 % at 0.2, -45 ± 15 % at 0.3. Probably lost pings cut waves short,
     so a sparse swarm's agents hear fewer waves and their "quiet" gaps are not quiet.
 
 All functions are pure and vectorised over NumPy arrays (one entry per agent, say).
