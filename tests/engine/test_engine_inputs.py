@@ -12,7 +12,9 @@ import wospp_des as w
 from wospp_des import ChannelSpec, ConfigError, Params, Simulation
 from wospp_des.engine.primitive import Primitive
 from wospp_des.primitives import SizeEstimation, Synchronization
-from wospp_des.testing import run_traced
+from wospp_des.testing import events, run_traced
+
+from helpers.primitives import OneShot
 
 
 class RecordBearings(Primitive):
@@ -167,6 +169,17 @@ def test_edge_p_loss_attribute_applies_per_link():
     g.edges[0, 1]["p_loss"] = 2.0
     with pytest.raises(ConfigError, match="p_loss"):
         w.Simulation(g, SizeEstimation)
+
+
+def test_directed_link_loss_applies_to_its_own_direction():
+    # 0 -> 1 always loses, 1 -> 0 never: 0's wave dies at the link, 1's reaches 0.
+    g = nx.DiGraph()
+    g.add_edge(0, 1, p_loss=1.0)
+    g.add_edge(1, 0, p_loss=0.0)
+    res = run_traced(g, OneShot, 20, options={"start": {0: 3, 1: 10}}, t_ref=2, seed=3)
+    ev = [(t, a, e) for t, a, e, _ in events(res.trace)]
+    assert (4.0, 1, "lost") in ev and (4.0, 1, "hear") not in ev
+    assert (11.0, 0, "hear") in ev and (11.0, 0, "lost") not in ev
 
 
 @pytest.mark.parametrize(

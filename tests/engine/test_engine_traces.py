@@ -194,3 +194,16 @@ def test_failed_candidates_leave_the_leader_count():
     res = sim.run(10)
     assert res.summary["candidates_final"] == 1
     assert res.summary["time_to_one_leader"] == 0.5
+
+
+def test_relay_joins_the_wave_of_the_first_ping_in_sender_order():
+    # 0 and 2 initiate at 3; 1 hears both pings at 4 and relays once, for the wave of
+    # the first ping in sender order (agent 0's), whatever order the pings came in.
+    res = run(nx.path_graph(3), start={0: 3, 2: 3}, t_ref=2)
+    assert events(res.trace, agent=1)[:3] == [
+        (4.0, 1, "hear", 0),
+        (4.0, 1, "hear", 2),
+        (4.0, 1, "relay", 0),
+    ]
+    mine = res.trace[(res.trace["agent"] == 1) & res.trace["event"].isin(["relay", "broadcast"])]
+    assert (mine["wave_initiator"] == 0).all() and (mine["wave_start"] == 3.0).all()

@@ -1,14 +1,15 @@
 """Locomotion primitives: option checks, and scientific checks at the paper's parameters.
 
 Measured on this implementation (default ``move_at = "broadcast"``), seeds 0-4, each
-seed building its random-disc swarm with ``topology_rng(seed)``:
+seed building its random-disc swarm with ``topology_rng(seed)``; the figure-11 and
+figure-14 checks use thresholds measured over many seeds and run on fresh seeds (their
+docstrings give the means and standard errors):
 
 * aggregation, figure 11 (N=80, R_s=2, t_ref=10, tp_max=500): R_rms / R_rms(0) after
   2 tp_max 0.60-0.84; R_rms stays below 30 % of its start from 2450-3750 steps on
   (4.9-7.5 tp_max), 0.06-0.16 after 10 tp_max; about 2.3 waves per tp_max. The paper
   shows the swarm nearly aggregated after ~1 tp_max (figure 12), which needs several
-  times more waves per tp_max than Algorithm 8 gives here (see the fig11 config). The
-  threshold of the check is therefore "below 30 % within 9 tp_max", not 2 tp_max.
+  times more waves per tp_max than Algorithm 8 gives here (see the fig11 config).
 * aggregation at an object, figure 13 (N=80, R_s=3.34, t_ref=15, tp_max=50, 32 tp_max,
   half the paper's last frame to save time): mean distance to the object 3.4-4.0 r at
   the start, 0.35-0.97 r at the end (within 1 r from 800-1100 steps on); 0.62-1.0 of
@@ -17,8 +18,9 @@ seed building its random-disc swarm with ``topology_rng(seed)``:
   its optimum 5 r from the swarm's centre, 4500 steps): the centroid ends 0.56-0.63 r
   from the optimum (the predicted stall radius is 0.63 r), within 1 r from 2750-3750
   steps on.
-* follow the leader, figure 14 (N=80, R_s=3.34, t_ref=5, tp_max=50, 40 tp_max): every
-  follower keeps following (follow_fraction 1.0 in every sample); the followers' mean
+* follow the leader, figure 14 (N=80, R_s=3.34, t_ref=5, tp_max=50, 40 tp_max): the
+  followers keep following (follow_fraction_min 0.9956 on average over seeds 0-39, but
+  below 1 in some seeds, down to 0.92); the followers' mean
   distance to the leader is at most 3.6-4.2 r (at the start) and 0.13-1.16 r at the
   end; the centroid travels 8.7-9.9 r while the leader travels 6.67 r.
 * gas expansion, figure 15 (N=80, R_s=0.67, t_ref=5, tp_max=50, 1000 steps): hull area
@@ -42,6 +44,8 @@ from wospp_des.primitives import REGISTRY, Aggregation, FollowLeader, get
 from wospp_des.topology import random_disc
 
 SEEDS = range(5)
+#: Fresh seeds of the checks whose thresholds were measured on seeds 0-59 (see each docstring).
+FRESH = range(1000, 1040)
 
 
 def run(primitive, n, radius, t_ref, tp_max, horizon, seed, every=50, **options):
@@ -114,16 +118,31 @@ def test_elect_runs_algorithm_9_verbatim():
 # -- scientific checks ------------------------------------------------------------------------
 @pytest.mark.slow
 def test_fig11_aggregation_r_rms_falls():
-    ratios_2tp, times = [], []
-    for seed in SEEDS:
+    """Figure 11 (N=80, R_s=2, t_ref=10, tp_max=500, 10 tp_max), 40 fresh seeds 1000-1039.
+
+    Measured over tuning seeds 0-59 (mean ± SE, sd): R_rms(2 tp_max) / R_rms(0) 0.681 ±
+    0.013 (sd 0.098); final ratio 0.078 ± 0.003 (sd 0.022); below 30 % from 2904 ± 86
+    steps on (sd 665); 21.5 ± 0.26 initiations per run (sd 2.0), about two waves per
+    tp_max, because every relay pushes the relaying agent's timer back to tp_max.
+    The fresh-seed means must lie within ± 0.07, ± 0.03, ± 500 steps and ± 2.0
+    initiations of these (about 3 SE of the difference). Without the Relay block's timer
+    reset every agent keeps initiating: ~1500 initiations and R_rms at 7 % of its start
+    after 2 tp_max.
+    """
+    ratios_2tp, finals, times, inits = [], [], [], []
+    for seed in FRESH:
         res = run("aggregation", 80, 2.0, 10, 500, "10 tp_max", seed, every=50)
         r = res.series["r_rms"]
         ratios_2tp.append(r.loc[1000] / r.iloc[0])
+        finals.append(res.summary["r_rms_ratio"])
         times.append(res.summary["time_to_aggregate"])
+        inits.append(res.summary["initiations"])
         assert res.summary["connected_final"], f"seed {seed} split"
-        assert res.summary["r_rms_ratio"] < 0.2, f"seed {seed}"
-    assert max(ratios_2tp) < 0.95 and np.mean(ratios_2tp) < 0.85, ratios_2tp
-    assert not any(math.isnan(t) for t in times) and max(times) <= 4500, times
+    assert not any(math.isnan(t) for t in times), times
+    assert abs(np.mean(ratios_2tp) - 0.681) < 0.07, np.mean(ratios_2tp)
+    assert abs(np.mean(finals) - 0.078) < 0.03, np.mean(finals)
+    assert abs(np.mean(times) - 2904) < 500, np.mean(times)
+    assert abs(np.mean(inits) - 21.5) < 2.0, np.mean(inits)
 
 
 @pytest.mark.slow
@@ -151,15 +170,32 @@ def test_gradient_taxis_reaches_the_optimum():
 
 @pytest.mark.slow
 def test_fig14_followers_stay_with_the_moving_leader():
-    for seed in SEEDS:
+    """Figure 14 (N=80, R_s=3.34, t_ref=5, tp_max=50, 40 tp_max), 20 fresh seeds 1000-1019.
+
+    The leader moves 2000 / 300 = 6.67 r (configured, not checked). Measured over tuning
+    seeds 0-39 (mean ± SE, sd): follow_fraction_min (the worst sample of a run) 0.9956 ±
+    0.0025 (sd 0.016; it is below 1 in some seeds, down to 0.92); the centroid moves
+    9.57 ± 0.044 r along the heading (sd 0.28: the swarm first gathers at the leader, at
+    its front); the followers end 0.25 ± 0.04 r from the leader (sd 0.26), and are
+    3.75 ± 0.03 r from it at most (sd 0.21). The fresh-seed means must lie within
+    ± 0.015, ± 0.25 r, ± 0.15 r and ± 0.15 r of these (about 3 SE of the difference).
+    Stepping inside the Relay block instead of at the broadcast strands part of the
+    swarm (follow_fraction_min 0.83 on average, sd 0.30).
+    """
+    ffmin, travel, final, dmax = [], [], [], []
+    for seed in FRESH[:20]:
         res = run("follow_leader", 80, 3.34, 5, 50, "40 tp_max", seed)
         s = res.summary
         d = res.series["leader_dist"]
-        assert s["follow_fraction_min"] == 1.0, f"seed {seed}"
-        assert s["leader_dist_max"] < 4.5, f"seed {seed}"
         assert d.iloc[-1] < d.iloc[0], f"seed {seed}"
-        assert s["leader_travel"] == pytest.approx(2000 / 300)  # one move per step
-        assert s["centroid_travel"] > 0.8 * s["leader_travel"], f"seed {seed}"
+        ffmin.append(s["follow_fraction_min"])
+        travel.append(s["centroid_travel"])
+        final.append(s["leader_dist_final"])
+        dmax.append(s["leader_dist_max"])
+    assert np.mean(ffmin) > 0.9956 - 0.015, ffmin
+    assert abs(np.mean(travel) - 9.57) < 0.25, np.mean(travel)
+    assert abs(np.mean(final) - 0.25) < 0.15, np.mean(final)
+    assert abs(np.mean(dmax) - 3.75) < 0.15, np.mean(dmax)
 
 
 @pytest.mark.slow

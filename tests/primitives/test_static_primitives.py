@@ -1,8 +1,9 @@
 """Static primitives: localise object, swarm centre, periphery, hop count.
 
 Fast unit tests check the pure metric functions on hand-built inputs; the scientific
-checks (``slow``) run the paper's figure parameters over five seeds, unscaled, with
-thresholds chosen from measured values with a margin (quoted in each docstring).
+checks (``slow``) run the paper's figure parameters, unscaled, with thresholds chosen
+from measured values (quoted in each docstring); the object-localisation check takes
+a tolerance around a mean measured over many seeds and runs on fresh seeds.
 """
 
 from __future__ import annotations
@@ -249,11 +250,15 @@ def test_swarm_center_figure7():
 def test_localize_object_figure6():
     """Figure 6 (N=100, R_s=3.34, t_ref=5, tp_max=2500; unscaled), after 1 tp_max.
 
-    Median angular error of the non-sensing agents; measured over seeds 0-7 at 1 tp_max:
-    18.7-25.6 deg, median 22.4 deg; unchanged at 4 tp_max (converged in one tp_max).
+    Median angular error of the non-sensing agents, per seed. Measured over tuning
+    seeds 0-59 and 100-199: 25.1 ± 0.45 deg (mean ± SE; sd 5.7, seeds range from 12 to
+    56 deg, so no bound on a single seed holds); unchanged at 4 tp_max (converged in one
+    tp_max). The mean over 100 fresh seeds 1000-1099 must lie within ± 3 deg of it
+    (about 3.5 SE of the difference). If the agents that do not sense the object
+    initiate too, the waves come from everywhere and the error is about 64 deg.
     """
     med = []
-    for seed in SEEDS:
+    for seed in range(1000, 1100):
         res = w.simulate(
             "localize_object",
             n=100,
@@ -266,8 +271,7 @@ def test_localize_object_figure6():
         assert res.summary["n_sensing"] >= 1
         assert res.summary["informed_frac"] == 1.0
         med.append(res.summary["angle_err_median_deg"])
-    assert max(med) < 32.0
-    assert float(np.median(med)) < 27.0
+    assert abs(float(np.mean(med)) - 25.1) < 3.0, f"mean median error {np.mean(med):.1f} deg"
 
 
 @pytest.mark.slow
