@@ -149,6 +149,17 @@ def test_one_bit_primitives_send_no_payload():
         assert all(a.payload is None for a in sim.agents)
 
 
+def test_swarm_center_averages_across_the_180_degree_cut():
+    # Agent 0 hears agents 1 and 2 only, at bearings of about +174 and -174 degrees:
+    # the mean of the directions is west (180 degrees), not east (their numbers' mean).
+    g = nx.Graph([(0, 1), (0, 2), (1, 2)])
+    nx.set_node_attributes(g, {0: (0.0, 0.0), 1: (-1.0, 0.1), 2: (-1.0, -0.1)}, "pos")
+    res = w.Simulation(g, SwarmCenter, params=w.Params(t_ref=2, tp_max=50), seed=1).run(2000)
+    row = res.agents[res.agents["agent"] == 0].iloc[0]
+    assert row["n_pings"] > 20
+    assert abs(math.remainder(row["estimate"] - math.pi, 2 * math.pi)) < 0.1
+
+
 def test_localize_object_only_sensing_agents_initiate():
     g = w.random_disc(40, 2.5, rng=np.random.default_rng(4))
     res = w.Simulation(g, LocalizeObject, params=w.Params(tp_max=200), seed=4, trace=True).run(600)
