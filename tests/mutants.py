@@ -168,7 +168,7 @@ MUTANTS: tuple[Mutant, ...] = (
     ),
     Mutant(
         "delay_plus_one",
-        "a non-zero or lossy link delivers one step late (the delay off by one)",
+        "the delay off by one on the channel's general path (lossy links, per-edge or random delays)",
         (
             (
                 "engine/channel.py",
