@@ -20,7 +20,7 @@ When a relaying agent takes its step (option ``move_at``):
     the range of a neighbour further downstream. On the figure-14 swarm (N=80,
     R_s=3.34, t_ref=5, tp_max=50, 20 seeds) this strands most of the swarm in 4 of
     20 seeds (mean ``follow_fraction`` 0.83), against none with ``"broadcast"``
-    (1.00 in every seed).
+    (final value 1.00 in every seed).
 """
 
 from __future__ import annotations
