@@ -141,7 +141,9 @@ def load_results(
         metrics = pd.DataFrame({name: [] for name in METRICS_COLUMNS})
     traces = None
     if "traces" in tables:
-        traces = _read_table(folder, "traces", required=False, columns=("run_id",))
+        traces = _read_table(
+            folder, "traces", required=False, columns=("run_id",), nullable_ints=True
+        )
     assert runs is not None and metrics is not None
     manifest = read_manifest(folder) or {}
     config = _read_config(folder)
@@ -208,20 +210,34 @@ def fixed_parameters(runs: pd.DataFrame, sweep_keys: Sequence[str] = ()) -> dict
 
 
 def _read_table(
-    folder: Path, stem: str, *, required: bool, columns: Sequence[str]
+    folder: Path, stem: str, *, required: bool, columns: Sequence[str], nullable_ints: bool = False
 ) -> pd.DataFrame | None:
-    """Read ``folder/<stem>.parquet`` (file or dataset folder) and check its columns."""
+    """Read ``folder/<stem>.parquet`` (file or dataset folder) and check its columns.
+
+    ``nullable_ints`` reads integer columns as pandas' nullable ``Int64`` (a trace's node
+    columns, as the engine gives them) rather than as float64 when values are missing.
+    """
     path = folder / f"{stem}.parquet"
     if not path.exists():
         if required:
             raise ConfigError(f"not a results directory: missing {path.name}", source=str(folder))
         return None
+    kwargs: dict[str, Any] = {}
+    if nullable_ints:
+        import pyarrow as pa
+
+        kwargs["types_mapper"] = {pa.int64(): pd.Int64Dtype()}.get
     try:
-        table = pd.read_parquet(path)
+        if nullable_ints:
+            import pyarrow.parquet as pq
+
+            table = pq.read_table(path).to_pandas(**kwargs)
+        else:
+            table = pd.read_parquet(path)
     except Exception as exc:  # pyarrow raises several unrelated types
         if not path.is_dir():
             raise ConfigError(f"cannot read Parquet table: {exc}", source=str(path)) from exc
-        table = _read_parts(path)
+        table = _read_parts(path, kwargs)
     missing = [name for name in columns if name not in table.columns]
     if missing:
         raise ConfigError(
@@ -231,7 +247,7 @@ def _read_table(
     return _decategorize(table)
 
 
-def _read_parts(folder: Path) -> pd.DataFrame:
+def _read_parts(folder: Path, to_pandas_kwargs: dict[str, Any] | None = None) -> pd.DataFrame:
     """Read a dataset folder part by part, skipping (with a warning) the unreadable ones.
 
     Used when the folder cannot be read as one dataset, which one truncated or garbled
@@ -260,7 +276,7 @@ def _read_parts(folder: Path) -> pd.DataFrame:
         table = pa.concat_tables(tables, promote_options="permissive")
     except (pa.ArrowInvalid, pa.ArrowTypeError) as exc:
         raise ConfigError(f"parts do not fit together: {exc}", source=str(folder)) from exc
-    return table.to_pandas()
+    return table.to_pandas(**(to_pandas_kwargs or {}))
 
 
 def _decategorize(table: pd.DataFrame) -> pd.DataFrame:

@@ -351,8 +351,8 @@ class Agent:
         rec = self._rec
         if rec is not None:
             row = self._inactive_row
-            recorded = rec.rows[row] if row >= 0 else None
-            if recorded is not None and recorded[0] > self.env.now:
+            recorded = rec.time_of(row) if row >= 0 else None
+            if recorded is not None and recorded > self.env.now:
                 rec.withdraw(row)  # the refractory end recorded in advance never comes
             rec.event(self.env.now, self.index, "fail", None)
         self.primitive.leave(self)

@@ -272,6 +272,29 @@ class Simulation:
         """``True`` once :meth:`run` or :meth:`start` was called (a run cannot be redone)."""
         return self._ran
 
+    def stream_trace(
+        self, sink: Callable[[pd.DataFrame], None], *, chunk_rows: int | None = None
+    ) -> None:
+        """Hand the trace to ``sink`` in chunks while the run goes, instead of keeping it.
+
+        ``sink`` is called with consecutive frames of the trace schema
+        (:mod:`wospp_des.engine.trace`), each sorted by time, which laid end to end are
+        the trace :meth:`run` would return; memory stays bounded by ``chunk_rows`` rows
+        (:data:`~wospp_des.engine.trace.CHUNK_ROWS` by default). The
+        :class:`Result`'s ``trace`` is then ``None``.
+
+        Raises
+        ------
+        RuntimeError
+            If the simulation was built without ``trace=True`` or has started.
+        """
+        if self.recorder is None:
+            raise RuntimeError("stream_trace() needs a trace: build with trace=True")
+        if self._ran:
+            raise RuntimeError("stream_trace() must come before the run starts")
+        env = self.env
+        self.recorder.stream(sink, lambda: float(env.now), chunk_rows=chunk_rows)
+
     def start(self, until: float | str) -> None:
         """Prepare a run to ``until`` without running it (for driving with :meth:`step`).
 
@@ -328,7 +351,11 @@ class Simulation:
         agents = pd.DataFrame(
             {"agent": [a.label for a in self.agents], **self.primitive.agent_table(self)}
         )
-        trace = self.recorder.to_frame(self.horizon) if self.recorder is not None else None
+        trace = None
+        if self.recorder is not None and self.recorder.streaming:
+            self.recorder.close(self.horizon)
+        elif self.recorder is not None:
+            trace = self.recorder.to_frame(self.horizon)
         return Result(
             summary=summary,
             metrics=metrics,

@@ -40,9 +40,9 @@ def _staged_run(spec: RunSpec, folders: Mapping[str, str]) -> RunOutput:
     folder) and the driver moves them into place; only the ``runs`` row and two paths
     travel back through the pool's result pipe.
     """
-    out = run_one(spec)
-    metrics = trace = None
-    # run_one gives frames (a staged output holds paths instead)
+    out = run_one(spec, folders.get("traces"))
+    metrics = None
+    trace = out.trace if isinstance(out.trace, str) else None  # streamed, staged already
     if isinstance(out.metrics, pd.DataFrame):
         metrics = stage_part(folders["metrics"], spec.run_id, frame_table(out.metrics))
     if isinstance(out.trace, pd.DataFrame) and "traces" in folders:
@@ -188,7 +188,7 @@ def run_local(
     collect = _Collector()
     try:
         for spec in specs:
-            yield run_one(spec)
+            yield run_one(spec, folders.get("traces"))
             collect()
     finally:
         gc.collect()

@@ -17,6 +17,7 @@ first.
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import tempfile
@@ -33,6 +34,7 @@ from wospp_des.experiment.columns import BOOKKEEPING_COLUMNS, METRICS_COLUMNS, T
 
 __all__ = [
     "BOOKKEEPING_TYPES",
+    "ENVIRONMENT_ERRNOS",
     "FILE_MODE",
     "METRICS_TYPES",
     "SCHEMA_PART",
@@ -84,6 +86,10 @@ TRACES_TYPES: Mapping[str, pa.DataType] = dict(
     )
 )
 
+#: Write errors of the file system as a whole (not of one run's data): they stop a sweep.
+ENVIRONMENT_ERRNOS = frozenset(
+    {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM, errno.EIO, errno.ENOENT}
+)
 _ORDER = (pa.null(), pa.bool_(), pa.int64(), pa.float64(), pa.string())
 #: Prefix of the hidden temporary files a write goes through before its rename.
 TMP_PREFIX = ".tmp-"

@@ -10,7 +10,6 @@ more than a few runs' results. One run is :func:`run_one`
 
 from __future__ import annotations
 
-import errno
 import hashlib
 import os
 import sys
@@ -24,7 +23,7 @@ import pyarrow as pa
 from wospp_des.errors import ConfigError
 from wospp_des.experiment.executors import run_dask, run_local
 from wospp_des.experiment.one_run import RunOutput, run_one
-from wospp_des.experiment.parts import BOOKKEEPING_TYPES, column_types
+from wospp_des.experiment.parts import BOOKKEEPING_TYPES, ENVIRONMENT_ERRNOS, column_types
 from wospp_des.experiment.spec import Experiment
 from wospp_des.experiment.store import ResultStore
 
@@ -206,12 +205,6 @@ def run_experiment(
             progress,
             on_output,
         )
-
-
-#: Write errors of the file system as a whole (not of one run's data): they stop a sweep.
-ENVIRONMENT_ERRNOS = frozenset(
-    {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM, errno.EIO, errno.ENOENT}
-)
 
 
 def _store(store: ResultStore, output: RunOutput) -> bool:

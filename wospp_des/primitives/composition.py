@@ -398,6 +398,8 @@ class Interleaved(Primitive):
             lch, ch = layer.channel, sim.channel
             if self.mobile and isinstance(lch, MobileChannel) and isinstance(ch, MobileChannel):
                 lch.share_space(ch)
+            if sim.recorder is not None and layer.recorder is not None:
+                sim.recorder.adopt(layer.recorder)  # the run's trace holds the layers' rows
             self.layers.append(layer)
         self._keys: list[set[str]] = [set() for _ in self.parts]
 
@@ -438,8 +440,6 @@ class Interleaved(Primitive):
                 out[pre + key] = value
             for key, value in layer.primitive.counters(layer).items():
                 out[pre + key] = value
-            if sim.recorder is not None and layer.recorder is not None:
-                sim.recorder.rows.extend(layer.recorder.rows)
         return out
 
     def counters(self, sim) -> dict[str, int]:
