@@ -137,15 +137,18 @@ def sweep_values(
     Yields
     ------
     tuple
-        ``(index, values)``: the index of the ``points`` entry the point comes from
+        One point at a time, made when asked for (nothing is expanded in advance):
+        ``(index, values)``, the index of the ``points`` entry the point comes from
         (``None`` without a ``points`` list) and its dotted key -> value mapping, the
         entry's values overridden by the grid's.
     """
     keys = list(grid)
-    combos = [dict(zip(keys, c, strict=True)) for c in itertools.product(*grid.values())]
+    values = [list(v) for v in grid.values()]
     for index, entry in enumerate(entries or [{}]):
-        for combo in combos:
-            yield (index if entries else None), {**entry, **combo}
+        # itertools.product is lazy: a point is made only when it is asked for, so the
+        # expansion needs no memory for the points to come (the size is capped before)
+        for combo in itertools.product(*values):
+            yield (index if entries else None), {**entry, **dict(zip(keys, combo, strict=True))}
 
 
 def config_hash(
