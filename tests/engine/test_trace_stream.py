@@ -127,7 +127,7 @@ def test_a_row_recorded_into_the_streamed_past_is_refused():
 
 
 def test_packed_columns_are_compact():
-    """41 bytes a row once packed (8 time, 8 agent, 1 event, 8 sender, 8+8 wave, 8 index)."""
+    """49 bytes a row once packed (8 index, 8 time, 8 agent, 1 event, 8 sender, 8+8 wave)."""
     rec = Recorder(list(range(10)), chunk_rows=1000)
     for i in range(5000):
         rec.event(float(i), i % 10, "broadcast", (i % 10, float(i)))

@@ -51,6 +51,7 @@ import pandas as pd
 __all__ = [
     "CHUNK_ROWS",
     "EVENT_KINDS",
+    "STAGE_ROWS",
     "TRACE_COLUMNS",
     "EventKind",
     "Recorder",
@@ -85,9 +86,10 @@ EVENT_KINDS: tuple[str, ...] = tuple(kind.value for kind in EventKind)
 TRACE_COLUMNS = ("time", "agent", "event", "sender", "wave_initiator", "wave_start")
 
 
-#: Rows a recorder stages as tuples before it packs them into column arrays; with a
-#: sink, also the number of held rows above which it hands a chunk to the sink.
+#: Rows a recorder holds before it hands a chunk to its sink (when it has one).
 CHUNK_ROWS = 100_000
+#: Rows a recorder stages as tuples (about 150 bytes each) before packing them.
+STAGE_ROWS = 10_000
 
 _CODE = {kind: code for code, kind in enumerate(EVENT_KINDS)}
 
@@ -96,8 +98,8 @@ class Recorder:
     """Collects trace rows during a run, in compact column arrays.
 
     Rows ``(time, agent, event, sender, wave_initiator, wave_start)`` (agent indices)
-    are appended as tuples to :attr:`rows`, the hot path, and every ``chunk_rows`` rows
-    packed into column arrays of 41 bytes a row (a row index stays valid for
+    are appended as tuples to :attr:`rows`, the hot path, and every :data:`STAGE_ROWS`
+    rows packed into column arrays of 49 bytes a row (a row index stays valid for
     :meth:`withdraw`); :meth:`to_frame` maps indices to node ids at the end.
 
     With a ``sink`` (:meth:`stream`) the trace goes out in chunks while the run goes:
@@ -112,7 +114,8 @@ class Recorder:
     labels
         Node id of each agent index.
     chunk_rows
-        Rows staged (and, streaming, held) before packing (and handing out a chunk).
+        Rows held, streaming, before a chunk is handed out (:data:`CHUNK_ROWS`); rows
+        are packed every ``min(chunk_rows, STAGE_ROWS)``.
     """
 
     __slots__ = (
@@ -128,12 +131,14 @@ class Recorder:
         "chunk_rows",
         "labels",
         "rows",
+        "stage_rows",
     )
 
     def __init__(self, labels: Sequence[Any], *, chunk_rows: int | None = None) -> None:
         self.labels = list(labels)
         self.rows: list[tuple | None] = []
-        self.chunk_rows = int(chunk_rows if chunk_rows is not None else CHUNK_ROWS)
+        self.chunk_rows = self.stage_rows = 0
+        self._chunk(chunk_rows if chunk_rows is not None else CHUNK_ROWS)
         self._base = 0  # row index of rows[0]
         self._held: list[tuple[np.ndarray, ...]] = []  # packed (index, t, a, e, s, w0, w1)
         self._gone: set[int] = set()  # withdrawn rows among the packed ones
@@ -156,7 +161,7 @@ class Recorder:
         rows = self.rows
         rows.append((time, agent, kind, sender, w0, w1))
         row = self._base + len(rows) - 1
-        if len(rows) >= self.chunk_rows:
+        if len(rows) >= self.stage_rows:
             self._packed()
         return row
 
@@ -164,7 +169,7 @@ class Recorder:
         """Record a ping event (``hear``, ``lost``, ``busy``) of ``sender``'s ping."""
         rows = self.rows
         rows.append((time, agent, kind, sender, wave[0], wave[1]))
-        if len(rows) >= self.chunk_rows:
+        if len(rows) >= self.stage_rows:
             self._packed()
 
     def withdraw(self, row: int) -> None:
@@ -196,7 +201,7 @@ class Recorder:
         through this recorder's sink.
         """
         child._owner = self
-        child.chunk_rows = min(child.chunk_rows, self.chunk_rows)
+        child._chunk(min(child.chunk_rows, self.chunk_rows))
         self._children.append(child)
 
     def stream(
@@ -215,7 +220,7 @@ class Recorder:
         self._clock = clock
         if chunk_rows is not None:
             for rec in (self, *self._children):
-                rec.chunk_rows = max(1, int(chunk_rows))
+                rec._chunk(chunk_rows)
 
     @property
     def streaming(self) -> bool:
@@ -248,6 +253,10 @@ class Recorder:
         return self._frame(tuple(np.concatenate(c) for c in zip(*blocks, strict=True)), until)
 
     # -- packing and streaming -----------------------------------------------------------
+    def _chunk(self, rows: int) -> None:
+        self.chunk_rows = max(1, int(rows))
+        self.stage_rows = min(self.chunk_rows, STAGE_ROWS)
+
     def _packed(self) -> None:
         """Pack the staged rows into column arrays; stream a chunk if enough are held."""
         rows = self.rows
