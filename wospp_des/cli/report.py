@@ -13,12 +13,11 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Sequence
 from pathlib import Path
 
 from wospp_des.errors import ConfigError
 
-__all__ = ["register_cli", "report_command", "script_paths"]
+__all__ = ["register_cli", "report_command"]
 
 
 def register_cli(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -111,31 +110,3 @@ def report_command(args: argparse.Namespace) -> int:
         if path.suffix in (".md", ".html"):
             sys.stdout.write(f"{path}\n")
     return 0
-
-
-def script_paths(argv: Sequence[str] | None, doc: str | None, root_help: str) -> tuple[Path, Path]:
-    """Parse ``ROOT -o OUT`` for an analysis script and create ``OUT``.
-
-    The scripts in ``analysis/`` all read a folder of results directories and write
-    into an output folder; this is their shared command line.
-
-    Parameters
-    ----------
-    argv
-        Arguments (default: ``sys.argv[1:]``).
-    doc
-        The script's module docstring; its first paragraph is the ``--help`` text.
-    root_help
-        What ``ROOT`` must hold.
-
-    Returns
-    -------
-    tuple of Path
-        ``(root, out)``, with ``out`` created if it was missing.
-    """
-    parser = argparse.ArgumentParser(description=(doc or "").split("\n\n")[0])
-    parser.add_argument("root", type=Path, help=root_help)
-    parser.add_argument("-o", "--out", type=Path, required=True, help="output folder")
-    args = parser.parse_args(argv)
-    args.out.mkdir(parents=True, exist_ok=True)
-    return args.root, args.out
