@@ -134,11 +134,14 @@ def format_plan(experiment: Any) -> str:
     keys = list(experiment.sweep_keys)
     header = ["run_id", "replicate", "seed", *keys]
     rows = []
-    for spec in experiment.runs():
+    code: set[str] = set()
+    for spec in experiment.runs():  # one pass: each point is made when it is reached
         rows.append(
             [spec.run_id, str(spec.replicate), str(spec.seed)]
             + [_cell(spec.columns.get(k)) for k in keys]
         )
+        if ":" in spec.config["primitive"]["name"]:
+            code.add(spec.config["primitive"]["name"])
     widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(header)]
     lines = [
         f"experiment {experiment.name!r} (config_hash {experiment.config_hash}): "
@@ -147,14 +150,7 @@ def format_plan(experiment: Any) -> str:
     ]
     lines += ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip() for r in rows]
     lines.append(f"{experiment.n_runs} run(s)")
-    code = sorted(
-        {
-            p.config["primitive"]["name"]
-            for p in experiment.points
-            if ":" in p.config["primitive"]["name"]
-        }
-    )
-    for name in code:
+    for name in sorted(code):
         lines.append(
             f"primitive {name!r} names code: its module is imported when the runs run "
             "(needs --allow-import or [experiment] allow_import = true); not imported now"

@@ -175,8 +175,7 @@ def run_experiment(
         workers = default_workers()
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ConfigError(f"--workers must be an integer >= 1, got {workers!r}")
-    first = [p.columns for p in experiment.points]
-    types = column_types(first)
+    types = column_types(p.columns for p in experiment.points)
     ordered = {k: types[k] for k in experiment.sweep_keys if k in types}
     ordered.update({k: v for k, v in types.items() if k not in ordered})
     for key in BOOKKEEPING_TYPES:

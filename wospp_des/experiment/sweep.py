@@ -27,8 +27,11 @@ __all__ = [
     "column_name",
     "config_hash",
     "flatten",
+    "point_values",
+    "resolve",
     "run_id",
     "run_seed",
+    "sweep_size",
     "sweep_values",
 ]
 
@@ -149,6 +152,63 @@ def sweep_values(
         # expansion needs no memory for the points to come (the size is capped before)
         for combo in itertools.product(*values):
             yield (index if entries else None), {**entry, **dict(zip(keys, combo, strict=True))}
+
+
+def sweep_size(grid: Mapping[str, Sequence[Any]], entries: Sequence[Mapping[str, Any]]) -> int:
+    """Number of points :func:`sweep_values` yields (without making any of them)."""
+    return max(1, len(entries)) * math.prod(len(v) for v in grid.values())
+
+
+def point_values(
+    grid: Mapping[str, Sequence[Any]], entries: Sequence[Mapping[str, Any]], index: int
+) -> tuple[int | None, dict[str, Any]]:
+    """The point number ``index`` of :func:`sweep_values`, made without the ones before.
+
+    The expansion order is a mixed-radix count: entry by entry, and within an entry the
+    grid's product with its last key varying fastest. ``index`` is decoded digit by digit
+    from that last key, so any point is made in time proportional to the number of keys.
+
+    Parameters
+    ----------
+    grid, entries
+        As for :func:`sweep_values`.
+    index
+        ``0 <= index < sweep_size(grid, entries)``.
+
+    Returns
+    -------
+    tuple
+        What :func:`sweep_values` yields at that position.
+    """
+    rest, combo = index, []
+    for options in reversed(list(grid.values())):
+        rest, digit = divmod(rest, len(options))
+        combo.append(options[digit])
+    combo.reverse()
+    entry = entries[rest] if entries else {}
+    point = {**entry, **dict(zip(grid, combo, strict=True))}
+    return (rest if entries else None), point
+
+
+def resolve(
+    base: dict[str, dict[str, Any]], values: Mapping[str, Any]
+) -> dict[str, dict[str, Any]]:
+    """The base config with a (validated) point's dotted values applied, copied.
+
+    The same tables as the validator makes while it checks the point (which also says
+    which values cannot be applied); used to remake a checked point when it is asked for.
+    """
+    config = copy.deepcopy(base)
+    for key, value in values.items():
+        parts = key.split(".")
+        node: dict[str, Any] = config
+        for part in parts[:-1]:
+            child = node.get(part)
+            if child is None:
+                child = node[part] = {}
+            node = child
+        node[parts[-1]] = copy.deepcopy(value)
+    return config
 
 
 def config_hash(

@@ -1,8 +1,8 @@
 """The sweep half of config validation: sweep keys, points, their lines in the file.
 
 :class:`SweepChecks` is the base of the validator in :mod:`wospp_des.experiment.validate`:
-it checks the ``[sweep]`` table (grid keys and explicit points), expands it into points,
-applies a point's values to the config, and turns a point's error into a
+it checks the ``[sweep]`` table (grid keys and explicit points), checks its points one
+at a time (applying a point's values to the config), and turns a point's error into a
 :class:`~wospp_des.errors.ConfigError` with the file and the line of its key (the
 sweep entry that sets it, or the key itself). The config's sections and keys are the
 constants below.
@@ -11,7 +11,7 @@ constants below.
 from __future__ import annotations
 
 import copy
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from typing import Any
 
 from wospp_des.engine.channel import GE_KEYS
@@ -225,19 +225,32 @@ class SweepChecks:
         # Option names depend on the point's primitive, and topology parameters on the
         # point's kind: both are checked per point (PointChecker.check).
 
-    def expand(
+    def check_points_of(
         self,
         base: dict[str, dict[str, Any]],
         grid: dict[str, list[Any]],
         entries: list[dict[str, Any]],
-    ) -> list[Point]:
-        """The sweep's points (:func:`~wospp_des.experiment.sweep.sweep_values`), each checked."""
-        return [self.point(base, values, index) for index, values in sweep_values(grid, entries)]
+    ) -> Iterator[dict[str, Any]]:
+        """Check every point of the sweep, one at a time; yield each one's swept values.
+
+        Nothing of a point is kept once it is checked (the sweep may have a million), so
+        the :class:`~wospp_des.experiment.spec.Points` of the experiment remake them.
+        """
+        for index, values in sweep_values(grid, entries):
+            self.check_point(base, values, index)
+            yield values
 
     def point(
         self, base: dict[str, dict[str, Any]], values: dict[str, Any], entry: int | None
     ) -> Point:
         """One point: the base config with the point's values applied, checked."""
+        config, cols = self.check_point(base, values, entry)
+        return Point(values=dict(values), config=config, columns=cols)
+
+    def check_point(
+        self, base: dict[str, dict[str, Any]], values: dict[str, Any], entry: int | None
+    ) -> tuple[dict[str, dict[str, Any]], dict[str, Any]]:
+        """Check one point; its resolved sections and its ``runs`` columns."""
         config = copy.deepcopy(base)
         for key, value in values.items():
             self.apply(config, key, copy.deepcopy(value), entry)
@@ -246,8 +259,7 @@ class SweepChecks:
             self.checker.check(config)
         except ConfigError as exc:
             raise self.point_error(exc, values, entry) from None
-        cols = columns(config, import_code=self.checker.import_code)
-        return Point(values=dict(values), config=config, columns=cols)
+        return config, columns(config, import_code=self.checker.import_code)
 
     def check_code(self, config: Mapping[str, Any]) -> None:
         """A ``"module:Class"`` primitive is imported only if the config's user allows it."""

@@ -3,7 +3,7 @@
 A config (documented field by field in ``experiments/README.md``) has the sections
 ``[experiment]``, ``[primitive]``, ``[params]``, ``[topology]``, ``[channel]``,
 ``[faults]``, ``[sweep]`` and ``[output]``. :func:`load_config` reads one, checks its
-sections, keys and sweep, expands the sweep and checks every point
+sections, keys and sweep, checks every point of the sweep one at a time, keeping none
 (:class:`~wospp_des.experiment.checks.PointChecker`), and returns an
 :class:`~wospp_des.experiment.spec.Experiment`, whose ``runs()`` lists the runs to do.
 
@@ -33,7 +33,7 @@ from wospp_des.engine.primitive import did_you_mean
 from wospp_des.engine.simulation import ENGINES
 from wospp_des.errors import ConfigError
 from wospp_des.experiment.checks import CHANNEL_KEYS, PointChecker
-from wospp_des.experiment.spec import Experiment
+from wospp_des.experiment.spec import Experiment, Points
 from wospp_des.experiment.sweep import (
     column_name,
     config_hash,
@@ -93,7 +93,8 @@ def load_config(
     Returns
     -------
     wospp_des.experiment.spec.Experiment
-        With every sweep point expanded and validated.
+        With every sweep point validated (one at a time; the experiment's
+        :class:`~wospp_des.experiment.spec.Points` make each one again when asked).
 
     Raises
     ------
@@ -217,12 +218,11 @@ class _Validator(SweepChecks):
         grid, entries = self.check_sweep(raw.get("sweep", {}))
         self.grid, self.entries = grid, entries
         self.check_size(grid, entries, len(replicates))
-        points = self.expand(base, grid, entries)
-        digest = config_hash(base, grid, entries)
         sweep_keys: dict[str, None] = {}
-        for point in points:
-            for key in flatten(point.values):
+        for values in self.check_points_of(base, grid, entries):
+            for key in flatten(values):
                 sweep_keys.setdefault(column_name(key), None)
+        digest = config_hash(base, grid, entries)
         return Experiment(
             name=name,
             path=self.path,
@@ -231,7 +231,7 @@ class _Validator(SweepChecks):
             root_seed=root_seed,
             config_hash=digest,
             sweep_keys=tuple(sweep_keys),
-            points=tuple(points),
+            points=Points(base, grid, entries, import_code=self.checker.import_code),
         )
 
     # bounds
