@@ -22,6 +22,11 @@ __all__: list[str] = []
 
 #: No ping yet (the scratch array of first pings per receiver holds this between instants).
 _NONE = np.iinfo(np.int64).max
+#: Instants with up to this many broadcasts are fanned out on adjacency lists
+#: (:meth:`Phases._hear_few`): on small swarms, Python dicts beat two dozen array calls.
+_FEW_SENDERS = 32
+#: Adjacency lists are kept (for :meth:`Phases._hear_few`) on graphs up to this many edges.
+_LIST_EDGES = 1 << 18
 
 
 def _stable_order(r: np.ndarray) -> np.ndarray:
@@ -92,7 +97,10 @@ class Phases(ArrayState):
             b = np.sort(np.concatenate(bl)) if len(bl) > 1 else np.sort(bl[0])
             b = b[self.bpending[b] == t]
             if self._direct:
-                self._hear_direct(t, *self._send_direct(t, b))
+                if self._nbrs is not None and b.size <= _FEW_SENDERS:
+                    self._hear_few(t, b)
+                else:
+                    self._hear_direct(t, *self._send_direct(t, b))
                 return
             self._send(t, b)
         chunks = self._dl.pop(t, None)
@@ -137,6 +145,43 @@ class Phases(ArrayState):
         if hearers.size:
             wid = self.wave_id[snd[fpos[ok]]]
             self._relay(t, hearers, wid, PingBatch(recv, snd, hearers, by_sender=False))
+
+    def _hear_few(self, t: int, b: np.ndarray) -> None:
+        """:meth:`_send_direct` and :meth:`_hear_direct` for a few senders ``b`` (sorted).
+
+        The same pings in the same order (sender, then adjacency), from Python lists:
+        the receivers in the order of their first ping are the keys of one dict, and
+        each one's first sender is the lowest sender that reaches it.
+        """
+        if b.size == 0:
+            return
+        self.active[b] = False
+        self.bpending[b] = -1
+        self.busy[b] = t + self.params.t_ref
+        self.kernel.n_broadcasts += b.size
+        nbrs = self._nbrs
+        assert nbrs is not None
+        bl = b.tolist()
+        rows = [nbrs[s] for s in bl]
+        lens = list(map(len, rows))
+        self.channel.n_sent += sum(lens)
+        order = dict.fromkeys(itertools.chain.from_iterable(rows))
+        if not order:
+            return
+        cand = np.fromiter(order, dtype=np.int64, count=len(order))
+        hearers = cand[self.busy[cand] <= t]  # active agents are busy (see _hear_direct)
+        if hearers.size == 0:
+            return
+        first: dict[int, int] = {}
+        for s, row in zip(reversed(bl), reversed(rows), strict=True):
+            first.update(dict.fromkeys(row, s))  # lower senders overwrite higher ones
+        wid = self.wave_id[[first[r] for r in hearers.tolist()]]
+
+        def pings() -> tuple[np.ndarray, np.ndarray]:
+            recv = np.fromiter(itertools.chain.from_iterable(rows), dtype=np.int64)
+            return recv, np.repeat(b, lens)
+
+        self._relay(t, hearers, wid, PingBatch(None, None, hearers, by_sender=False, source=pings))
 
     def _relay(self, t: int, hearers: np.ndarray, hwid: np.ndarray, pings: PingBatch) -> None:
         """``hearers`` (in wake order) relay the waves ``hwid`` of their first pings."""

@@ -23,7 +23,7 @@ from wospp_des.engine.csr import CSRGraph
 from wospp_des.engine.params import Params
 from wospp_des.engine.primitive import Primitive
 from wospp_des.engine.result import Result, parse_horizon, primitive_instance, sampling_interval
-from wospp_des.engine.vector.phases import Phases
+from wospp_des.engine.vector.phases import _LIST_EDGES, Phases
 from wospp_des.engine.vector.support import _is_int, _refuse, check_supported
 from wospp_des.engine.vector.tracing import TraceRows
 from wospp_des.engine.vector.views import (
@@ -36,6 +36,9 @@ from wospp_des.engine.vector.waves import WaveTable
 from wospp_des.errors import ConfigError
 
 __all__ = ["VectorSimulation"]
+
+#: Up to this many keyed draws at once are made one by one (:meth:`VectorSimulation.uniform`).
+_FEW_DRAWS = 4
 
 
 class VectorSimulation(Phases, TraceRows):
@@ -125,6 +128,11 @@ class VectorSimulation(Phases, TraceRows):
         self._trace = bool(trace)
         # pings heard the instant they are sent, without filing them (see _hear_direct)
         self._direct = not self._trace and self._delay is None and self._d0 == 0
+        # adjacency lists for instants with few broadcasts (see Phases._hear_few)
+        self._nbrs: list[list[int]] | None = None
+        if self._direct and self._ploss is None and self.indices.size <= _LIST_EDGES:
+            ip, flat = self.indptr.tolist(), self.indices.tolist()
+            self._nbrs = [flat[ip[i] : ip[i + 1]] for i in range(n)]
         self._rows: list[tuple[np.ndarray, ...]] = []
         self._n_rows = 0
         self._withdrawn: list[int] = []
@@ -233,7 +241,14 @@ class VectorSimulation(Phases, TraceRows):
 
     def uniform(self, agents: np.ndarray) -> np.ndarray:
         """One keyed uniform draw per agent: ``Agent.uniform`` of each, in turn."""
-        u = keyed.uniform_arrays(self.keys.timer, agents, self.draws[agents])
+        draws = self.draws[agents]
+        if draws.size <= _FEW_DRAWS:
+            # a handful: the scalar draws (the same numbers) beat a dozen array calls
+            key = self.keys.timer
+            pairs = zip(np.asarray(agents).tolist(), draws.tolist(), strict=True)
+            u = np.array([keyed.uniform(key, a, d) for a, d in pairs], dtype=np.float64)
+        else:
+            u = keyed.uniform_arrays(self.keys.timer, agents, draws)
         self.draws[agents] += 1
         return u
 

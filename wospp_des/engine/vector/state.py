@@ -60,6 +60,7 @@ class ArrayState:
     _tm: dict[int, tuple[list[int], list[int]]]
     _per_agent: bool
     _direct: bool
+    _nbrs: list[list[int]] | None
     # trace
     _trace: bool
     _rows: list[tuple[np.ndarray, ...]]

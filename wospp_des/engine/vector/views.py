@@ -10,6 +10,7 @@ for primitives whose blocks run agent by agent.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -32,26 +33,50 @@ class PingBatch:
     :attr:`senders`, so primitives that only count relays do not pay for it.
     """
 
-    __slots__ = ("_agents", "_by_sender", "_count", "_order", "_recv", "_snd", "_starts")
+    __slots__ = (
+        "_agents",
+        "_by_sender",
+        "_count",
+        "_order",
+        "_recv",
+        "_snd",
+        "_source",
+        "_starts",
+    )
 
     def __init__(
-        self, recv: np.ndarray, snd: np.ndarray, agents: np.ndarray, *, by_sender: bool
+        self,
+        recv: np.ndarray | None,
+        snd: np.ndarray | None,
+        agents: np.ndarray,
+        *,
+        by_sender: bool,
+        source: Callable[[], tuple[np.ndarray, np.ndarray]] | None = None,
     ) -> None:
         # by_sender: the pings are not in sender order already (several send phases)
+        # source: builds (recv, snd) when they are None, on first use
         self._by_sender = by_sender
         self._recv = recv
         self._snd = snd
+        self._source = source
         self._agents = agents
         self._count: np.ndarray | None = None
         self._starts = self._order = np.zeros(0, dtype=np.int64)
 
+    def _pings(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._recv is None or self._snd is None:
+            assert self._source is not None
+            self._recv, self._snd = self._source()
+        return self._recv, self._snd
+
     def _group(self) -> np.ndarray:
         if self._count is None:
+            recv, snd = self._pings()
             if self._by_sender:
-                order = np.lexsort((self._snd, self._recv))
+                order = np.lexsort((snd, recv))
             else:
-                order = np.argsort(self._recv, kind="stable")
-            r_sorted = self._recv[order]
+                order = np.argsort(recv, kind="stable")
+            r_sorted = recv[order]
             self._starts = np.searchsorted(r_sorted, self._agents, side="left")
             self._count = np.searchsorted(r_sorted, self._agents, side="right") - self._starts
             self._order = order
@@ -74,7 +99,7 @@ class PingBatch:
         cnt = self.count
         off = self.offsets
         idx = np.repeat(self._starts, cnt) + (np.arange(off[-1]) - np.repeat(off[:-1], cnt))
-        return self._snd[self._order[idx]]
+        return self._pings()[1][self._order[idx]]
 
 
 class _Counters:
