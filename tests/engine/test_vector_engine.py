@@ -377,25 +377,31 @@ def test_reentries_match_when_agents_overflow_their_wave_slots(monkeypatch, dela
 
 
 @pytest.mark.parametrize("few", [0, 10**6])
+@pytest.mark.parametrize("expiry", EXPIRY_RULES)
 @pytest.mark.parametrize("name", ["size_estimation_correct", "synchronization", "swarm_center"])
-def test_small_instant_paths_match_the_array_paths(monkeypatch, name, few):
-    """Instants with few broadcasts (adjacency lists) and few draws (scalar keyed draws).
+def test_small_instant_paths_match_the_array_paths(monkeypatch, name, expiry, few):
+    """Instants with few broadcasts (adjacency lists), one expiring timer (scalars) and
+    few draws (scalar keyed draws).
 
     ``few`` sends every instant and every draw down the array path (0) or the list and
-    scalar path (10**6); both must give the SimPy engine's results on a figure-9-like
-    swarm (delay 0, no loss, no trace), including the pings swarm_center's Relay reads.
+    scalar paths (10**6); both must give the SimPy engine's results on a figure-9-like
+    swarm (delay 0, no loss, no trace), including the pings swarm_center's Relay reads,
+    under every expiry rule.
     """
     from wospp_des.engine.vector import phases
     from wospp_des.engine.vector import simulation as vsim
     from wospp_des.primitives import get
 
     monkeypatch.setattr(phases, "_FEW_SENDERS", few)
+    monkeypatch.setattr(phases, "_ONE_TIMER", min(few, 1))
     monkeypatch.setattr(vsim, "_FEW_DRAWS", few)
     if name == "swarm_center":
         prim, opts = get("swarm_center"), {}
     else:
         prim, opts = PRIMITIVES[name]
     g = nx.random_geometric_graph(40, 0.3, seed=4)
-    a, b = both(g, prim, "6 tp_max", params=Params(t_ref=3, tp_max=60), seed=5, options=opts)
+    a, b = both(
+        g, prim, "6 tp_max", params=Params(t_ref=3, tp_max=60, expiry=expiry), seed=5, options=opts
+    )
     assert a.summary["relays"] > 100  # waves went through the swarm
     assert_same_result(a, b)

@@ -25,6 +25,8 @@ _NONE = np.iinfo(np.int64).max
 #: Instants with up to this many broadcasts are fanned out on adjacency lists
 #: (:meth:`Phases._hear_few`): on small swarms, Python dicts beat two dozen array calls.
 _FEW_SENDERS = 32
+#: Instants where this many timers expire (0 or 1) take :meth:`Phases._expire_one`.
+_ONE_TIMER = 1
 #: Adjacency lists are kept (for :meth:`Phases._hear_few`) on graphs up to this many edges.
 _LIST_EDGES = 1 << 18
 
@@ -309,6 +311,9 @@ class Phases(ArrayState):
         entries = self._tm.pop(t, None)
         if entries is None:
             return
+        if len(entries[0]) <= _ONE_TIMER and not self._trace:
+            self._expire_one(t, entries[0][0], entries[1][0])
+            return
         a = np.asarray(entries[0], dtype=np.int64)
         due = a[self._tkey[a] == np.asarray(entries[1], dtype=np.int64)]
         if due.size == 0:
@@ -367,3 +372,46 @@ class Phases(ArrayState):
             else:
                 self.primitive.vector_initiate(self, woken)
             self._schedule_broadcasts(woken)
+
+    def _expire_one(self, t: int, a: int, k: int) -> None:
+        """:meth:`_expire` of a single timer entry (agent ``a``, key ``k``), no trace.
+
+        The same writes in the same order, read and decided on scalars: at most instants
+        of a small swarm one timer expires, and two dozen array calls would cost more.
+        """
+        if self._tkey[a] != k:
+            return
+        p = self.params
+        one = np.array([a], dtype=np.int64)
+        waves = self.kernel.waves
+        if not self.active[a] and self.busy[a] <= t:
+            own = True
+        elif p.expiry == "defer":
+            self._add_timers(one, self.busy[one].copy())
+            return
+        else:  # skip or literal: the timer goes; literal initiates anyway
+            own = False
+            self._tkey[a] = -1
+            self.timer_at[a] = -1
+            if p.expiry == "literal":
+                self.kernel.n_initiations += 1
+                if not self.active[a]:
+                    self.active[a] = True
+                    self.busy[a] = t + p.t_activate + p.t_ref
+                    self.wave_i[a] = a
+                    self.wave_t[a] = t
+                    self.wave_id[a] = waves.initiate(one, t)[0]
+        if own:
+            self._tkey[a] = -1
+            self.timer_at[a] = -1
+            self.active[a] = True
+            self.busy[a] = t + p.t_activate + p.t_ref
+            self.kernel.n_initiations += 1
+            self.wave_i[a] = a
+            self.wave_t[a] = t
+            self.wave_id[a] = waves.initiate(one, t)[0]
+        if self._per_agent:
+            self.primitive.initiate(self.agents[a])
+        else:
+            self.primitive.vector_initiate(self, one)
+        self._schedule_broadcasts(one)
