@@ -24,7 +24,7 @@ __all__: list[str] = []
 _NONE = np.iinfo(np.int64).max
 #: Instants with up to this many broadcasts are fanned out on adjacency lists
 #: (:meth:`Phases._hear_few`): on small swarms, Python dicts beat two dozen array calls.
-_FEW_SENDERS = 32
+_FEW_SENDERS = 8
 #: Instants where this many timers expire (0 or 1) take :meth:`Phases._expire_one`.
 _ONE_TIMER = 1
 #: Adjacency lists are kept (for :meth:`Phases._hear_few`) on graphs up to this many edges.
