@@ -14,8 +14,6 @@ failing examples it finds in its database for the next run.
 
 from __future__ import annotations
 
-import json
-import math
 import os
 from pathlib import Path
 
@@ -24,6 +22,7 @@ from hypothesis import strategies as st
 
 from wospp_des.cli.main import main
 from wospp_des.errors import ConfigError
+from wospp_des.experiment.config_dict import toml_text
 from wospp_des.experiment.one_run import run_one
 from wospp_des.experiment.validate import load_config
 
@@ -93,37 +92,6 @@ VALUES = st.recursive(
 )
 
 
-def toml_value(value: object) -> str:
-    """A TOML value (inline tables and arrays for nested values)."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        if math.isnan(value):
-            return "nan"
-        if math.isinf(value):
-            return "inf" if value > 0 else "-inf"
-        return repr(value)
-    if isinstance(value, str):
-        return json.dumps(value, ensure_ascii=False)
-    if isinstance(value, list):
-        return "[" + ", ".join(toml_value(v) for v in value) + "]"
-    assert isinstance(value, dict)
-    inner = ", ".join(f"{json.dumps(str(k))} = {toml_value(v)}" for k, v in value.items())
-    return "{" + inner + "}"
-
-
-def toml_document(doc: dict[str, dict[str, object]]) -> str:
-    """TOML text of a two-level document (sections of keys)."""
-    out = []
-    for section, table in doc.items():
-        out.append(f"[{section}]")
-        out.extend(f"{json.dumps(key)} = {toml_value(v)}" for key, v in table.items())
-        out.append("")
-    return "\n".join(out)
-
-
 @st.composite
 def documents(draw) -> tuple[dict[str, dict[str, object]], list[tuple[str, str]]]:
     """The base config with 1-3 keys set to random values; (document, keys set)."""
@@ -166,7 +134,7 @@ FUZZ = settings(
 def test_random_values_for_known_keys_give_a_config_or_exit_2(tmp_path, capsys, case):
     doc, changed = case
     path = tmp_path / "fuzz.toml"
-    path.write_text(toml_document(doc), encoding="utf-8")
+    path.write_text(toml_text(doc), encoding="utf-8")
     status, err = _dry_run(path, capsys)
     assert status in (0, 2), err
     assert "Traceback" not in err and "internal error" not in err, err
