@@ -125,19 +125,20 @@ def test_a_run_leaves_the_garbage_collector_as_it_found_it():
     gc.freeze()
     try:
         # A frozen object that dies by reference counting leaves the permanent
-        # generation (the first run replaces a couple of cached objects), so the count
-        # to keep is taken after one run; a run that unfroze would leave 0.
+        # generation (the first run replaces cached objects, and a background thread of
+        # the test process may drop a few more), so the count may fall a little; a run
+        # that unfroze would leave 0, one that froze again would raise it.
         _small_run()
         frozen = gc.get_freeze_count()
-        assert frozen > 0
+        assert frozen > 1000
         _small_run()
         assert gc.get_threshold() == (1234, 11, 12)
         assert gc.isenabled()
-        assert gc.get_freeze_count() == frozen  # the caller's objects stay frozen
+        assert 0.99 * frozen <= gc.get_freeze_count() <= frozen  # the caller's stay frozen
         gc.disable()
         _small_run()
         assert not gc.isenabled()
-        assert gc.get_freeze_count() == frozen
+        assert 0.99 * frozen <= gc.get_freeze_count() <= frozen
     finally:
         gc.enable()
         gc.unfreeze()
