@@ -26,26 +26,13 @@ from wospp_des.experiment.parts import SCHEMA_PART, TMP_PREFIX
 from wospp_des.experiment.runner import run_experiment
 from wospp_des.experiment.validate import load_config
 
+from helpers.mortal import pool_workers
 from helpers.results import assert_same_results, read, subprocess_env, write_small
 
 RUNS = 2_000
 DRIVER_KILLS = 3
 WORKER_KILLS = 5
 TINY = 'kind = "random_disc"\nn = 5\nradius = 1.2'
-
-
-def _pool_workers(driver: int) -> list[int]:
-    """Pids of the spawned pool workers of ``driver`` (not its resource tracker)."""
-    found = []
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            ppid = int(stat.read_text().rsplit(")", 1)[1].split()[1])
-            cmdline = (stat.parent / "cmdline").read_bytes()
-        except (OSError, ValueError, IndexError):
-            continue
-        if ppid == driver and b"spawn_main" in cmdline:
-            found.append(int(stat.parent.name))
-    return found
 
 
 def _finished(out: Path) -> int:
@@ -94,7 +81,7 @@ def test_a_sweep_killed_again_and_again_ends_equal_to_an_undisturbed_one(tmp_pat
                 proc = _start(config, out)
                 continue
             if target == "worker":
-                workers = _pool_workers(proc.pid)
+                workers = pool_workers(proc.pid)
                 if workers:
                     os.kill(rng.choice(workers), signal.SIGKILL)
                     kills["worker"] += 1

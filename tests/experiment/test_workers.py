@@ -16,6 +16,7 @@ import pytest
 from wospp_des.experiment.runner import run_experiment, run_one
 from wospp_des.experiment.validate import load_config
 
+from helpers.mortal import pool_workers
 from helpers.results import assert_same_results, read, subprocess_env, write_small
 
 MORTAL = """\
@@ -99,20 +100,6 @@ def test_a_run_whose_worker_dies_twice_is_recorded_failed_with_the_cause(tmp_pat
         timeout=300,
     )
     assert again.returncode == 1 and "3 done now, 3 already there" in again.stdout
-
-
-def pool_workers(driver: int) -> list[int]:
-    """Pids of the spawned pool workers of ``driver`` (not its resource tracker)."""
-    found = []
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            ppid = int(stat.read_text().rsplit(")", 1)[1].split()[1])
-            cmdline = (stat.parent / "cmdline").read_bytes()
-        except (OSError, ValueError, IndexError):
-            continue
-        if ppid == driver and b"spawn_main" in cmdline:
-            found.append(int(stat.parent.name))
-    return found
 
 
 @pytest.mark.slow

@@ -10,11 +10,12 @@ from __future__ import annotations
 
 import os
 import signal
+from pathlib import Path
 from typing import Any
 
 from wospp_des.primitives import Primitive
 
-__all__ = ["Mortal"]
+__all__ = ["Mortal", "pool_workers"]
 
 
 class Mortal(Primitive):
@@ -45,3 +46,17 @@ class Mortal(Primitive):
 
     def summarize(self, sim: Any, metrics: Any) -> dict[str, Any]:
         return {"initiated_total": sum(a.mem for a in sim.agents)}
+
+
+def pool_workers(driver: int) -> list[int]:
+    """Pids of the spawned pool workers of ``driver`` (not its resource tracker)."""
+    found = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            ppid = int(stat.read_text().rsplit(")", 1)[1].split()[1])
+            cmdline = (stat.parent / "cmdline").read_bytes()
+        except (OSError, ValueError, IndexError):
+            continue
+        if ppid == driver and b"spawn_main" in cmdline:
+            found.append(int(stat.parent.name))
+    return found
