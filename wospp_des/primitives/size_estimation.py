@@ -375,6 +375,9 @@ class SizeEstimation(Primitive):
         return table
 
     # -- vector form (wospp_des.engine.vector): the same blocks on arrays of agents ----
+    #: Its vector forms keep run state in per-agent arrays: runs batch (vector.batch).
+    vector_batch = True
+
     def vector_setup(self, vs) -> None:
         """Vector form of :meth:`setup`."""
         n = vs.n

@@ -137,6 +137,11 @@ class Synchronization(Primitive):
         return {"timer": [a.timer_remaining for a in sim.agents]}
 
     # -- vector form (wospp_des.engine.vector): the same blocks on arrays of agents ----
+    #: Its vector forms keep run state in per-agent arrays: runs batch (vector.batch).
+    vector_batch = True
+    #: Run-level state that differs between the runs of a batch (read by summarize only).
+    vector_run_state = ("threshold",)
+
     def vector_setup(self, vs) -> None:
         """Vector form of :meth:`setup`."""
         vs.random_timer(np.arange(vs.n))

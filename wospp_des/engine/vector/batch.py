@@ -3,29 +3,263 @@
 The vector engine pays a fixed cost per instant with work (some dozens of numpy calls
 whatever their size), so a swarm of tens of agents gains nothing from arrays. A sweep
 has many such runs that differ only in their topology and seed: :func:`run_batch` runs
-them together, as one simulation on the disjoint union of their graphs, each agent
-drawing with its own run's keys and its own index within its run, so every run's
-result is the one it gives alone, bit for bit. The instants of all the runs share one
-pass of numpy calls.
+them together, as one simulation on the disjoint union of their graphs. All the runs
+share one clock (their params, hence horizon and sampling times, are equal), so an
+instant of the batch is the same instant of every run, and each run's instants are
+processed in the order the run alone would process them. Each agent draws with its own
+run's keys and its own index within its run, so each run's result is the one it gives
+alone, bit for bit; the event counts are kept per agent and added up per run.
+
+A primitive takes part only if its class declares ``vector_batch = True``: a promise
+that its vector forms keep all run state in numpy arrays with one row per agent,
+updated in place, and read nothing of the simulation but ``n``, ``now``, ``params``,
+``alive``, ``labels``, the timer arrays and the draw methods. Each run is then
+measured (``vector_sample``, ``vector_summarize``, ``vector_agent_table``) on its own
+slice of those arrays.
 """
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Sequence
+from typing import Any
 
+import numpy as np
+
+from wospp_des.engine import rng as keyed
+from wospp_des.engine.primitive import Primitive
 from wospp_des.engine.result import Result
 from wospp_des.engine.vector.simulation import VectorSimulation
+from wospp_des.engine.vector.views import _ChannelView
+from wospp_des.engine.vector.waves import WaveTable
+from wospp_des.errors import ConfigError
 
 __all__ = ["batch_problem", "run_batch"]
 
+#: Agent arrays each run of a batch sees a slice of (``wave_i`` is made local apart).
+_AGENT_ARRAYS = ("alive", "active", "busy", "bpending", "wave_t", "draws", "timer_at")
+# rows of the per-agent event counts
+_BROADCASTS, _RELAYS, _INITIATIONS, _LOST = range(4)
+
 
 def batch_problem(simulations: Sequence[VectorSimulation]) -> str | None:
-    """Why ``simulations`` cannot run as one batch, or ``None`` if they can."""
+    """Why ``simulations`` cannot run as one batch, or ``None`` if they can.
+
+    They can if none has run, none keeps a trace, their primitives are of one class
+    that declares ``vector_batch = True`` with equal options, and their params,
+    channel and sampling interval are equal (topologies and seeds may differ).
+    """
     if not simulations:
         return "no simulations"
+    first = simulations[0]
+    cls = type(first.primitive)
+    if not vars(cls).get("vector_batch", False):
+        return f"primitive {first.primitive.name or cls.__name__!r} does not declare vector_batch"
+    for i, sim in enumerate(simulations):
+        if not isinstance(sim, VectorSimulation) or isinstance(sim, _Batch):
+            return f"simulation {i} is not a vector simulation"
+        if sim._ran:
+            return f"simulation {i} has already run"
+        if sim._trace:
+            return f"simulation {i} keeps a trace"
+        if type(sim.primitive) is not cls or sim.primitive.opts != first.primitive.opts:
+            return f"simulation {i} has another primitive or other options"
+        if sim.params != first.params:
+            return f"simulation {i} has other params"
+        if sim.channel_spec != first.channel_spec or sim._d0 != first._d0:
+            return f"simulation {i} has another channel"
+        if sim.sample_every != first.sample_every:
+            return f"simulation {i} samples at another interval"
+        if _run_state(sim.primitive) != _run_state(first.primitive):
+            return f"simulation {i} has other run-level primitive state"
     return None
 
 
 def run_batch(simulations: Sequence[VectorSimulation], until: float | str) -> list[Result]:
-    """Run ``simulations`` (built, not run) together; their results, in order."""
-    return [sim.run(until) for sim in simulations]
+    """Run ``simulations`` (built, not run) together; their results, in order.
+
+    Each result equals ``simulations[i].run(until)`` bit for bit, but ``wall_s``, which
+    is the batch's wall time shared out equally. The simulations are used up.
+
+    Raises
+    ------
+    ConfigError
+        The simulations cannot run together (:func:`batch_problem` says why).
+    """
+    problem = batch_problem(simulations)
+    if problem is not None:
+        raise ConfigError(f"cannot run as one batch: {problem}")
+    if len(simulations) == 1:
+        return [simulations[0].run(until)]
+    return _Batch(simulations).run_all(until)
+
+
+def _merged_edges(values: list[Any], sizes: list[int], fill: Any, dtype: Any) -> Any:
+    """One per-edge array from the members' values (None, a scalar or an array each)."""
+    if all(v is None for v in values):
+        return None
+    parts = [
+        v if isinstance(v, np.ndarray) else np.full(k, fill if v is None else v, dtype=dtype)
+        for v, k in zip(values, sizes, strict=True)
+    ]
+    return np.concatenate([np.asarray(p, dtype=dtype) for p in parts])
+
+
+class _Batch(VectorSimulation):
+    """The disjoint union of several vector simulations, run as one."""
+
+    def __init__(self, members: Sequence[VectorSimulation]) -> None:
+        first = members[0]
+        self.members = list(members)
+        self.graph = None
+        self.params = first.params
+        self.channel_spec = first.channel_spec
+        self.seed = first.seed
+        self.keys = first.keys
+        self.sample_every = first.sample_every
+        sizes = [m.n for m in members]
+        self._offsets = offsets = np.concatenate(([0], np.cumsum(sizes))).astype(np.int64)
+        n = int(offsets[-1])
+        self.n = n
+        self.labels = list(range(n))
+        self._run_of = np.repeat(np.arange(len(members), dtype=np.int64), sizes)
+        self._loc = np.arange(n, dtype=np.int64) - offsets[self._run_of]
+        self._kt = np.repeat(np.array([m.keys.timer for m in members], dtype=np.uint64), sizes)
+        self._kl = np.repeat(np.array([m.keys.loss for m in members], dtype=np.uint64), sizes)
+        e_sizes = [m.indices.size for m in members]
+        e_off = np.concatenate(([0], np.cumsum(e_sizes))).astype(np.int64)
+        self.indptr = np.concatenate(
+            [m.indptr[:-1] + e_off[i] for i, m in enumerate(members)] + [e_off[-1:]]
+        )
+        self.indices = np.concatenate([m.indices + offsets[i] for i, m in enumerate(members)])
+        plosses = [m._ploss for m in members]
+        if all(isinstance(p, float) for p in plosses) and len(set(plosses)) == 1:
+            self._ploss = plosses[0]
+        else:
+            self._ploss = _merged_edges(plosses, e_sizes, 0.0, np.float64)
+        self._d0 = first._d0
+        self._delay = _merged_edges([m._delay for m in members], e_sizes, self._d0, np.int64)
+        # no directional primitive batches: positions stay with the members
+        self.channel = _ChannelView(None, None, self.channel_spec, self.keys)
+        self._tally = np.zeros((4, n), dtype=np.int64)
+        self._start(first.primitive, False)
+        self._slices: list[dict[str, np.ndarray]] = []
+        for r, member in enumerate(self.members):
+            lo, hi = int(offsets[r]), int(offsets[r + 1])
+            for name in _AGENT_ARRAYS:
+                setattr(member, name, getattr(self, name)[lo:hi])
+            member.primitive, taken = _sliced(member.primitive, self.primitive, n, lo, hi)
+            self._slices.append(taken)
+            member._metric_rows = []
+
+    # -- what differs from one simulation: keys, local indices, counts per agent ---
+    def uniform(self, agents: np.ndarray) -> np.ndarray:
+        """One keyed uniform draw per agent, with its run's key and index in its run."""
+        agents = np.asarray(agents, dtype=np.int64)
+        u = keyed.uniform_arrays(self._kt[agents], self._loc[agents], self.draws[agents])
+        self.draws[agents] += 1
+        return u
+
+    def _lost(self, t: int, recv: np.ndarray, snd: np.ndarray, eidx: np.ndarray) -> np.ndarray:
+        loc = self._loc
+        u = keyed.uniform_arrays(self._kl[snd], loc[snd], keyed.time_key(t), loc[recv])
+        pl = self._ploss[eidx] if isinstance(self._ploss, np.ndarray) else self._ploss
+        lost = u < pl
+        self.channel.n_lost += int(lost.sum())
+        np.add.at(self._tally[_LOST], snd[lost], 1)
+        return lost
+
+    def _count_broadcasts(self, agents: np.ndarray) -> None:
+        super()._count_broadcasts(agents)
+        self._tally[_BROADCASTS, agents] += 1
+
+    def _count_relays(self, agents: np.ndarray) -> None:
+        super()._count_relays(agents)
+        self._tally[_RELAYS, agents] += 1
+
+    def _count_initiations(self, agents: np.ndarray) -> None:
+        super()._count_initiations(agents)
+        self._tally[_INITIATIONS, agents] += 1
+
+    def _bind(self, proto: Primitive) -> Primitive:
+        # the members' bound primitives agree on their run-level state (batch_problem)
+        bound = copy.copy(proto)
+        bound.opts = dict(proto.opts)
+        return bound
+
+    def _wave_table(self, reach: int) -> WaveTable:
+        return WaveTable(self.n, reach, runs=self._run_of)
+
+    # -- per run: samples, results -------------------------------------------------
+    def _local_waves(self, r: int) -> np.ndarray:
+        lo, hi = int(self._offsets[r]), int(self._offsets[r + 1])
+        w = self.wave_i[lo:hi]
+        return np.where(w >= 0, w - lo, -1)
+
+    def _sample(self, now: int | float) -> None:
+        for r, member in enumerate(self.members):
+            member._now = now
+            member.wave_i = self._local_waves(r)
+            for name, value in member.primitive.vector_sample(member).items():
+                member._metric_rows.append((now, name, float(value)))
+
+    def run(self, until: float | str) -> Result:
+        """Not available: a batch gives one result per run (:meth:`run_all`)."""
+        raise RuntimeError("a batch of runs gives one result per run: use run_all")
+
+    def run_all(self, until: float | str) -> list[Result]:
+        """Run the batch up to ``until``; each member's result, in order."""
+        for m in self.members:
+            m._ran = True
+        wall = self._run_loop(until)
+        self._check_in_place()
+        tally = self._tally
+        runs = self._run_of
+        k = len(self.members)
+        sums = [np.bincount(runs, weights=row, minlength=k).astype(np.int64) for row in tally]
+        outdeg = np.diff(self.indptr)
+        sent = np.bincount(runs, weights=tally[_BROADCASTS] * outdeg, minlength=k)
+        waves = self.kernel.waves
+        results = []
+        for r, m in enumerate(self.members):
+            m._now = self._now
+            m.horizon = self.horizon
+            m.wave_i = self._local_waves(r)
+            m.kernel.n_broadcasts = int(sums[_BROADCASTS][r])
+            m.kernel.n_relays = int(sums[_RELAYS][r])
+            m.kernel.n_initiations = int(sums[_INITIATIONS][r])
+            m.kernel.n_instants = 0  # not kept per run
+            m.kernel.waves.reentries = int(waves.run_reentries[r])
+            m.kernel.waves.waves_reentrant = int(waves.run_waves_reentrant[r])
+            m.channel.n_sent = int(sent[r])
+            m.channel.n_lost = int(sums[_LOST][r])
+            results.append(m._finish(wall / k))
+        return results
+
+    def _check_in_place(self) -> None:
+        """Refuse a primitive that replaced a per-agent array (its slices went stale)."""
+        for name, array in self._slices[0].items():
+            if getattr(self.primitive, name) is not array:
+                raise RuntimeError(
+                    f"primitive {self.primitive.name!r} replaced its array {name!r} during "
+                    "a batch; vector_batch primitives update their arrays in place"
+                )
+
+
+def _run_state(prim: Primitive) -> dict[str, Any]:
+    """What a bound primitive holds besides per-agent arrays and its ``vector_run_state``."""
+    own = getattr(type(prim), "vector_run_state", ())
+    return {k: v for k, v in vars(prim).items() if not isinstance(v, np.ndarray) and k not in own}
+
+
+def _sliced(own: Any, batch: Any, n: int, lo: int, hi: int) -> tuple[Any, dict[str, np.ndarray]]:
+    """A run's primitive: a copy of its own bound one (``own``: its run-level state) with
+    rows ``lo:hi`` of the batch primitive's per-agent arrays (first axis ``n``); and
+    those arrays by name."""
+    view = copy.copy(own)
+    taken = {}
+    for name, value in vars(batch).items():
+        if isinstance(value, np.ndarray) and value.ndim and value.shape[0] == n:
+            setattr(view, name, value[lo:hi])
+            taken[name] = value
+    return view, taken

@@ -47,6 +47,16 @@ def _stable_order(r: np.ndarray) -> np.ndarray:
 class Phases(ArrayState):
     """What happens at one instant, on the arrays of a vector simulation."""
 
+    # -- event counts (a batch of runs also counts them per agent) -----------------
+    def _count_broadcasts(self, agents: np.ndarray) -> None:
+        self.kernel.n_broadcasts += agents.size
+
+    def _count_relays(self, agents: np.ndarray) -> None:
+        self.kernel.n_relays += agents.size
+
+    def _count_initiations(self, agents: np.ndarray) -> None:
+        self.kernel.n_initiations += agents.size
+
     # -- scheduling ----------------------------------------------------------------
     def _push(self, t: int) -> None:
         heapq.heappush(self._heap, int(t))
@@ -160,7 +170,7 @@ class Phases(ArrayState):
         self.active[b] = False
         self.bpending[b] = -1
         self.busy[b] = t + self.params.t_ref
-        self.kernel.n_broadcasts += b.size
+        self._count_broadcasts(b)
         nbrs = self._nbrs
         assert nbrs is not None
         bl = b.tolist()
@@ -191,7 +201,7 @@ class Phases(ArrayState):
         waves = self.kernel.waves
         self.active[hearers] = True
         self.busy[hearers] = t + p.t_activate + p.t_ref
-        self.kernel.n_relays += hearers.size
+        self._count_relays(hearers)
         self.wave_id[hearers] = hwid
         self.wave_i[hearers] = waves.init[hwid]
         self.wave_t[hearers] = waves.start[hwid]
@@ -236,7 +246,7 @@ class Phases(ArrayState):
         self.active[b] = False
         self.bpending[b] = -1
         self.busy[b] = t + p.t_ref
-        self.kernel.n_broadcasts += b.size
+        self._count_broadcasts(b)
         starts = self.indptr[b]
         lens = self.indptr[b + 1] - starts
         total = int(lens.sum())
@@ -331,7 +341,7 @@ class Phases(ArrayState):
         self.timer_at[fa] = -1
         self.active[fa] = True
         self.busy[fa] = t + p.t_activate + p.t_ref
-        self.kernel.n_initiations += fa.size
+        self._count_initiations(fa)
         self.wave_i[fa] = fa
         self.wave_t[fa] = t
         self.wave_id[fa] = self.kernel.waves.initiate(fa, t)
@@ -348,7 +358,7 @@ class Phases(ArrayState):
         else:  # literal
             self._tkey[busy_agents] = -1
             self.timer_at[busy_agents] = -1
-            self.kernel.n_initiations += busy_agents.size
+            self._count_initiations(busy_agents)
             ref = busy_agents[~self.active[busy_agents]]
             if self._trace and ref.size:
                 rows = self._inactive_row[ref]
@@ -394,7 +404,7 @@ class Phases(ArrayState):
             self._tkey[a] = -1
             self.timer_at[a] = -1
             if p.expiry == "literal":
-                self.kernel.n_initiations += 1
+                self._count_initiations(one)
                 if not self.active[a]:
                     self.active[a] = True
                     self.busy[a] = t + p.t_activate + p.t_ref
@@ -406,7 +416,7 @@ class Phases(ArrayState):
             self.timer_at[a] = -1
             self.active[a] = True
             self.busy[a] = t + p.t_activate + p.t_ref
-            self.kernel.n_initiations += 1
+            self._count_initiations(one)
             self.wave_i[a] = a
             self.wave_t[a] = t
             self.wave_id[a] = waves.initiate(one, t)[0]

@@ -88,18 +88,11 @@ class VectorSimulation(Phases, TraceRows):
         self.sample_every = sampling_interval(sample_every, self.params.tp_max)
         proto = primitive_instance(primitive, options or {})
         check_supported(proto, self.params, self.channel_spec)
-        csr = graph.csr() if isinstance(graph, CSRGraph) else None
-        if csr is not None:
-            # the generator's arrays: no networkx dictionaries are built
-            labels: list[Any] = list(range(graph.number_of_nodes()))
-            self.labels = labels
-            self.n = len(labels)
-            self._read_csr(graph, csr)
-        else:
-            labels = list(graph.nodes)
-            self.labels = labels
-            self.n = len(labels)
-            self._build_graph(graph, labels)
+        self._read_graph(graph)
+        self._start(proto, trace)
+
+    def _start(self, proto: Primitive, trace: bool) -> None:
+        """Agent state, scheduling and the bound primitive, on the graph read already."""
         n = self.n
         if proto.needs_direction and self.channel.x is None:
             raise ConfigError(
@@ -141,9 +134,9 @@ class VectorSimulation(Phases, TraceRows):
         self._ran = False
         self._per_agent = bool(vars(type(proto)).get("vector_agents", False))
         self.agents = (
-            [AgentView(self, i, v) for i, v in enumerate(labels)] if self._per_agent else []
+            [AgentView(self, i, v) for i, v in enumerate(self.labels)] if self._per_agent else []
         )
-        prim: Any = proto.bind(cast(Any, self))  # vector forms are found by name
+        prim: Any = self._bind(proto)  # vector forms are found by name
         self.primitive = prim
         if self._per_agent:
             for agent in self.agents:
@@ -151,7 +144,23 @@ class VectorSimulation(Phases, TraceRows):
         else:
             prim.vector_setup(self)
 
+    def _bind(self, proto: Primitive) -> Primitive:
+        return proto.bind(cast(Any, self))
+
     # -- inputs --------------------------------------------------------------------
+    def _read_graph(self, graph: nx.Graph) -> None:
+        """Labels, CSR adjacency, per-edge loss and delay and positions of ``graph``."""
+        csr = graph.csr() if isinstance(graph, CSRGraph) else None
+        if csr is not None:
+            # the generator's arrays: no networkx dictionaries are built
+            self.labels = list(range(graph.number_of_nodes()))
+            self.n = len(self.labels)
+            self._read_csr(graph, csr)
+        else:
+            self.labels = list(graph.nodes)
+            self.n = len(self.labels)
+            self._build_graph(graph, self.labels)
+
     def _read_csr(self, graph: CSRGraph, csr: tuple[np.ndarray, np.ndarray]) -> None:
         self.indptr, self.indices = csr
         spec = self.channel_spec
@@ -270,13 +279,17 @@ class VectorSimulation(Phases, TraceRows):
     # -- running -------------------------------------------------------------------
     def run(self, until: float | str) -> Result:
         """Simulate up to and including time ``until`` (steps, or e.g. ``"20 tp_max"``)."""
+        return self._finish(self._run_loop(until))
+
+    def _run_loop(self, until: float | str) -> float:
+        """Visit every instant with work up to the horizon; returns the wall time."""
         if self._ran:
             raise RuntimeError("this Simulation has already run; build a new one")
         self._ran = True
         self.horizon = horizon = parse_horizon(until, self.params.tp_max)
         delay = int(self._delay.max()) if self._delay is not None and self._delay.size else 0
         reach = int(self.params.t_activate) + max(self._d0, delay)
-        self.kernel.waves = WaveTable(self.n, reach)
+        self.kernel.waves = self._wave_table(reach)
         t0 = _time.perf_counter()
         interval = self.sample_every
         next_sample: int | float | None = 0
@@ -304,7 +317,10 @@ class VectorSimulation(Phases, TraceRows):
             self._deliver(t_ev)
             self._expire(t_ev)
         self._now = horizon
-        return self._finish(_time.perf_counter() - t0)
+        return _time.perf_counter() - t0
+
+    def _wave_table(self, reach: int) -> WaveTable:
+        return WaveTable(self.n, reach)
 
     def _relay_agents(self, hearers: np.ndarray, pings: PingBatch) -> None:
         """Run the primitive's own Relay block agent by agent, as the SimPy engine does."""

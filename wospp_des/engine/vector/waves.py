@@ -41,6 +41,9 @@ class WaveTable:
     reach
         ``t_activate`` plus the largest link delay: how long after an activation a
         wave can still be heard.
+    runs
+        In a batch of runs (:mod:`.batch`): the run of each agent, so that re-entries
+        are also counted per run (:attr:`run_reentries`, :attr:`run_waves_reentrant`).
     """
 
     __slots__ = (
@@ -50,19 +53,27 @@ class WaveTable:
         "_over",
         "_reach",
         "_rows",
+        "_runs",
         "_seen",
         "_tagged",
         "init",
         "reentries",
+        "run_reentries",
+        "run_waves_reentrant",
         "start",
         "waves_reentrant",
     )
 
-    def __init__(self, n: int, reach: int) -> None:
+    def __init__(self, n: int, reach: int, runs: np.ndarray | None = None) -> None:
         #: Activations for a wave the agent had already taken part in.
         self.reentries = 0
         #: Distinct waves with at least one re-entry.
         self.waves_reentrant = 0
+        self._runs = runs
+        n_runs = int(runs.max()) + 1 if runs is not None and runs.size else 0
+        #: Per run of a batch: re-entries and distinct re-entrant waves.
+        self.run_reentries = np.zeros(n_runs, dtype=np.int64)
+        self.run_waves_reentrant = np.zeros(n_runs, dtype=np.int64)
         self._n = n
         self._reach = int(reach)
         self._rows = np.zeros((SLOTS, n), dtype=np.int64)
@@ -168,6 +179,10 @@ class WaveTable:
         fresh = np.unique(wids[~self._tagged[wids]])
         self._tagged[fresh] = True
         self.waves_reentrant += fresh.size
+        if self._runs is not None:
+            # a wave belongs to its initiator's run
+            np.add.at(self.run_reentries, self._runs[self.init[wids]], 1)
+            np.add.at(self.run_waves_reentrant, self._runs[self.init[fresh]], 1)
 
     def _prune(self, t: int) -> None:
         keys = np.fromiter(self._over, dtype=np.int64, count=len(self._over))

@@ -1,0 +1,126 @@
+"""A batch of vector runs (:func:`run_batch`) gives each run's own result, bit for bit.
+
+Generated batches: 2-4 graphs (directed or not, per-edge loss and delay on some), one
+set of params and channel, a seed per run; each run's metric series, agent table,
+positions and summary (event counts and re-entries included) must equal those of the
+same run alone. A wrong key, a global instead of a local agent index, counts not split
+per run or a slice of the wrong agents shows in the timers, the series or the counts.
+"""
+
+from __future__ import annotations
+
+import networkx as nx
+import numpy as np
+import pandas as pd
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from wospp_des.engine.channel import ChannelSpec
+from wospp_des.engine.params import Params
+from wospp_des.engine.simulation import Simulation
+from wospp_des.engine.vector.batch import batch_problem, run_batch
+from wospp_des.errors import ConfigError
+from wospp_des.primitives import LeaderElection, SizeEstimation, Synchronization
+from wospp_des.topology.generators import random_disc
+
+from helpers.vector import PRIMITIVES, assert_same_result, channels, graphs, timing
+
+BATCHED = sorted(k for k, (cls, _) in PRIMITIVES.items() if vars(cls).get("vector_batch"))
+
+
+def _sims(graphs_, seeds, cls, **kw):
+    return [
+        Simulation(g, cls, seed=s, engine="vector", **kw)
+        for g, s in zip(graphs_, seeds, strict=False)
+    ]
+
+
+def test_the_batched_primitives_are_the_expected_ones():
+    """Size estimation and synchronization opt in; leader election (run-level state) not."""
+    assert {PRIMITIVES[k][0] for k in BATCHED} == {SizeEstimation, Synchronization}
+
+
+@pytest.mark.parametrize("name", BATCHED)
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    gs=st.lists(graphs(max_nodes=20), min_size=2, max_size=4),
+    p=timing,
+    c=channels,
+    seeds=st.lists(st.integers(0, 2**40), min_size=4, max_size=4),
+    horizon=st.integers(0, 250),
+)
+def test_a_batch_gives_each_run_its_own_result(name, gs, p, c, seeds, horizon):
+    cls, options = PRIMITIVES[name]
+    if options.get("correct") and p["tp_max"] <= p["t_activate"] + p["t_ref"] + 5:
+        p = {**p, "tp_max": p["t_activate"] + p["t_ref"] + 6}
+    kw = {
+        "params": Params(**p),
+        "channel": ChannelSpec(**c),
+        "sample_every": max(1, p["tp_max"] // 4),
+        "options": options,
+    }
+    alone = [sim.run(horizon) for sim in _sims(gs, seeds, cls, **kw)]
+    together = run_batch(_sims(gs, seeds, cls, **kw), horizon)
+    assert len(together) == len(alone)
+    for a, b in zip(alone, together, strict=True):
+        assert_same_result(a, b)
+
+
+def test_a_batch_of_paper_swarms_matches_the_simpy_engine():
+    """Figure 9's swarms (N = 10..60, two seeds each, 25 tp_max, 10 % loss) against SimPy."""
+    gs = [random_disc(n, 1.0, rng=np.random.default_rng(s)) for n in (10, 35, 60) for s in (0, 1)]
+    seeds = [3, 4, 5, 6, 7, 8]
+    kw = {"params": Params(t_ref=5, tp_max=60), "channel": ChannelSpec(p_loss=0.1)}
+    together = run_batch(_sims(gs, seeds, SizeEstimation, **kw), "25 tp_max")
+    for g, s, b in zip(gs, seeds, together, strict=True):
+        a = Simulation(g, SizeEstimation, seed=s, **kw).run("25 tp_max")
+        assert_same_result(a, b)
+    assert min(r.summary["relays"] for r in together) > 100  # every run did something
+    assert len({r.summary["pings_lost"] for r in together}) == len(together)
+
+
+def test_counts_are_split_per_run():
+    """Two copies of one run and a different one: the copies' counts equal, not doubled."""
+    g = nx.random_geometric_graph(25, 0.35, seed=2)
+    h = nx.cycle_graph(7)
+    kw = {"params": Params(t_ref=2, tp_max=20), "channel": ChannelSpec(p_loss=0.2)}
+    r1, r2, r3 = run_batch(_sims([g, g, h], [1, 1, 9], SizeEstimation, **kw), 400)
+    assert r1.summary == r2.summary
+    assert r3.summary["n_agents"] == 7 and r3.summary["relays"] != r1.summary["relays"]
+    pd.testing.assert_frame_equal(r1.metrics, r2.metrics)
+
+
+@pytest.mark.parametrize(
+    ("second", "why"),
+    [
+        ({"params": Params(t_ref=3, tp_max=20)}, "other params"),
+        ({"channel": ChannelSpec(p_loss=0.1)}, "another channel"),
+        ({"sample_every": 3}, "another interval"),
+        ({"trace": True}, "keeps a trace"),
+        ({"options": {"window": 2}}, "other options"),
+    ],
+)
+def test_runs_that_differ_in_more_than_graph_and_seed_are_refused(second, why):
+    g = nx.path_graph(5)
+    base = {"params": Params(t_ref=2, tp_max=20)}
+    sims = [
+        Simulation(g, SizeEstimation, seed=0, engine="vector", **base),
+        Simulation(g, SizeEstimation, seed=1, engine="vector", **{**base, **second}),
+    ]
+    assert why in batch_problem(sims)
+    with pytest.raises(ConfigError, match=why):
+        run_batch(sims, 10)
+
+
+def test_primitives_that_did_not_opt_in_are_refused():
+    g = nx.path_graph(5)
+    sims = [Simulation(g, LeaderElection, seed=s, engine="vector") for s in (0, 1)]
+    assert "vector_batch" in batch_problem(sims)
+
+
+def test_a_simulation_that_ran_is_refused():
+    g = nx.path_graph(5)
+    sims = [Simulation(g, Synchronization, seed=s, engine="vector") for s in (0, 1)]
+    sims[0].run(10)
+    assert "already run" in batch_problem(sims)
