@@ -26,6 +26,7 @@ __all__ = [
     "PURPOSES",
     "Keys",
     "mix",
+    "mix_array",
     "normal",
     "time_key",
     "topology_rng",
@@ -94,6 +95,16 @@ def uniform_array(key: int, head: tuple[int, ...], last: np.ndarray) -> np.ndarr
         zz = np.uint64((z + _GOLDEN) & _MASK) + np.asarray(last, dtype=np.uint64)
         zz = _fmix_array(zz)
     return (zz >> np.uint64(11)).astype(np.float64) * _INV53
+
+
+def mix_array(key: int | np.ndarray, ints: np.ndarray) -> np.ndarray:
+    """Vectorised :func:`mix` of one position: ``mix(key, ints[j])`` (per-element keys too).
+
+    The 64-bit state a compiled loop continues from (:mod:`wospp_des.engine.vector.compiled`).
+    """
+    with np.errstate(over="ignore"):
+        zz = np.asarray(key, dtype=np.uint64) + np.uint64(_GOLDEN)
+        return _fmix_array(zz + np.asarray(ints).astype(np.uint64))
 
 
 def uniform_arrays(key: int, *ints: int | np.ndarray) -> np.ndarray:

@@ -143,6 +143,7 @@ class _Batch(VectorSimulation):
         self.channel = _ChannelView(None, None, self.channel_spec, self.keys)
         self._tally = np.zeros((4, n), dtype=np.int64)
         self._start(first.primitive, False)
+        self._loss_state = keyed.mix_array(self._kl, self._loc)
         self._slices: list[dict[str, np.ndarray]] = []
         for r, member in enumerate(self.members):
             lo, hi = int(offsets[r]), int(offsets[r + 1])
@@ -160,14 +161,20 @@ class _Batch(VectorSimulation):
         self.draws[agents] += 1
         return u
 
-    def _lost(self, t: int, recv: np.ndarray, snd: np.ndarray, eidx: np.ndarray) -> np.ndarray:
+    def _loss_draws(self, t: int, recv: np.ndarray, snd: np.ndarray) -> np.ndarray:
         loc = self._loc
-        u = keyed.uniform_arrays(self._kl[snd], loc[snd], keyed.time_key(t), loc[recv])
-        pl = self._ploss[eidx] if isinstance(self._ploss, np.ndarray) else self._ploss
-        lost = u < pl
-        self.channel.n_lost += int(lost.sum())
+        return keyed.uniform_arrays(self._kl[snd], loc[snd], keyed.time_key(t), loc[recv])
+
+    def _count_lost(self, snd: np.ndarray, lost: np.ndarray) -> None:
+        super()._count_lost(snd, lost)
         np.add.at(self._tally[_LOST], snd[lost], 1)
-        return lost
+
+    def _loss_args(self, t: int) -> tuple[Any, ...]:
+        args = super()._loss_args(t)
+        if self._ploss is None:
+            return args
+        state, tkey, _, edge, loss, _ = args
+        return (state, tkey, self._loc, edge, loss, self._tally[_LOST])
 
     def _count_broadcasts(self, agents: np.ndarray) -> None:
         super()._count_broadcasts(agents)

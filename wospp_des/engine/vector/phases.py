@@ -14,6 +14,7 @@ import itertools
 import numpy as np
 
 from wospp_des.engine import rng as keyed
+from wospp_des.engine.vector import compiled
 from wospp_des.engine.vector.state import ArrayState
 from wospp_des.engine.vector.tracing import _KIND
 from wospp_des.engine.vector.views import PingBatch
@@ -111,6 +112,8 @@ class Phases(ArrayState):
             if self._direct:
                 if self._nbrs is not None and b.size <= _FEW_SENDERS:
                     self._hear_few(t, b)
+                elif compiled.ENABLED:
+                    self._hear_compiled(t, b)
                 else:
                     self._hear_direct(t, *self._send_direct(t, b))
                 return
@@ -242,15 +245,23 @@ class Phases(ArrayState):
 
     def _fan_out(self, t: int, b: np.ndarray) -> tuple[np.ndarray, ...]:
         """Broadcasts of ``b`` (sorted): receivers, senders and edge index of each ping."""
-        p = self.params
+        self._broadcast(t, b)
+        pings = self._edge_pings(b)
+        self.channel.n_sent += pings[2].size
+        return pings
+
+    def _broadcast(self, t: int, b: np.ndarray) -> None:
+        """The senders ``b`` broadcast at ``t``: inactive, refractory until ``t + t_ref``."""
         self.active[b] = False
         self.bpending[b] = -1
-        self.busy[b] = t + p.t_ref
+        self.busy[b] = t + self.params.t_ref
         self._count_broadcasts(b)
+
+    def _edge_pings(self, b: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Receivers, senders, edge indices, CSR starts and lengths of the pings of ``b``."""
         starts = self.indptr[b]
         lens = self.indptr[b + 1] - starts
         total = int(lens.sum())
-        self.channel.n_sent += total
         offs = np.cumsum(lens) - lens
         eidx = np.repeat(starts - offs, lens)
         eidx += np.arange(total)
@@ -258,11 +269,49 @@ class Phases(ArrayState):
 
     def _lost(self, t: int, recv: np.ndarray, snd: np.ndarray, eidx: np.ndarray) -> np.ndarray:
         """Which pings the links lose: the keyed draw of (sender, time, receiver)."""
-        u = keyed.uniform_arrays(self.keys.loss, snd, keyed.time_key(t), recv)
         pl = self._ploss[eidx] if isinstance(self._ploss, np.ndarray) else self._ploss
-        lost = u < pl
-        self.channel.n_lost += int(lost.sum())
+        lost = self._loss_draws(t, recv, snd) < pl
+        self._count_lost(snd, lost)
         return lost
+
+    def _loss_draws(self, t: int, recv: np.ndarray, snd: np.ndarray) -> np.ndarray:
+        return keyed.uniform_arrays(self.keys.loss, snd, keyed.time_key(t), recv)
+
+    def _count_lost(self, snd: np.ndarray, lost: np.ndarray) -> None:
+        self.channel.n_lost += int(lost.sum())
+
+    def _kept_pings(self, t: int, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Receivers and senders of the pings of ``b`` at ``t`` the links keep (no counts)."""
+        recv, snd, eidx, _, _ = self._edge_pings(b)
+        if self._ploss is None:
+            return recv, snd
+        pl = self._ploss[eidx] if isinstance(self._ploss, np.ndarray) else self._ploss
+        kept = self._loss_draws(t, recv, snd) >= pl
+        return recv[kept], snd[kept]
+
+    def _hear_compiled(self, t: int, b: np.ndarray) -> None:
+        """:meth:`_send_direct` and :meth:`_hear_direct` in one compiled pass (numba).
+
+        The same hearers, in the same order, with the same first senders and counts
+        (:func:`~wospp_des.engine.vector.compiled.hear_direct`); the pings themselves
+        are built only if the Relay block asks for them.
+        """
+        if b.size == 0:
+            return
+        self._broadcast(t, b)
+        self.channel.n_sent += int((self.indptr[b + 1] - self.indptr[b]).sum())
+        hearers, first, n_lost = compiled.hear_direct(
+            self.indptr, self.indices, b, self.busy, t, self._scratch(), *self._loss_args(t)
+        )
+        self.channel.n_lost += n_lost
+        if hearers.size:
+            wid = self.wave_id[first]
+
+            def pings() -> tuple[np.ndarray, np.ndarray]:
+                return self._kept_pings(t, b)
+
+            batch = PingBatch(None, None, hearers, by_sender=False, source=pings)
+            self._relay(t, hearers, wid, batch)
 
     def _send_direct(self, t: int, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The pings of ``b`` that the links do not lose, for :meth:`_hear_direct`."""

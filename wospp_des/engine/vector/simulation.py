@@ -37,6 +37,10 @@ from wospp_des.errors import ConfigError
 
 __all__ = ["VectorSimulation"]
 
+_NO_I64 = np.zeros(0, dtype=np.int64)
+_NO_U64 = np.zeros(0, dtype=np.uint64)
+_NO_F64 = np.zeros(0, dtype=np.float64)
+
 #: Up to this many keyed draws at once are made one by one (:meth:`VectorSimulation.uniform`).
 _FEW_DRAWS = 4
 
@@ -108,6 +112,8 @@ class VectorSimulation(Phases, TraceRows):
         self.wave_t = np.full(n, -1, dtype=np.int64)
         self.wave_id = np.zeros(n, dtype=np.int64)
         self._first = np.full(n, np.iinfo(np.int64).max, dtype=np.int64)
+        self._first_sender: np.ndarray | None = None
+        self._loss_state: np.ndarray | None = None
         self.draws = np.zeros(n, dtype=np.int64)
         self.timer_at = np.full(n, -1, dtype=np.int64)
         self._tkey = np.full(n, -1, dtype=np.int64)
@@ -318,6 +324,24 @@ class VectorSimulation(Phases, TraceRows):
             self._expire(t_ev)
         self._now = horizon
         return _time.perf_counter() - t0
+
+    def _scratch(self) -> np.ndarray:
+        """-1 per agent: the compiled fan-out's record of first senders (left so)."""
+        if self._first_sender is None:
+            self._first_sender = np.full(self.n, -1, dtype=np.int64)
+        return self._first_sender
+
+    def _loss_args(self, t: int) -> tuple[Any, ...]:
+        """The loss inputs of :func:`~wospp_des.engine.vector.compiled.hear_direct` at ``t``."""
+        if self._ploss is None:
+            return (_NO_U64, np.uint64(0), _NO_I64, _NO_F64, 0.0, _NO_I64)
+        if self._loss_state is None:
+            # mix(loss key, sender) per agent: the draw of a ping goes on from there
+            self._loss_state = keyed.mix_array(self.keys.loss, np.arange(self.n))
+        edge = self._ploss if isinstance(self._ploss, np.ndarray) else _NO_F64
+        loss = 0.0 if isinstance(self._ploss, np.ndarray) else float(self._ploss)
+        tkey = np.uint64(keyed.time_key(t))
+        return (self._loss_state, tkey, _NO_I64, edge, loss, _NO_I64)
 
     def _wave_table(self, reach: int) -> WaveTable:
         return WaveTable(self.n, reach)

@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from wospp_des.engine.vector import compiled
+
 __all__ = ["SLOTS", "WaveTable"]
 
 #: Waves remembered per agent in its row (more live ones at once go to the overflow set).
@@ -120,6 +122,13 @@ class WaveTable:
         if agents.size <= _FEW:
             self._join_few(agents.tolist(), wids.tolist(), t)
             return
+        if compiled.ENABLED and not self._over:
+            again, full = compiled.join_slots(self._rows, self._seen, agents, wids, t)
+            if again.any():
+                self._count_again(wids[again])
+            if full.any():
+                self._overflow(agents[full], wids[full], t)
+            return
         slots = [row[agents] for row in self._rows]  # one array per slot: contiguous gathers
         again = slots[0] == wids
         for s in slots[1:]:
@@ -143,14 +152,21 @@ class WaveTable:
             col[seen[slots[k]] < t] = k
         full = col < 0
         if full.any():
-            # every slot holds a live wave: the oldest (smallest number) overflows
-            held = np.stack([s[full] for s in slots])
-            col[full] = oldest = held.argmin(axis=0)
-            moved = held[oldest, np.arange(oldest.size)]
-            over.update((moved * self._n + agents[full]).tolist())
-            if len(over) >= self._next_prune:
-                self._prune(t)
+            self._overflow(agents[full], wids[full], t)
+            ok = ~full
+            agents, wids, col = agents[ok], wids[ok], col[ok]
         self._rows.reshape(-1)[col * self._n + agents] = wids
+
+    def _overflow(self, agents: np.ndarray, wids: np.ndarray, t: int) -> None:
+        """``agents`` join ``wids`` with every slot holding a live wave: the oldest
+        (smallest number) moves to the overflow set and the new wave takes its slot."""
+        held = self._rows[:, agents]
+        oldest = held.argmin(axis=0)
+        moved = held[oldest, np.arange(oldest.size)]
+        self._over.update((moved * self._n + agents).tolist())
+        self._rows[oldest, agents] = wids
+        if len(self._over) >= self._next_prune:
+            self._prune(t)
 
     def _join_few(self, agents: list[int], wids: list[int], t: int) -> None:
         """:meth:`_join` agent by agent: for a handful, cheaper than array calls."""
