@@ -13,6 +13,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from wospp_des.experiment.batches import group_runs
 from wospp_des.experiment.runner import run_experiment, run_one
 from wospp_des.experiment.validate import load_config
 
@@ -25,6 +26,7 @@ name = "mortal"
 seeds = 3
 horizon = 60
 allow_import = true
+engine = "{engine}"
 
 [primitive]
 name = "helpers.mortal:Mortal"
@@ -43,15 +45,20 @@ radius = 1.0
 """
 
 
-def mortal_config(tmp_path: Path, once: str) -> Path:
+def mortal_config(tmp_path: Path, once: str, engine: str = "simpy") -> Path:
     path = tmp_path / "mortal.toml"
-    path.write_text(MORTAL.format(once=once), encoding="utf-8")
+    path.write_text(MORTAL.format(once=once, engine=engine), encoding="utf-8")
     return path
 
 
-def test_a_run_whose_worker_dies_once_is_retried_and_the_sweep_goes_on(tmp_path):
+@pytest.mark.parametrize("engine", ["simpy", "vector"])
+def test_a_run_whose_worker_dies_once_is_retried_and_the_sweep_goes_on(tmp_path, engine):
     marker = tmp_path / "died-once"
-    exp = load_config(mortal_config(tmp_path, str(marker)))
+    exp = load_config(mortal_config(tmp_path, str(marker), engine))
+    # on the vector engine the three runs of each point are one task: the death of one
+    # breaks a group of three, whose runs are retried alone and all live
+    sizes = [len(g) for g in group_runs(list(exp.runs()), 2)]
+    assert sizes == ([1] * 6 if engine == "simpy" else [3, 3])
     report = run_experiment(exp, tmp_path / "out", workers=2, progress=False)
     assert marker.exists(), "no worker was killed"
     assert (report.done, report.failed) == (6, 0)
@@ -60,8 +67,9 @@ def test_a_run_whose_worker_dies_once_is_retried_and_the_sweep_goes_on(tmp_path)
     assert_same_results(tmp_path / "out", tmp_path / "whole")
 
 
-def test_a_run_whose_worker_dies_twice_is_recorded_failed_with_the_cause(tmp_path):
-    config = mortal_config(tmp_path, "")
+@pytest.mark.parametrize("engine", ["simpy", "vector"])
+def test_a_run_whose_worker_dies_twice_is_recorded_failed_with_the_cause(tmp_path, engine):
+    config = mortal_config(tmp_path, "", engine)  # vector: a group dies, then each run alone
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "wospp_des", "run", str(config), "--out", str(out)]
     proc = subprocess.run(

@@ -3,7 +3,8 @@
 Configs name it as ``primitive.name = "helpers.mortal:Mortal"``. With
 ``die = true`` the first initiation of a run sends SIGKILL to its own process; with
 ``once`` set to a file path it does so only if that file does not exist yet (creating
-it), so the run dies on its first attempt and lives on the second.
+it), so the run dies on its first attempt and lives on the second. It runs on either
+engine (on the vector engine, in groups of runs done as one task).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ class Mortal(Primitive):
 
     name = "mortal"
     options = {"die": False, "once": ""}
+    vector_agents = True  # its blocks run on the vector engine's agent views as they are
 
     def setup(self, agent: Any) -> None:
         agent.mem = 0

@@ -1,9 +1,11 @@
 """Where the runs of a sweep are done: in this process, a process pool, or Dask.
 
-Each executor takes the run specs still to do and yields their
-:class:`~wospp_des.experiment.one_run.RunOutput` as they finish, with a bounded number of
-runs in flight, so that the driver (:func:`wospp_des.experiment.runner.run_experiment`)
-stores each output as soon as it arrives and never holds more than a few runs' results.
+Each executor takes the runs still to do in groups (:mod:`wospp_des.experiment.batches`;
+a group is one task, :func:`~wospp_des.experiment.one_run.run_group`) and yields their
+:class:`~wospp_des.experiment.one_run.RunOutput` one run at a time as the groups finish,
+with a bounded number of groups in flight, so that the driver
+(:func:`wospp_des.experiment.runner.run_experiment`) stores each output as soon as it
+arrives and never holds more than a few groups' results.
 In-process runs are followed by bounded garbage collections (:class:`_Collector`); pool
 workers write their runs' metrics and trace parts themselves, and a pool whose worker
 died is replaced (see :func:`_pooled`); Dask runs on a local or a remote cluster.
@@ -15,38 +17,79 @@ import concurrent.futures as cf
 import gc
 import multiprocessing
 import os
+import pickle
 import signal
+import tempfile
 import threading
 import time
 from collections import deque
 from collections.abc import Iterator, Mapping, Sequence
 from concurrent.futures.process import BrokenProcessPool
+from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
 from wospp_des.errors import ConfigError
-from wospp_des.experiment.one_run import RunOutput, run_one, run_row
-from wospp_des.experiment.parts import frame_table, stage_part
+from wospp_des.experiment.one_run import RunOutput, run_group, run_row
+from wospp_des.experiment.parts import TMP_PREFIX, frame_table, stage_part
 from wospp_des.experiment.spec import RunSpec
 
-__all__ = ["GC_SHARE", "run_dask", "run_local"]
+__all__ = ["GC_SHARE", "Group", "run_dask", "run_local"]
 
 
-def _staged_run(spec: RunSpec, folders: Mapping[str, str]) -> RunOutput:
-    """Pool task: do one run, write its metrics and trace parts, return the small row.
+#: A group of runs done as one task.
+Group = tuple[RunSpec, ...]
+
+#: Largest pickled result a pool task sends through the pool's result pipe (a pipe's
+#: buffer holds 64 KiB on Linux); a larger one goes through a staged file.
+PIPE_BYTES = 32 * 1024
+
+
+def _staged_group(specs: Group, folders: Mapping[str, str]) -> list[RunOutput] | str:
+    """Pool task: do a group of runs, write their metrics and trace parts, return the rows.
 
     The parts are staged under hidden names in the table folders (``folders``: table ->
-    folder) and the driver moves them into place; only the ``runs`` row and two paths
-    travel back through the pool's result pipe.
+    folder) and the driver moves them into place; only the ``runs`` rows and two paths
+    per run travel back through the pool's result pipe. Should those outputs pickle to
+    more than :data:`PIPE_BYTES` (a large group of wide rows), they are staged as a file
+    too and only its path travels (see :func:`_pooled` for why; :func:`_received`).
     """
-    out = run_one(spec, folders.get("traces"))
+    outputs = [_staged(out, folders) for out in run_group(specs, folders.get("traces"))]
+    data = pickle.dumps(outputs, protocol=pickle.HIGHEST_PROTOCOL)
+    if len(data) <= PIPE_BYTES:
+        return outputs
+    suffix = f"-rows-{specs[0].run_id}.pickle"
+    fd, path = tempfile.mkstemp(dir=folders["metrics"], prefix=TMP_PREFIX, suffix=suffix)
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            handle.write(data)
+    except BaseException:
+        Path(path).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def _received(result: list[RunOutput] | str) -> list[RunOutput]:
+    """The outputs a pool task returned: as they came, or read from their staged file."""
+    if isinstance(result, list):
+        return result
+    staged = Path(result)
+    try:
+        outputs: list[RunOutput] = pickle.loads(staged.read_bytes())
+    finally:
+        staged.unlink(missing_ok=True)
+    return outputs
+
+
+def _staged(out: RunOutput, folders: Mapping[str, str]) -> RunOutput:
+    """``out`` with its metrics and trace frames written as staged parts, their paths."""
     metrics = None
     trace = out.trace if isinstance(out.trace, str) else None  # streamed, staged already
     if isinstance(out.metrics, pd.DataFrame):
-        metrics = stage_part(folders["metrics"], spec.run_id, frame_table(out.metrics))
+        metrics = stage_part(folders["metrics"], out.run_id, frame_table(out.metrics))
     if isinstance(out.trace, pd.DataFrame) and "traces" in folders:
-        trace = stage_part(folders["traces"], spec.run_id, frame_table(out.trace))
+        trace = stage_part(folders["traces"], out.run_id, frame_table(out.trace))
     return RunOutput(out.run_id, out.row, metrics, trace)
 
 
@@ -90,105 +133,110 @@ def _death_cause(processes: Mapping[int, Any]) -> str:
 
 
 def _pooled(
-    specs: Sequence[RunSpec], workers: int, folders: Mapping[str, str]
+    groups: Sequence[Group], workers: int, folders: Mapping[str, str]
 ) -> Iterator[RunOutput]:
     """Outputs of a process pool as they finish; survives workers that die.
 
-    At most ``2 * workers`` runs are in flight. When a worker dies (killed, out of
-    memory, a crash in native code) the pool breaks and every run in flight fails with
-    :class:`~concurrent.futures.process.BrokenProcessPool`: the pool is replaced and
-    those runs are retried, each alone in the pool, so that a second death is surely
-    the run's own; a run whose worker died twice is recorded ``failed`` with the cause
-    (``worker process died: signal 9``). The other runs go on.
+    A task is a group of runs (:func:`_staged_group`); at most ``2 * workers`` tasks are
+    in flight. When a worker dies (killed, out of memory, a crash in native code) the
+    pool breaks and every task in flight fails with
+    :class:`~concurrent.futures.process.BrokenProcessPool`: the pool is replaced and the
+    runs of those tasks are retried, each run alone in the pool, so that a second death
+    is surely the run's own; a run whose worker died twice is recorded ``failed`` with
+    the cause (``worker process died: signal 9``). The other runs go on.
 
-    Workers write their metrics and trace parts themselves (:func:`_staged_run`) and
-    send back only the ``runs`` row. Large results pickled through the pool's shared
+    Workers write their metrics and trace parts themselves (:func:`_staged_group`) and
+    send back only the ``runs`` rows. Large results pickled through the pool's shared
     result pipe could hang the driver: a worker killed in the middle of sending one
     leaves the pool's reader waiting forever for the rest of the message (and the
-    pipe's write lock taken from every other worker). A row of a few kilobytes fits in
-    the pipe's buffer and goes in one write, so a worker is all but never killed in the
+    pipe's write lock taken from every other worker). A task's rows, at most
+    :data:`PIPE_BYTES` pickled (a larger group's rows go through a staged file), fit in
+    the pipe's buffer and go in one write, so a worker is all but never killed in the
     middle of one; the pool then sees the dead worker and breaks instead of hanging.
     (A timeout on collecting results was the alternative; it cannot tell a long run
     from a stuck pool, and the stuck pool's reader thread would still block the exit.)
     """
-    todo = deque(specs)
+    todo = deque(groups)
     suspects: deque[RunSpec] = deque()
     deaths: dict[str, int] = {}
     window = 2 * workers
     pool = _new_pool(workers)
-    pending: dict[cf.Future, tuple[RunSpec, float]] = {}
+    pending: dict[cf.Future, tuple[Group, float]] = {}
     processes: dict[int, Any] = {}
 
-    def submit(spec: RunSpec) -> None:
+    def submit(group: Group) -> None:
         # The pool may have broken since the last wait (a worker died while the caller
-        # stored an output): the run then fails as the runs in flight do, and is retried.
+        # stored an output): the task then fails as the tasks in flight do, and is retried.
         try:
-            fut = pool.submit(_staged_run, spec, folders)
+            fut = pool.submit(_staged_group, group, folders)
         except BrokenProcessPool as exc:
             fut = cf.Future()
             fut.set_exception(exc)
-        pending[fut] = (spec, time.perf_counter())
+        pending[fut] = (group, time.perf_counter())
         processes.update(getattr(pool, "_processes", None) or {})
 
     try:
         while todo or suspects or pending:
             if suspects:
                 if not pending:
-                    submit(suspects.popleft())
+                    submit((suspects.popleft(),))
             else:
                 while todo and len(pending) < window:
                     submit(todo.popleft())
             done, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
-            broken: list[tuple[RunSpec, float]] = []
+            broken: list[tuple[Group, float]] = []
             for fut in done:
                 entry = pending.pop(fut)
                 try:
-                    output = fut.result()
+                    outputs = _received(fut.result())
                 except BrokenProcessPool:
                     broken.append(entry)
                     continue
-                yield output
+                yield from outputs
             if not broken:
                 continue
             cf.wait(pending)
             for fut, entry in list(pending.items()):
                 try:
-                    output = fut.result()
+                    outputs = _received(fut.result())
                 except BrokenProcessPool:
                     broken.append(entry)
                 else:
-                    yield output
+                    yield from outputs
             pending.clear()
             pool.shutdown(wait=True, cancel_futures=True)
             cause = _death_cause(processes)
             processes.clear()
             pool = _new_pool(workers)
-            for spec, started in broken:
-                deaths[spec.run_id] = deaths.get(spec.run_id, 0) + 1
-                if deaths[spec.run_id] < 2:
-                    suspects.append(spec)
-                    continue
-                row = run_row(spec)
-                row.update(status="failed", error=cause, wall_s=time.perf_counter() - started)
-                yield RunOutput(spec.run_id, row, None, None)
+            for group, started in broken:
+                for spec in group:
+                    deaths[spec.run_id] = deaths.get(spec.run_id, 0) + 1
+                    if deaths[spec.run_id] < 2:
+                        suspects.append(spec)
+                        continue
+                    row = run_row(spec)
+                    row.update(status="failed", error=cause, wall_s=time.perf_counter() - started)
+                    yield RunOutput(spec.run_id, row, None, None)
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
 
 
 def run_local(
-    specs: Sequence[RunSpec], workers: int, folders: Mapping[str, str]
+    groups: Sequence[Group], workers: int, folders: Mapping[str, str]
 ) -> Iterator[RunOutput]:
-    """Outputs of ``specs`` done on this machine: in this process, or a pool of ``workers``.
+    """Outputs of the runs of ``groups`` done on this machine: in this process, or a pool.
 
-    ``folders`` (table -> folder) is where pool workers stage their parts.
+    Each group is one task (:func:`~wospp_des.experiment.one_run.run_group`) for one of
+    ``workers`` processes, or in this process for one worker. ``folders`` (table ->
+    folder) is where pool workers stage their parts.
     """
     if workers > 1:
-        yield from _pooled(specs, workers, folders)
+        yield from _pooled(groups, workers, folders)
         return
     collect = _Collector()
     try:
-        for spec in specs:
-            yield run_one(spec, folders.get("traces"))
+        for group in groups:
+            yield from run_group(group, folders.get("traces"))
             collect()
     finally:
         gc.collect()
@@ -225,8 +273,11 @@ class _Collector:
             self.cost = self.last - start
 
 
-def run_dask(specs: Sequence[RunSpec], workers: int, scheduler: str | None) -> Iterator[RunOutput]:
-    """Outputs of ``specs`` done on a Dask cluster: ``scheduler``'s, or a local one."""
+def run_dask(groups: Sequence[Group], workers: int, scheduler: str | None) -> Iterator[RunOutput]:
+    """Outputs of the runs of ``groups`` done on a Dask cluster: ``scheduler``'s, or a local one.
+
+    Each group is one task (:func:`~wospp_des.experiment.one_run.run_group`).
+    """
     try:
         import distributed
     except ImportError:
@@ -246,20 +297,21 @@ def run_dask(specs: Sequence[RunSpec], workers: int, scheduler: str | None) -> I
             raise ConfigError(f"--scheduler {scheduler}: cannot connect: {exc}") from None
     try:
         window = 2 * max(workers, sum(client.nthreads().values()) or 1)
-        todo = iter(specs)
+        todo = iter(groups)
         queue = distributed.as_completed()
 
-        def submit(spec: RunSpec) -> None:
-            queue.add(client.submit(run_one, spec, key=f"wospp-run-{spec.run_id}", pure=False))
+        def submit(group: Group) -> None:
+            key = f"wospp-run-{group[0].run_id}"
+            queue.add(client.submit(run_group, group, key=key, pure=False))
 
-        for spec in todo:
-            submit(spec)
+        for group in todo:
+            submit(group)
             if queue.count() >= window:
                 break
         for fut in queue:
-            out = fut.result()
+            outputs = fut.result()
             fut.release()
-            yield out
+            yield from outputs
             nxt = next(todo, None)
             if nxt is not None:
                 submit(nxt)

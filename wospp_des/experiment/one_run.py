@@ -4,6 +4,8 @@
 series and the trace); it depends on nothing but its argument, so results are identical
 bit for bit whatever executes it (:mod:`wospp_des.experiment.executors`). An exception
 inside the run becomes a ``failed`` row with the error text; it never stops a sweep.
+:func:`run_group` does a group of runs (:mod:`wospp_des.experiment.batches`) as one
+vector-engine batch and gives each run the output :func:`run_one` gives it.
 
 Given a folder for the trace, a run of the SimPy engine streams its trace there while it
 goes (:class:`TraceWriter`, chunks of :data:`~wospp_des.engine.trace.CHUNK_ROWS` rows),
@@ -18,6 +20,7 @@ import os
 import tempfile
 import time
 import traceback
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -26,11 +29,12 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from wospp_des.engine.result import Result
 from wospp_des.experiment.build import build_simulation
 from wospp_des.experiment.parts import ENVIRONMENT_ERRNOS, FILE_MODE, TMP_PREFIX, frame_table
 from wospp_des.experiment.spec import RunSpec
 
-__all__ = ["RunOutput", "TraceWriter", "run_one", "run_row"]
+__all__ = ["RunOutput", "TraceWriter", "run_group", "run_one", "run_row", "tabulate"]
 
 _NODE_COLUMNS = ("agent", "sender", "wave_initiator")
 
@@ -179,11 +183,32 @@ def run_one(spec: RunSpec, trace_folder: str | None = None) -> RunOutput:
         (:data:`~wospp_des.experiment.parts.ENVIRONMENT_ERRNOS`): the sweep cannot go on.
     """
     t0 = time.perf_counter()
-    row = run_row(spec)
+    try:
+        sim, horizon = _build(spec)
+    except Exception as exc:
+        return _failed(spec, exc, t0)
+    return _run_built(spec, sim, horizon, trace_folder, t0)
+
+
+def _build(spec: RunSpec) -> tuple[Any, float]:
+    """The run's simulation (built, not run) and its horizon."""
     base_dir = Path(spec.base_dir) if spec.base_dir is not None else None
+    return build_simulation(spec.config, spec.seed, base_dir=base_dir)
+
+
+def _failed(spec: RunSpec, exc: BaseException, t0: float) -> RunOutput:
+    """The output of a run that raised ``exc``: a ``failed`` row with the error text."""
+    row = run_row(spec)
+    row.update(status="failed", error=_describe(exc), wall_s=time.perf_counter() - t0)
+    return RunOutput(spec.run_id, row, None, None)
+
+
+def _run_built(
+    spec: RunSpec, sim: Any, horizon: float, trace_folder: str | None, t0: float
+) -> RunOutput:
+    """Run a built simulation alone to ``horizon`` and tabulate (the rest of :func:`run_one`)."""
     writer = None
     try:
-        sim, horizon = build_simulation(spec.config, spec.seed, base_dir=base_dir)
         if trace_folder is not None and getattr(sim, "recorder", None) is not None:
             writer = TraceWriter(trace_folder, spec.run_id)
             sim.stream_trace(writer)
@@ -195,8 +220,25 @@ def run_one(spec: RunSpec, trace_folder: str | None = None) -> RunOutput:
             failed = writer.failed
             if isinstance(failed, OSError) and failed.errno in ENVIRONMENT_ERRNOS:
                 raise failed from None
-        row.update(status="failed", error=_describe(exc), wall_s=time.perf_counter() - t0)
-        return RunOutput(spec.run_id, row, None, None)
+        return _failed(spec, exc, t0)
+    return tabulate(spec, result, staged, time.perf_counter() - t0)
+
+
+def tabulate(spec: RunSpec, result: Result, staged: str | None, wall_s: float) -> RunOutput:
+    """The output of a finished run: its row with the summary, its metrics and trace.
+
+    Parameters
+    ----------
+    spec
+        The run.
+    result
+        What its simulation gave.
+    staged
+        The path of its streamed trace part, if it streamed one.
+    wall_s
+        The run's wall time, for its row.
+    """
+    row = run_row(spec)
     for key, value in result.summary.items():
         row.setdefault(key, value)
     metrics = result.metrics.astype({"time": "float64", "value": "float64"})
@@ -205,5 +247,78 @@ def run_one(spec: RunSpec, trace_folder: str | None = None) -> RunOutput:
     if result.trace is not None:
         trace = result.trace.copy()
         trace.insert(0, "run_id", spec.run_id)
-    row["wall_s"] = time.perf_counter() - t0
+    row["wall_s"] = wall_s
     return RunOutput(spec.run_id, row, metrics, trace)
+
+
+def run_group(specs: Sequence[RunSpec], trace_folder: str | None = None) -> list[RunOutput]:
+    """Do a group of runs (:func:`~wospp_des.experiment.batches.group_runs`) as one task.
+
+    The runs are built one by one and run together as one vector-engine batch
+    (:func:`~wospp_des.engine.vector.batch.run_batch`), whose results are, run for run,
+    those of the runs done alone: each output is the one :func:`run_one` gives, bar
+    ``wall_s``, which is the run's own build time plus its share of the batch. A run
+    whose build raises gets its ``failed`` row (the same error text as alone) and the
+    others go on; a group the engine refuses (``batch_problem``) is run one by one, and
+    a batch that raises is redone run by run with :func:`run_one`, so that an error is
+    recorded for the run that raises it, exactly as without grouping.
+
+    Parameters
+    ----------
+    specs
+        The runs of the group.
+    trace_folder
+        As for :func:`run_one` (a group whose runs keep traces is not batched).
+
+    Returns
+    -------
+    list of RunOutput
+        One output per run, in the order of ``specs``.
+    """
+    if len(specs) == 1:
+        return [run_one(specs[0], trace_folder)]
+    outputs: list[RunOutput | None] = [None] * len(specs)
+    built: list[tuple[int, Any, float, float]] = []  # index, simulation, horizon, build time
+    for i, spec in enumerate(specs):
+        t0 = time.perf_counter()
+        try:
+            sim, horizon = _build(spec)
+        except Exception as exc:
+            outputs[i] = _failed(spec, exc, t0)
+            continue
+        built.append((i, sim, horizon, time.perf_counter() - t0))
+    if _batchable(built):
+        from wospp_des.engine.vector.batch import run_batch
+
+        sims = [sim for _, sim, _, _ in built]
+        try:
+            results = run_batch(sims, built[0][2])
+            if len(results) != len(sims):
+                raise RuntimeError(f"{len(results)} results for {len(sims)} runs")
+        except Exception:
+            for i, *_ in built:
+                outputs[i] = run_one(specs[i], trace_folder)
+        else:
+            for (i, _, _, spent), result in zip(built, results, strict=True):
+                outputs[i] = tabulate(specs[i], result, None, spent + result.wall_s)
+    else:
+        for i, sim, horizon, spent in built:
+            started = time.perf_counter() - spent
+            outputs[i] = _run_built(specs[i], sim, horizon, trace_folder, started)
+    return [out for out in outputs if out is not None]
+
+
+def _batchable(built: Sequence[tuple[int, Any, float, float]]) -> bool:
+    """Whether built runs (index, simulation, horizon, build time) can run as one batch.
+
+    Two or more vector simulations without a recorder, of one horizon, that the engine
+    accepts together (``batch_problem`` says no problem).
+    """
+    if len(built) < 2 or len({horizon for _, _, horizon, _ in built}) > 1:
+        return False
+    sims = [sim for _, sim, _, _ in built]
+    if any(getattr(s, "engine", None) != "vector" or getattr(s, "recorder", None) for s in sims):
+        return False
+    from wospp_des.engine.vector.batch import batch_problem
+
+    return batch_problem(sims) is None

@@ -5,7 +5,10 @@ to an executor -- in-process (one worker), a :class:`~concurrent.futures.Process
 (spawned processes) or a Dask distributed cluster (:mod:`wospp_des.experiment.executors`)
 -- and writes each output as soon as it arrives, then drops it: the driver never holds
 more than a few runs' results. One run is :func:`run_one`
-(:mod:`wospp_des.experiment.one_run`), a pure function of its spec.
+(:mod:`wospp_des.experiment.one_run`), a pure function of its spec; runs of the vector
+engine that differ only in topology and seed are handed over in groups
+(:func:`~wospp_des.experiment.batches.group_runs`), each done as one batch with the
+same outputs.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from typing import Any
 import pyarrow as pa
 
 from wospp_des.errors import ConfigError
+from wospp_des.experiment.batches import group_runs, runs_alone
 from wospp_des.experiment.executors import run_dask, run_local
 from wospp_des.experiment.one_run import RunOutput, run_one
 from wospp_des.experiment.parts import BOOKKEEPING_TYPES, ENVIRONMENT_ERRNOS, column_types
@@ -132,6 +136,7 @@ def run_experiment(
     retry_failed: bool = False,
     progress: bool = True,
     on_output: Callable[[RunOutput], None] | None = None,
+    batch: bool = True,
 ) -> SweepReport:
     """Run the runs of ``experiment`` that ``out`` does not hold yet; store each one.
 
@@ -156,6 +161,10 @@ def run_experiment(
         Show a progress bar on standard error.
     on_output
         Called with each output after it is stored (for tests and tools).
+    batch
+        Do vector-engine runs that differ only in topology and seed in groups, each as
+        one batch (:func:`~wospp_des.experiment.batches.group_runs`); the results are
+        the same either way. False does every run alone (for tests and benchmarks).
 
     Returns
     -------
@@ -203,6 +212,7 @@ def run_experiment(
             retry_failed,
             progress,
             on_output,
+            batch,
         )
 
 
@@ -239,6 +249,7 @@ def _sweep(
     retry_failed: bool,
     progress: bool,
     on_output: Callable[[RunOutput], None] | None,
+    batch: bool,
 ) -> SweepReport:
     """The body of :func:`run_experiment`, with the results directory open and locked."""
     done_ids = store.completed(retry_failed=retry_failed)
@@ -247,13 +258,16 @@ def _sweep(
     report.skipped = report.total - len(specs)
     if specs:
         n = min(workers, len(specs))
+        # a pool even for a single group: a run that kills its process kills a worker,
+        # not the driver (one worker, in-process, is only for a single run or workers=1)
+        groups = group_runs(specs, n) if batch else runs_alone(specs)
         if executor == "dask":
-            outputs = run_dask(specs, n, scheduler)
+            outputs = run_dask(groups, n, scheduler)
         else:
             folders = {"metrics": str(store.metrics.folder)}
             if store.traces is not None:
                 folders["traces"] = str(store.traces.folder)
-            outputs = run_local(specs, n, folders)
+            outputs = run_local(groups, n, folders)
         bar = _progress(report.total, report.skipped, experiment.name, progress)
         try:
             for output in outputs:

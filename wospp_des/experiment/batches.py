@@ -1,0 +1,119 @@
+"""Which runs of a sweep go together: groups of vector-engine runs done as one task.
+
+The vector engine can run many small runs as one array simulation
+(:func:`wospp_des.engine.vector.batch.run_batch`) when they differ only in their
+topology and seed. :func:`group_runs` decides which runs of a sweep are handed to it
+together; an executor then does each group as one task
+(:func:`wospp_des.experiment.one_run.run_group`), whose outputs are, run for run, those
+of the runs done alone. Grouping is a matter of speed only: whether the engine accepts
+a group is its own decision (``batch_problem``), and a group it refuses is done one run
+at a time.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Hashable, Sequence
+from typing import Any
+
+from wospp_des.experiment.spec import RunSpec
+
+__all__ = ["MAX_AGENTS", "MAX_RUNS", "MIN_SPLIT", "group_runs", "runs_alone"]
+
+#: Most runs in one group.
+MAX_RUNS = 100
+#: Most agents in one group, counting the runs whose topology has an integer ``n``.
+MAX_AGENTS = 20_000
+#: Smallest group a split for idle workers makes (a group is split only into halves of
+#: at least this many runs).
+MIN_SPLIT = 10
+
+
+def runs_alone(specs: Sequence[RunSpec]) -> list[tuple[RunSpec, ...]]:
+    """Every run a group of one (batching off)."""
+    return [(spec,) for spec in specs]
+
+
+def _frozen(value: Any) -> Hashable:
+    """A hashable, type-exact image of a config value (``1``, ``1.0`` and ``True`` differ)."""
+    if isinstance(value, dict):
+        return ("dict", tuple(sorted((str(k), _frozen(v)) for k, v in value.items())))
+    if isinstance(value, (list, tuple)):
+        return (type(value).__name__, tuple(_frozen(v) for v in value))
+    return (type(value).__name__, repr(value))
+
+
+def _batch_key(spec: RunSpec) -> Hashable | None:
+    """What runs that may go together share, or ``None`` for a run that goes alone.
+
+    A vector-engine run without a trace and without faults; the key is its resolved
+    config without the ``topology`` section, and its ``base_dir``.
+    """
+    config = spec.config
+    if config.get("experiment", {}).get("engine", "simpy") != "vector":
+        return None
+    if config.get("output", {}).get("traces", False) or config.get("faults"):
+        return None
+    rest = {k: v for k, v in config.items() if k != "topology"}
+    return (spec.base_dir, _frozen(rest))
+
+
+def _agents(spec: RunSpec) -> int:
+    """The run's swarm size if its topology says it (an integer ``n``), else 0."""
+    n = (spec.config.get("topology") or {}).get("n")
+    return n if isinstance(n, int) and not isinstance(n, bool) else 0
+
+
+def group_runs(specs: Sequence[RunSpec], workers: int) -> list[tuple[RunSpec, ...]]:
+    """The runs of ``specs`` in groups, each to be done as one task.
+
+    Runs go in one group when their engine is ``"vector"``, their trace is off, they
+    have no ``faults`` and their resolved configs are identical but for the
+    ``topology`` section (and the seed), with the same ``base_dir``. Every other run is
+    a group of one. A group holds at most :data:`MAX_RUNS` runs and, counting the runs
+    whose topology has an integer ``n``, at most :data:`MAX_AGENTS` agents; a run that
+    would exceed a cap starts a new group. Groups come in the order of their first run,
+    and runs keep their order within a group.
+
+    With several workers and fewer than ``2 * workers`` groups, some workers would idle
+    while others do long groups. The largest group (by runs; the first of equals) is
+    then cut in two halves by run order, in its place, and so on until there are
+    ``2 * workers`` groups or no group has ``2 * MIN_SPLIT`` runs: a split never makes a
+    group of fewer than :data:`MIN_SPLIT` runs, below which a group no longer amortises
+    the engine's fixed cost per instant and idle workers are the cheaper loss. One
+    worker is never idle, so with one worker nothing is split.
+
+    Parameters
+    ----------
+    specs
+        The runs to do, in sweep order.
+    workers
+        The workers that will do the groups (at least 1).
+
+    Returns
+    -------
+    list of tuple of RunSpec
+        The groups; every run of ``specs`` is in exactly one.
+    """
+    groups: list[list[RunSpec]] = []
+    agents: list[int] = []
+    open_group: dict[Hashable, int] = {}
+    for spec in specs:
+        key = _batch_key(spec)
+        n = _agents(spec)
+        at = open_group.get(key) if key is not None else None
+        if at is not None and len(groups[at]) < MAX_RUNS and agents[at] + n <= MAX_AGENTS:
+            groups[at].append(spec)
+            agents[at] += n
+            continue
+        if key is not None:
+            open_group[key] = len(groups)
+        groups.append([spec])
+        agents.append(n)
+    while workers > 1 and len(groups) < 2 * workers:
+        largest = max(range(len(groups)), key=lambda i: len(groups[i]), default=None)
+        if largest is None or len(groups[largest]) < 2 * MIN_SPLIT:
+            break
+        group = groups[largest]
+        half = len(group) // 2
+        groups[largest : largest + 1] = [group[:half], group[half:]]
+    return [tuple(g) for g in groups]
