@@ -260,3 +260,16 @@ def test_a_pool_task_whose_rows_are_too_large_for_the_pipe_sends_them_as_a_file(
     for a, b in zip(direct, received, strict=True):
         assert {**a.row, "wall_s": 0} == {**b.row, "wall_s": 0}
         pd.testing.assert_frame_equal(pd.read_parquet(a.metrics), pd.read_parquet(b.metrics))
+
+
+def test_a_batch_problem_that_raises_means_run_by_run(tmp_path, monkeypatch, batch_calls):
+    def broken(simulations):
+        raise RuntimeError("cannot tell")
+
+    monkeypatch.setattr(batch_module, "batch_problem", broken)
+    exp = load_config(write(tmp_path, sweep='"topology.n" = [6, 10]'))
+    run_experiment(exp, tmp_path / "grouped", workers=1, progress=False)
+    assert batch_calls == []
+    run_experiment(exp, tmp_path / "alone", workers=1, progress=False, batch=False)
+    assert (read(tmp_path / "grouped", "runs")["status"] == "ok").all()
+    assert_same_tables(tmp_path / "grouped", tmp_path / "alone")

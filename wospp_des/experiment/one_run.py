@@ -312,7 +312,8 @@ def _batchable(built: Sequence[tuple[int, Any, float, float]]) -> bool:
     """Whether built runs (index, simulation, horizon, build time) can run as one batch.
 
     Two or more vector simulations without a recorder, of one horizon, that the engine
-    accepts together (``batch_problem`` says no problem).
+    accepts together (``batch_problem`` says no problem; should it raise, the runs are
+    done one by one, as for any objection).
     """
     if len(built) < 2 or len({horizon for _, _, horizon, _ in built}) > 1:
         return False
@@ -321,4 +322,7 @@ def _batchable(built: Sequence[tuple[int, Any, float, float]]) -> bool:
         return False
     from wospp_des.engine.vector.batch import batch_problem
 
-    return batch_problem(sims) is None
+    try:
+        return batch_problem(sims) is None
+    except Exception:
+        return False
