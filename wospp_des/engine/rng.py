@@ -107,12 +107,14 @@ def mix_array(key: int | np.ndarray, ints: np.ndarray) -> np.ndarray:
         return _fmix_array(zz + np.asarray(ints).astype(np.uint64))
 
 
-def uniform_arrays(key: int, *ints: int | np.ndarray) -> np.ndarray:
+def uniform_arrays(key: int | np.ndarray, *ints: int | np.ndarray) -> np.ndarray:
     """Vectorised :func:`uniform` over several positions at once (for the vector engine).
 
     Each of ``ints`` is a non-negative integer or an integer array; arrays broadcast
     against each other. ``uniform_arrays(k, a, b, c)[j] == uniform(k, a[j], b, c[j])``
-    exactly, whichever positions are arrays.
+    exactly, whichever positions are arrays. ``key`` may be an array of per-element
+    keys too (e.g. a per-agent state from :func:`mix_array`: ``uniform_arrays(
+    mix_array(k, a), d)[j] == uniform(k, a[j], d[j])``).
     """
     z: int | np.ndarray = key
     with np.errstate(over="ignore"):

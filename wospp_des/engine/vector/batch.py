@@ -142,6 +142,7 @@ class _Batch(VectorSimulation):
         # no directional primitive batches: positions stay with the members
         self.channel = _ChannelView(None, None, self.channel_spec, self.keys)
         self._tally = np.zeros((4, n), dtype=np.int64)
+        self._timer_state = keyed.mix_array(self._kt, self._loc)
         self._start(first.primitive, False)
         self._loss_state = keyed.mix_array(self._kl, self._loc)
         self._slices: list[dict[str, np.ndarray]] = []
@@ -157,7 +158,8 @@ class _Batch(VectorSimulation):
     def uniform(self, agents: np.ndarray) -> np.ndarray:
         """One keyed uniform draw per agent, with its run's key and index in its run."""
         agents = np.asarray(agents, dtype=np.int64)
-        u = keyed.uniform_arrays(self._kt[agents], self._loc[agents], self.draws[agents])
+        # mix(timer key, agent) per agent, made once: uniform(key, agent, draw) goes on from it
+        u = keyed.uniform_arrays(self._timer_state[agents], self.draws[agents])
         self.draws[agents] += 1
         return u
 
