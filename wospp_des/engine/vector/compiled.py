@@ -69,35 +69,39 @@ def _hear_direct(
     total = 0
     for s in b:
         total += indptr[s + 1] - indptr[s]
-    cap = min(total, busy.size)
+    # every ping writes at k (and keeps it only if it counts): branch-free, the receivers
+    # that hear are unpredictable to the processor's branch predictor
+    cap = min(total, busy.size) + 1
     hearers = np.empty(cap, dtype=np.int64)
-    senders = np.empty(cap, dtype=np.int64)
     k = 0
     n_lost = 0
     draws = sender_state.size > 0
     per_edge = edge_loss.size > 0
     has_local = local.size > 0
+    by_sender = lost_by.size > 0
     for s in b:
         if draws:
             zs = _fmix(sender_state[s] + _GOLDEN + time_key)
         for e in range(indptr[s], indptr[s + 1]):
             r = indices[e]
+            keep = busy[r] <= t
             if draws:
                 rr = local[r] if has_local else r
                 u = (_fmix(zs + _GOLDEN + np.uint64(rr)) >> np.uint64(11)) * _INV53
-                if u < (edge_loss[e] if per_edge else loss):
-                    n_lost += 1
-                    if lost_by.size:
-                        lost_by[s] += 1
-                    continue
-            if first[r] < 0 and busy[r] <= t:
-                first[r] = s
-                hearers[k] = r
-                senders[k] = s
-                k += 1
+                p = edge_loss[e] if per_edge else loss
+                n_lost += u < p
+                if by_sender:
+                    lost_by[s] += u < p
+                keep = keep & (u >= p)
+            hear = keep & (first[r] < 0)
+            hearers[k] = r
+            first[r] = s if hear else first[r]
+            k += hear
+    senders = np.empty(k, dtype=np.int64)
     for i in range(k):
+        senders[i] = first[hearers[i]]
         first[hearers[i]] = -1
-    return hearers[:k], senders[:k], n_lost
+    return hearers[:k], senders, n_lost
 
 
 def _join_slots(
