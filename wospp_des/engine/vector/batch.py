@@ -141,7 +141,7 @@ class _Batch(VectorSimulation):
         self._delay = _merged_edges([m._delay for m in members], e_sizes, self._d0, np.int64)
         # no directional primitive batches: positions stay with the members
         self.channel = _ChannelView(None, None, self.channel_spec, self.keys)
-        self._tally = np.zeros((4, n), dtype=np.int64)
+        self._tally = [np.zeros(n, dtype=np.int64) for _ in range(4)]
         self._timer_state = keyed.mix_array(self._kt, self._loc)
         self._start(first.primitive, False)
         self._loss_state = keyed.mix_array(self._kl, self._loc)
@@ -180,15 +180,15 @@ class _Batch(VectorSimulation):
 
     def _count_broadcasts(self, agents: np.ndarray) -> None:
         super()._count_broadcasts(agents)
-        self._tally[_BROADCASTS, agents] += 1
+        self._tally[_BROADCASTS][agents] += 1
 
     def _count_relays(self, agents: np.ndarray) -> None:
         super()._count_relays(agents)
-        self._tally[_RELAYS, agents] += 1
+        self._tally[_RELAYS][agents] += 1
 
     def _count_initiations(self, agents: np.ndarray) -> None:
         super()._count_initiations(agents)
-        self._tally[_INITIATIONS, agents] += 1
+        self._tally[_INITIATIONS][agents] += 1
 
     def _bind(self, proto: Primitive) -> Primitive:
         # the members' bound primitives agree on their run-level state (batch_problem)
