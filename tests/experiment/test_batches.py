@@ -175,10 +175,32 @@ def test_groups_are_split_for_idle_workers_but_not_below_min_split():
     assert [len(g) for g in group_runs(few, 4)] == [2 * MIN_SPLIT - 1]
     # the largest is split first (the first of equals); one worker splits nothing
     other = [spec(100 + i, params={"t_ref": 6}) for i in range(2 * MIN_SPLIT)]
-    sizes = [len(g) for g in group_runs(specs[: 4 * MIN_SPLIT] + other, 2)]
-    assert sizes == [MIN_SPLIT, MIN_SPLIT, 2 * MIN_SPLIT, 2 * MIN_SPLIT]
+    groups = group_runs(specs[: 4 * MIN_SPLIT] + other, 2)
+    # (then ordered longest first: the halves of the first half are the short ones)
+    assert [len(g) for g in groups] == [2 * MIN_SPLIT, 2 * MIN_SPLIT, MIN_SPLIT, MIN_SPLIT]
+    assert [g[0].run_id for g in groups] == ["r20", "r100", "r0", "r10"]
     assert [len(g) for g in group_runs(specs[: 4 * MIN_SPLIT] + other, 1)] == [40, 20]
     assert batches.runs_alone(specs[:3]) == [(s,) for s in specs[:3]]
+
+
+def test_with_several_workers_the_longest_groups_come_first():
+    """Horizon times agents decides; ties keep sweep order; one worker keeps sweep order."""
+    short = [spec(i, params={"tp_max": 10}) for i in range(3)]
+    long_ = [spec(10 + i, params={"tp_max": 40}) for i in range(3)]
+    big = [spec(20 + i, n=50) for i in range(3)]
+    both = short + long_ + big
+    assert ids(group_runs(both, 1)) == [
+        ["r0", "r1", "r2"],
+        ["r10", "r11", "r12"],
+        ["r20", "r21", "r22"],
+    ]
+    # horizon 100 steps each; agents 30, 30 and 150
+    assert ids(group_runs(both, 2))[0] == ["r20", "r21", "r22"]
+    timed = [
+        spec(i, experiment={"horizon": "4 tp_max"}, params={"tp_max": 10 * (i + 1)})
+        for i in range(3)
+    ]
+    assert [g[0].run_id for g in group_runs(timed, 2)] == ["r2", "r1", "r0"]
 
 
 # --- the same tables -----------------------------------------------------------

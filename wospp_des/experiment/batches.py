@@ -15,6 +15,8 @@ from __future__ import annotations
 from collections.abc import Hashable, Sequence
 from typing import Any
 
+from wospp_des.engine.result import parse_horizon
+from wospp_des.errors import ConfigError
 from wospp_des.experiment.spec import RunSpec
 
 __all__ = ["MAX_AGENTS", "MAX_RUNS", "MIN_SPLIT", "group_runs", "runs_alone"]
@@ -72,15 +74,18 @@ def group_runs(specs: Sequence[RunSpec], workers: int) -> list[tuple[RunSpec, ..
     a group of one. A group holds at most :data:`MAX_RUNS` runs and, counting the runs
     whose topology has an integer ``n``, at most :data:`MAX_AGENTS` agents; a run that
     would exceed a cap starts a new group. Groups come in the order of their first run,
-    and runs keep their order within a group.
+    and runs keep their order within a group (but see below).
 
     With several workers and fewer than ``2 * workers`` groups, some workers would idle
     while others do long groups. The largest group (by runs; the first of equals) is
     then cut in two halves by run order, in its place, and so on until there are
     ``2 * workers`` groups or no group has ``2 * MIN_SPLIT`` runs: a split never makes a
     group of fewer than :data:`MIN_SPLIT` runs, below which a group no longer amortises
-    the engine's fixed cost per instant and idle workers are the cheaper loss. One
-    worker is never idle, so with one worker nothing is split.
+    the engine's fixed cost per instant and idle workers are the cheaper loss. With
+    several workers the groups are then ordered longest first (horizon times agents),
+    so that the last group to finish is a short one. One worker is never idle, so with
+    one worker nothing is split or reordered. The order of the groups changes nothing
+    in the stored tables (one part per run, read in run id order).
 
     Parameters
     ----------
@@ -116,4 +121,17 @@ def group_runs(specs: Sequence[RunSpec], workers: int) -> list[tuple[RunSpec, ..
         group = groups[largest]
         half = len(group) // 2
         groups[largest : largest + 1] = [group[:half], group[half:]]
+    if workers > 1:
+        # longest first, so that no worker is left with a long group at the end
+        groups.sort(key=_work, reverse=True)
     return [tuple(g) for g in groups]
+
+
+def _work(group: Sequence[RunSpec]) -> float:
+    """A rough measure of a group's work: its horizon in steps times (1 + its agents)."""
+    config = group[0].config
+    try:
+        steps = parse_horizon(config["experiment"]["horizon"], config["params"]["tp_max"])
+    except (KeyError, TypeError, ValueError, ConfigError):
+        steps = 1.0
+    return float(steps) * (1 + sum(_agents(spec) for spec in group))
