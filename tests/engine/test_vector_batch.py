@@ -48,23 +48,61 @@ def test_the_batched_primitives_are_the_expected_ones():
     p=timing,
     c=channels,
     seeds=st.lists(st.integers(0, 2**40), min_size=4, max_size=4),
-    horizon=st.integers(0, 250),
+    tps=st.lists(st.integers(1, 40), min_size=4, max_size=4),
+    horizons=st.lists(st.integers(0, 250), min_size=4, max_size=4),
+    every=st.sampled_from([None, 3, 7.5]),
+    same_end=st.booleans(),
 )
-def test_a_batch_gives_each_run_its_own_result(name, gs, p, c, seeds, horizon):
+def test_a_batch_gives_each_run_its_own_result(
+    name, gs, p, c, seeds, tps, horizons, every, same_end
+):
+    """Runs of several tp_max, horizons and sampling intervals (but the default, of the
+    tp_max of each run) together: each run's own result."""
     cls, options = PRIMITIVES[name]
-    if options.get("correct") and p["tp_max"] <= p["t_activate"] + p["t_ref"] + 5:
-        p = {**p, "tp_max": p["t_activate"] + p["t_ref"] + 6}
-    kw = {
-        "params": Params(**p),
-        "channel": ChannelSpec(**c),
-        "sample_every": max(1, p["tp_max"] // 4),
-        "options": options,
-    }
-    alone = [sim.run(horizon) for sim in _sims(gs, seeds, cls, **kw)]
-    together = run_batch(_sims(gs, seeds, cls, **kw), horizon)
+    floor = p["t_activate"] + p["t_ref"] + 6 if options.get("correct") else 1
+    params = [Params(**{**p, "tp_max": max(tp, floor)}) for tp in tps]
+    ends = [horizons[0]] * len(gs) if same_end else horizons[: len(gs)]
+
+    def sims():
+        return [
+            Simulation(
+                g,
+                cls,
+                seed=s,
+                engine="vector",
+                params=q,
+                channel=ChannelSpec(**c),
+                sample_every=every,
+                options=options,
+            )
+            for g, s, q in zip(gs, seeds, params, strict=False)
+        ]
+
+    alone = [sim.run(end) for sim, end in zip(sims(), ends, strict=True)]
+    together = run_batch(sims(), horizons[0] if same_end else ends)
     assert len(together) == len(alone)
     for a, b in zip(alone, together, strict=True):
         assert_same_result(a, b)
+
+
+def test_runs_of_different_tp_max_end_and_sample_on_their_own_clocks():
+    """Figure 9's grid in miniature: tp_max 20, 50 and 90 at '25 tp_max' in one batch."""
+    gs = [random_disc(n, 1.0, rng=np.random.default_rng(n)) for n in (12, 30, 45)]
+    kw = {"channel": ChannelSpec(p_loss=0.05)}
+
+    def sims():
+        return [
+            Simulation(
+                g, SizeEstimation, seed=i, engine="vector", params=Params(t_ref=5, tp_max=tp), **kw
+            )
+            for i, (g, tp) in enumerate(zip(gs, (20, 50, 90), strict=True))
+        ]
+
+    together = run_batch(sims(), "25 tp_max")
+    for sim, b in zip(sims(), together, strict=True):
+        assert_same_result(sim.run("25 tp_max"), b)
+    assert [r.summary["horizon"] for r in together] == [500, 1250, 2250]
+    assert [r.metrics["time"].max() for r in together] == [500, 1250, 2250]
 
 
 def test_a_batch_of_paper_swarms_matches_the_simpy_engine():
@@ -96,7 +134,6 @@ def test_counts_are_split_per_run():
     [
         ({"params": Params(t_ref=3, tp_max=20)}, "other params"),
         ({"channel": ChannelSpec(p_loss=0.1)}, "another channel"),
-        ({"sample_every": 3}, "another interval"),
         ({"trace": True}, "keeps a trace"),
         ({"options": {"window": 2}}, "other options"),
     ],
@@ -111,6 +148,22 @@ def test_runs_that_differ_in_more_than_graph_and_seed_are_refused(second, why):
     assert why in batch_problem(sims)
     with pytest.raises(ConfigError, match=why):
         run_batch(sims, 10)
+
+
+class _FixedPeriod(SizeEstimation):
+    """Batches, but does not declare that tp_max may vary between its runs."""
+
+    vector_batch = True
+
+
+def test_tp_max_varies_only_where_the_primitive_declares_it():
+    g = nx.path_graph(6)
+    for cls, problem in ((SizeEstimation, None), (_FixedPeriod, "other params")):
+        sims = [
+            Simulation(g, cls, seed=0, engine="vector", params=Params(tp_max=tp)) for tp in (20, 30)
+        ]
+        got = batch_problem(sims)
+        assert got is None if problem is None else problem in got
 
 
 def test_primitives_that_did_not_opt_in_are_refused():

@@ -377,6 +377,8 @@ class SizeEstimation(Primitive):
     # -- vector form (wospp_des.engine.vector): the same blocks on arrays of agents ----
     #: Its vector forms keep run state in per-agent arrays: runs batch (vector.batch).
     vector_batch = True
+    #: tp_max is read through vs.random_timer and vs.tp_max_of only: it may vary in a batch.
+    vector_batch_tp_max = True
 
     def vector_setup(self, vs) -> None:
         """Vector form of :meth:`setup`."""
@@ -400,8 +402,10 @@ class SizeEstimation(Primitive):
         excess = (vs.now - last[seen]) - self._threshold
         quiet = agents[seen][excess > 0]
         if quiet.size:
-            span = vs.params.tp_max - self._threshold
-            h = [residual_hazard_one(x, span, self._discrete) for x in excess[excess > 0].tolist()]
+            # tp_max of each agent's run (one value outside a batch of runs)
+            spans = np.broadcast_to(vs.tp_max_of(quiet) - self._threshold, quiet.shape)
+            pairs = zip(excess[excess > 0].tolist(), spans.tolist(), strict=True)
+            h = [residual_hazard_one(x, span, self._discrete) for x, span in pairs]
             self.v_quiet_n[quiet] += 1
             self.v_quiet_h[quiet] += np.asarray(h, dtype=float)
         self.v_last[agents] = vs.now

@@ -139,6 +139,8 @@ class Synchronization(Primitive):
     # -- vector form (wospp_des.engine.vector): the same blocks on arrays of agents ----
     #: Its vector forms keep run state in per-agent arrays: runs batch (vector.batch).
     vector_batch = True
+    #: tp_max is read through vs.random_timer and vs.tp_max_of only: it may vary in a batch.
+    vector_batch_tp_max = True
     #: Run-level state that differs between the runs of a batch (read by summarize only).
     vector_run_state = ("threshold",)
 
@@ -148,11 +150,11 @@ class Synchronization(Primitive):
 
     def vector_initiate(self, vs, agents) -> None:
         """Vector form of :meth:`initiate`."""
-        vs.set_timer(agents, vs.params.tp_max)
+        vs.set_timer(agents, vs.tp_max_of(agents))
 
     def vector_relay(self, vs, agents, pings) -> None:
         """Vector form of :meth:`relay`."""
-        vs.set_timer(agents, vs.params.tp_max)
+        vs.set_timer(agents, vs.tp_max_of(agents))
 
     def vector_sample(self, vs) -> dict[str, float]:
         """Vector form of :meth:`sample`."""

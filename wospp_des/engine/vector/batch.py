@@ -21,14 +21,18 @@ slice of those arrays.
 from __future__ import annotations
 
 import copy
+import dataclasses
+import heapq
+import time as _time
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
 from wospp_des.engine import rng as keyed
+from wospp_des.engine.params import Params
 from wospp_des.engine.primitive import Primitive
-from wospp_des.engine.result import Result
+from wospp_des.engine.result import Result, parse_horizon
 from wospp_des.engine.vector.simulation import VectorSimulation
 from wospp_des.engine.vector.views import _ChannelView
 from wospp_des.engine.vector.waves import WaveTable
@@ -38,6 +42,8 @@ __all__ = ["batch_problem", "run_batch"]
 
 #: Agent arrays each run of a batch sees a slice of (``wave_i`` is made local apart).
 _AGENT_ARRAYS = ("alive", "active", "busy", "bpending", "wave_t", "draws", "timer_at")
+#: A refractory end no instant reaches (the agents of a run past its horizon).
+_NEVER = np.iinfo(np.int64).max // 4
 # rows of the per-agent event counts
 _BROADCASTS, _RELAYS, _INITIATIONS, _LOST = range(4)
 
@@ -46,8 +52,11 @@ def batch_problem(simulations: Sequence[VectorSimulation]) -> str | None:
     """Why ``simulations`` cannot run as one batch, or ``None`` if they can.
 
     They can if none has run, none keeps a trace, their primitives are of one class
-    that declares ``vector_batch = True`` with equal options, and their params,
-    channel and sampling interval are equal (topologies and seeds may differ).
+    that declares ``vector_batch = True`` with equal options and run-level state, and
+    their params and channel are equal. Topologies, seeds and sampling intervals may
+    differ, and ``params.tp_max`` too if the class declares ``vector_batch_tp_max =
+    True`` (its vector forms read ``tp_max`` only through ``vs.random_timer`` and
+    ``vs.tp_max_of``).
     """
     if not simulations:
         return "no simulations"
@@ -55,6 +64,7 @@ def batch_problem(simulations: Sequence[VectorSimulation]) -> str | None:
     cls = type(first.primitive)
     if not vars(cls).get("vector_batch", False):
         return f"primitive {first.primitive.name or cls.__name__!r} does not declare vector_batch"
+    varies = bool(vars(cls).get("vector_batch_tp_max", False))
     for i, sim in enumerate(simulations):
         if not isinstance(sim, VectorSimulation) or isinstance(sim, _Batch):
             return f"simulation {i} is not a vector simulation"
@@ -64,22 +74,23 @@ def batch_problem(simulations: Sequence[VectorSimulation]) -> str | None:
             return f"simulation {i} keeps a trace"
         if type(sim.primitive) is not cls or sim.primitive.opts != first.primitive.opts:
             return f"simulation {i} has another primitive or other options"
-        if sim.params != first.params:
+        if _shared_params(sim, varies) != _shared_params(first, varies):
             return f"simulation {i} has other params"
         if sim.channel_spec != first.channel_spec or sim._d0 != first._d0:
             return f"simulation {i} has another channel"
-        if sim.sample_every != first.sample_every:
-            return f"simulation {i} samples at another interval"
         if _run_state(sim.primitive) != _run_state(first.primitive):
             return f"simulation {i} has other run-level primitive state"
     return None
 
 
-def run_batch(simulations: Sequence[VectorSimulation], until: float | str) -> list[Result]:
+def run_batch(
+    simulations: Sequence[VectorSimulation], until: float | str | Sequence[float | str]
+) -> list[Result]:
     """Run ``simulations`` (built, not run) together; their results, in order.
 
-    Each result equals ``simulations[i].run(until)`` bit for bit, but ``wall_s``, which
-    is the batch's wall time shared out equally. The simulations are used up.
+    Each result equals ``simulations[i].run(until)`` (or ``run(until[i])`` for a
+    sequence of horizons) bit for bit, but ``wall_s``, which is the batch's wall time
+    shared out equally. The simulations are used up.
 
     Raises
     ------
@@ -89,8 +100,11 @@ def run_batch(simulations: Sequence[VectorSimulation], until: float | str) -> li
     problem = batch_problem(simulations)
     if problem is not None:
         raise ConfigError(f"cannot run as one batch: {problem}")
+    ends = list(until) if isinstance(until, Sequence) and not isinstance(until, str) else None
+    if ends is not None and len(ends) != len(simulations):
+        raise ValueError(f"{len(ends)} horizons for {len(simulations)} simulations")
     if len(simulations) == 1:
-        return [simulations[0].run(until)]
+        return [simulations[0].run(ends[0] if ends is not None else cast(Any, until))]
     return _Batch(simulations).run_all(until)
 
 
@@ -142,6 +156,7 @@ class _Batch(VectorSimulation):
         # no directional primitive batches: positions stay with the members
         self.channel = _ChannelView(None, None, self.channel_spec, self.keys)
         self._tally = [np.zeros(n, dtype=np.int64) for _ in range(4)]
+        self._tp = np.repeat(np.array([m.params.tp_max for m in members], dtype=np.int64), sizes)
         self._timer_state = keyed.mix_array(self._kt, self._loc)
         self._start(first.primitive, False)
         self._loss_state = keyed.mix_array(self._kl, self._loc)
@@ -205,45 +220,119 @@ class _Batch(VectorSimulation):
         w = self.wave_i[lo:hi]
         return np.where(w >= 0, w - lo, -1)
 
-    def _sample(self, now: int | float) -> None:
-        for r, member in enumerate(self.members):
-            member._now = now
-            member.wave_i = self._local_waves(r)
-            for name, value in member.primitive.vector_sample(member).items():
-                member._metric_rows.append((now, name, float(value)))
+    def random_timer(self, agents: np.ndarray) -> None:
+        """A fresh timer, uniform in 1..tp_max of each agent's run (keyed draws)."""
+        agents = np.asarray(agents, dtype=np.int64)
+        if agents.size:
+            steps = 1 + np.floor(self.uniform(agents) * self._tp[agents]).astype(np.int64)
+            self._add_timers(agents, self._now + steps)
+
+    def tp_max_of(self, agents: np.ndarray) -> np.ndarray:
+        """``params.tp_max`` of each agent's run."""
+        return self._tp[np.asarray(agents, dtype=np.int64)]
 
     def run(self, until: float | str) -> Result:
         """Not available: a batch gives one result per run (:meth:`run_all`)."""
         raise RuntimeError("a batch of runs gives one result per run: use run_all")
 
-    def run_all(self, until: float | str) -> list[Result]:
-        """Run the batch up to ``until``; each member's result, in order."""
+    def run_all(self, until: float | str | Sequence[float | str]) -> list[Result]:
+        """Run the batch (each run to its horizon); each member's result, in order."""
         for m in self.members:
             m._ran = True
         wall = self._run_loop(until)
         self._check_in_place()
-        tally = self._tally
-        runs = self._run_of
-        k = len(self.members)
-        sums = [np.bincount(runs, weights=row, minlength=k).astype(np.int64) for row in tally]
-        outdeg = np.diff(self.indptr)
-        sent = np.bincount(runs, weights=tally[_BROADCASTS] * outdeg, minlength=k)
+        for result in self._results:
+            result.wall_s = wall / len(self._results)
+        return self._results
+
+    def _run_loop(self, until: Any) -> float:
+        """The instants of all the runs up to the last horizon; each run ends at its own.
+
+        As the single run's loop (:meth:`VectorSimulation._run_loop`), with a sample time
+        per run (a heap of them) and each run finished (:meth:`_retire`) before the
+        first instant after its horizon.
+        """
+        if self._ran:
+            raise RuntimeError("this Simulation has already run; build a new one")
+        self._ran = True
+        members = self.members
+        if isinstance(until, Sequence) and not isinstance(until, str):
+            ends = [parse_horizon(u, m.params.tp_max) for u, m in zip(until, members, strict=True)]
+        else:
+            ends = [parse_horizon(until, m.params.tp_max) for m in members]
+        self.horizon = max(ends)
+        delay = int(self._delay.max()) if self._delay is not None and self._delay.size else 0
+        self.kernel.waves = self._wave_table(int(self.params.t_activate) + max(self._d0, delay))
+        self._results: list[Result] = [cast(Result, None)] * len(members)
+        t0 = _time.perf_counter()
+        samples: list[tuple[int | float, int]] = [(0, r) for r in range(len(members))]
+        order = sorted((end, r) for r, end in enumerate(ends))
+        done = 0
+        heap = self._heap
+        while True:
+            t_ev = None
+            while heap:
+                t = heap[0]
+                if t in self._bc or t in self._dl or t in self._tm:
+                    t_ev = t
+                    break
+                heapq.heappop(heap)
+            if samples and (t_ev is None or samples[0][0] < t_ev):
+                now = samples[0][0]
+                self._now = now
+                while samples and samples[0][0] == now:
+                    _, r = heapq.heappop(samples)
+                    self._sample_run(r, now)
+                    nxt = now + members[r].sample_every
+                    if nxt <= ends[r]:
+                        heapq.heappush(samples, (nxt, r))
+                continue
+            while done < len(order) and (t_ev is None or order[done][0] < t_ev):
+                self._retire(order[done][1], order[done][0])
+                done += 1
+            if done == len(order):
+                break
+            assert t_ev is not None  # runs are left, so an event is due before their end
+            heapq.heappop(heap)
+            self._now = t_ev
+            if t_ev in self._bc or t_ev in self._dl:
+                self.kernel.n_instants += 1
+            self._deliver(t_ev)
+            self._expire(t_ev)
+        self._now = self.horizon
+        return _time.perf_counter() - t0
+
+    def _sample_run(self, r: int, now: int | float) -> None:
+        member = self.members[r]
+        member._now = now
+        member.wave_i = self._local_waves(r)
+        for name, value in member.primitive.vector_sample(member).items():
+            member._metric_rows.append((now, name, float(value)))
+
+    def _retire(self, r: int, end: float) -> None:
+        """Run ``r`` reached its horizon: its result, then its agents never act again."""
+        m = self.members[r]
+        lo, hi = int(self._offsets[r]), int(self._offsets[r + 1])
+        tally = [row[lo:hi] for row in self._tally]
+        outdeg = self.indptr[lo + 1 : hi + 1] - self.indptr[lo:hi]
         waves = self.kernel.waves
-        results = []
-        for r, m in enumerate(self.members):
-            m._now = self._now
-            m.horizon = self.horizon
-            m.wave_i = self._local_waves(r)
-            m.kernel.n_broadcasts = int(sums[_BROADCASTS][r])
-            m.kernel.n_relays = int(sums[_RELAYS][r])
-            m.kernel.n_initiations = int(sums[_INITIATIONS][r])
-            m.kernel.n_instants = 0  # not kept per run
-            m.kernel.waves.reentries = int(waves.run_reentries[r])
-            m.kernel.waves.waves_reentrant = int(waves.run_waves_reentrant[r])
-            m.channel.n_sent = int(sent[r])
-            m.channel.n_lost = int(sums[_LOST][r])
-            results.append(m._finish(wall / k))
-        return results
+        m._now = end
+        m.horizon = end
+        m.wave_i = self._local_waves(r)
+        m.kernel.n_broadcasts = int(tally[_BROADCASTS].sum())
+        m.kernel.n_relays = int(tally[_RELAYS].sum())
+        m.kernel.n_initiations = int(tally[_INITIATIONS].sum())
+        m.kernel.n_instants = 0  # not kept per run
+        m.kernel.waves.reentries = int(waves.run_reentries[r])
+        m.kernel.waves.waves_reentrant = int(waves.run_waves_reentrant[r])
+        m.channel.n_sent = int((tally[_BROADCASTS] * outdeg).sum())
+        m.channel.n_lost = int(tally[_LOST].sum())
+        self._results[r] = m._finish(0.0)
+        # deaf for good, no timer, nothing to send: the run's later instants are empty
+        self.busy[lo:hi] = _NEVER
+        self.bpending[lo:hi] = -1
+        self._tkey[lo:hi] = -1
+        self.timer_at[lo:hi] = -1
 
     def _check_in_place(self) -> None:
         """Refuse a primitive that replaced a per-agent array (its slices went stale)."""
@@ -253,6 +342,11 @@ class _Batch(VectorSimulation):
                     f"primitive {self.primitive.name!r} replaced its array {name!r} during "
                     "a batch; vector_batch primitives update their arrays in place"
                 )
+
+
+def _shared_params(sim: VectorSimulation, varies: bool) -> Params:
+    """The params the runs of a batch must share (``tp_max`` aside when it may vary)."""
+    return dataclasses.replace(sim.params, tp_max=1) if varies else sim.params
 
 
 def _run_state(prim: Primitive) -> dict[str, Any]:

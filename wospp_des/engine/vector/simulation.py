@@ -249,6 +249,10 @@ class VectorSimulation(Phases, TraceRows):
             # whole numbers in 1..tp_max: set_timer's checks cannot fail
             self._add_timers(agents, self._now + self.randint(agents, 1, self.params.tp_max))
 
+    def tp_max_of(self, agents: np.ndarray) -> int | np.ndarray:
+        """``params.tp_max`` for ``agents`` (in a batch, of each one's run; :mod:`.batch`)."""
+        return self.params.tp_max
+
     def deactivate_timer(self, agents: np.ndarray) -> None:
         """Stop the timers of ``agents``."""
         self._tkey[agents] = -1
