@@ -115,9 +115,26 @@ def ids(groups) -> list[list[str]]:
 
 def test_runs_differing_only_in_topology_and_seed_go_in_one_group_in_order():
     specs = [spec(0, n=10), spec(1, n=20), spec(2, topology={"kind": "ring"}, n=None)]
-    specs.append(spec(3, params={"tp_max": 30}))  # another point of the sweep
+    specs.append(spec(3, params={"t_ref": 6}))  # another point of the sweep
     specs.append(spec(4, n=30))
     assert ids(group_runs(specs, 1)) == [["r0", "r1", "r2", "r4"], ["r3"]]
+
+
+def test_runs_of_other_periods_and_horizons_go_together_longest_first():
+    """Size estimation declares that tp_max may vary in a batch; every run keeps its own
+    horizon, and runs of equal horizon stay in sweep order."""
+    specs = [
+        spec(0, params={"tp_max": 10}, experiment={"horizon": "5 tp_max"}),
+        spec(1, params={"tp_max": 30}, experiment={"horizon": "5 tp_max"}),
+        spec(2, experiment={"horizon": 300}),
+        spec(3, params={"tp_max": 30}, experiment={"horizon": "5 tp_max"}),
+    ]
+    assert ids(group_runs(specs, 1)) == [["r2", "r1", "r3", "r0"]]
+    # leader election's vector forms read tp_max directly: its periods go apart
+    led = [
+        spec(i, primitive={"name": "leader_election"}, params={"tp_max": 10 + i}) for i in range(2)
+    ]
+    assert ids(group_runs(led, 1)) == [["r0"], ["r1"]]
 
 
 @pytest.mark.parametrize(
@@ -134,12 +151,12 @@ def test_simpy_runs_traced_runs_and_runs_with_faults_go_alone(sections):
     assert ids(group_runs(specs, 1)) == [[f"r{i}"] for i in range(4)]
 
 
-def test_runs_of_other_params_channel_horizon_or_base_dir_go_apart():
+def test_runs_of_other_params_channel_sampling_or_base_dir_go_apart():
     specs = [
         spec(0),
         spec(1, params={"t_ref": 6}),
         spec(2, channel={"p_loss": 0.1}),
-        spec(3, experiment={"horizon": 200}),
+        spec(3, experiment={"sample_every": 7}),
         spec(4, params={"t_ref": 5.0}),  # 5.0 is not the config's 5
         spec(5),
     ]
@@ -185,22 +202,14 @@ def test_groups_are_split_for_idle_workers_but_not_below_min_split():
 
 def test_with_several_workers_the_longest_groups_come_first():
     """Horizon times agents decides; ties keep sweep order; one worker keeps sweep order."""
-    short = [spec(i, params={"tp_max": 10}) for i in range(3)]
-    long_ = [spec(10 + i, params={"tp_max": 40}) for i in range(3)]
-    big = [spec(20 + i, n=50) for i in range(3)]
+    short = [spec(i, params={"t_ref": 1}) for i in range(3)]
+    long_ = [spec(10 + i, params={"t_ref": 2}, experiment={"horizon": 400}) for i in range(3)]
+    big = [spec(20 + i, params={"t_ref": 3}, n=50) for i in range(3)]
     both = short + long_ + big
-    assert ids(group_runs(both, 1)) == [
-        ["r0", "r1", "r2"],
-        ["r10", "r11", "r12"],
-        ["r20", "r21", "r22"],
-    ]
-    # horizon 100 steps each; agents 30, 30 and 150
-    assert ids(group_runs(both, 2))[0] == ["r20", "r21", "r22"]
-    timed = [
-        spec(i, experiment={"horizon": "4 tp_max"}, params={"tp_max": 10 * (i + 1)})
-        for i in range(3)
-    ]
-    assert [g[0].run_id for g in group_runs(timed, 2)] == ["r2", "r1", "r0"]
+    one = [["r0", "r1", "r2"], ["r10", "r11", "r12"], ["r20", "r21", "r22"]]
+    assert ids(group_runs(both, 1)) == one
+    # work 100 * 31, 400 * 31 and 100 * 151
+    assert ids(group_runs(both, 2)) == [one[2], one[1], one[0]]
 
 
 # --- the same tables -----------------------------------------------------------

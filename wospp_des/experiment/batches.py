@@ -17,14 +17,15 @@ from typing import Any
 
 from wospp_des.engine.result import parse_horizon
 from wospp_des.errors import ConfigError
+from wospp_des.experiment.build import primitive_class
 from wospp_des.experiment.spec import RunSpec
 
 __all__ = ["MAX_AGENTS", "MAX_RUNS", "MIN_SPLIT", "group_runs", "runs_alone"]
 
 #: Most runs in one group.
-MAX_RUNS = 100
+MAX_RUNS = 400
 #: Most agents in one group, counting the runs whose topology has an integer ``n``.
-MAX_AGENTS = 20_000
+MAX_AGENTS = 25_000
 #: Smallest group a split for idle workers makes (a group is split only into halves of
 #: at least this many runs).
 MIN_SPLIT = 10
@@ -56,7 +57,29 @@ def _batch_key(spec: RunSpec) -> Hashable | None:
     if config.get("output", {}).get("traces", False) or config.get("faults"):
         return None
     rest = {k: v for k, v in config.items() if k != "topology"}
+    # every run of a batch ends at its own horizon; tp_max may vary where the primitive says
+    rest["experiment"] = {k: v for k, v in rest.get("experiment", {}).items() if k != "horizon"}
+    if _period_may_vary(config.get("primitive", {}).get("name")):
+        rest["params"] = {k: v for k, v in rest.get("params", {}).items() if k != "tp_max"}
     return (spec.base_dir, _frozen(rest))
+
+
+def _period_may_vary(name: Any) -> bool:
+    """Whether the primitive ``name`` declares ``vector_batch_tp_max`` (False if unknown)."""
+    try:
+        cls = primitive_class(name)
+    except Exception:  # an invalid name fails when its runs are built, alone
+        return False
+    return bool(vars(cls).get("vector_batch_tp_max", False))
+
+
+def _steps(spec: RunSpec) -> float:
+    """The run's horizon in steps (1 if its config does not say it validly)."""
+    config = spec.config
+    try:
+        return float(parse_horizon(config["experiment"]["horizon"], config["params"]["tp_max"]))
+    except (KeyError, TypeError, ValueError, ConfigError):
+        return 1.0
 
 
 def _agents(spec: RunSpec) -> int:
@@ -70,11 +93,13 @@ def group_runs(specs: Sequence[RunSpec], workers: int) -> list[tuple[RunSpec, ..
 
     Runs go in one group when their engine is ``"vector"``, their trace is off, they
     have no ``faults`` and their resolved configs are identical but for the
-    ``topology`` section (and the seed), with the same ``base_dir``. Every other run is
-    a group of one. A group holds at most :data:`MAX_RUNS` runs and, counting the runs
-    whose topology has an integer ``n``, at most :data:`MAX_AGENTS` agents; a run that
-    would exceed a cap starts a new group. Groups come in the order of their first run,
-    and runs keep their order within a group (but see below).
+    ``topology`` section, the seed, ``experiment.horizon`` (each run of a batch ends at
+    its own) and, if the primitive declares ``vector_batch_tp_max``, ``params.tp_max``,
+    with the same ``base_dir``. Every other run is a group of one. The runs that may go
+    together are taken longest horizon first (a batch lasts as long as its longest run,
+    so runs of one horizon belong together) and cut into groups of at most
+    :data:`MAX_RUNS` runs and, counting the runs whose topology has an integer ``n``, at
+    most :data:`MAX_AGENTS` agents. Groups come in the order of their kinds' first runs.
 
     With several workers and fewer than ``2 * workers`` groups, some workers would idle
     while others do long groups. The largest group (by runs; the first of equals) is
@@ -99,21 +124,23 @@ def group_runs(specs: Sequence[RunSpec], workers: int) -> list[tuple[RunSpec, ..
     list of tuple of RunSpec
         The groups; every run of ``specs`` is in exactly one.
     """
-    groups: list[list[RunSpec]] = []
-    agents: list[int] = []
-    open_group: dict[Hashable, int] = {}
+    kinds: dict[Hashable, list[RunSpec]] = {}
     for spec in specs:
         key = _batch_key(spec)
-        n = _agents(spec)
-        at = open_group.get(key) if key is not None else None
-        if at is not None and len(groups[at]) < MAX_RUNS and agents[at] + n <= MAX_AGENTS:
-            groups[at].append(spec)
-            agents[at] += n
-            continue
-        if key is not None:
-            open_group[key] = len(groups)
-        groups.append([spec])
-        agents.append(n)
+        kinds.setdefault(object() if key is None else key, []).append(spec)
+    groups: list[list[RunSpec]] = []
+    for runs in kinds.values():
+        # runs of one horizon together: a batch lasts as long as its longest run
+        runs = sorted(runs, key=_steps, reverse=True)
+        agents = 0
+        for j, spec in enumerate(runs):
+            n = _agents(spec)
+            if j and len(groups[-1]) < MAX_RUNS and agents + n <= MAX_AGENTS:
+                groups[-1].append(spec)
+                agents += n
+            else:
+                groups.append([spec])
+                agents = n
     while workers > 1 and len(groups) < 2 * workers:
         largest = max(range(len(groups)), key=lambda i: len(groups[i]), default=None)
         if largest is None or len(groups[largest]) < 2 * MIN_SPLIT:
@@ -129,9 +156,4 @@ def group_runs(specs: Sequence[RunSpec], workers: int) -> list[tuple[RunSpec, ..
 
 def _work(group: Sequence[RunSpec]) -> float:
     """A rough measure of a group's work: its horizon in steps times (1 + its agents)."""
-    config = group[0].config
-    try:
-        steps = parse_horizon(config["experiment"]["horizon"], config["params"]["tp_max"])
-    except (KeyError, TypeError, ValueError, ConfigError):
-        steps = 1.0
-    return float(steps) * (1 + sum(_agents(spec) for spec in group))
+    return max(_steps(spec) for spec in group) * (1 + sum(_agents(spec) for spec in group))

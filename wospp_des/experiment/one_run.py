@@ -292,7 +292,7 @@ def run_group(specs: Sequence[RunSpec], trace_folder: str | None = None) -> list
 
         sims = [sim for _, sim, _, _ in built]
         try:
-            results = run_batch(sims, built[0][2])
+            results = run_batch(sims, [horizon for _, _, horizon, _ in built])
             if len(results) != len(sims):
                 raise RuntimeError(f"{len(results)} results for {len(sims)} runs")
         except Exception:
@@ -311,11 +311,11 @@ def run_group(specs: Sequence[RunSpec], trace_folder: str | None = None) -> list
 def _batchable(built: Sequence[tuple[int, Any, float, float]]) -> bool:
     """Whether built runs (index, simulation, horizon, build time) can run as one batch.
 
-    Two or more vector simulations without a recorder, of one horizon, that the engine
-    accepts together (``batch_problem`` says no problem; should it raise, the runs are
+    Two or more vector simulations without a recorder (each with its own horizon) that
+    the engine accepts together (``batch_problem`` says no problem; should it raise, the runs are
     done one by one, as for any objection).
     """
-    if len(built) < 2 or len({horizon for _, _, horizon, _ in built}) > 1:
+    if len(built) < 2:
         return False
     sims = [sim for _, sim, _, _ in built]
     if any(getattr(s, "engine", None) != "vector" or getattr(s, "recorder", None) for s in sims):
