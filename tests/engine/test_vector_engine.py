@@ -405,3 +405,14 @@ def test_small_instant_paths_match_the_array_paths(monkeypatch, name, expiry, fe
     )
     assert a.summary["relays"] > 100  # waves went through the swarm
     assert_same_result(a, b)
+
+
+def test_first_pings_are_each_receivers_first_occurrence():
+    """The reversed assignment of ``_first_pings`` relies on numpy assigning repeated
+    indices in order; checked against ``np.unique`` on pings with many repeats."""
+    vs = VectorSimulation(nx.path_graph(60), SizeEstimation)
+    rng = np.random.default_rng(3)
+    for size in (1, 7, 5000):
+        recv = rng.integers(0, 60, size)
+        _, first = np.unique(recv, return_index=True)
+        assert vs._first_pings(recv).tolist() == sorted(first.tolist())

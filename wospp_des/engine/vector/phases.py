@@ -20,8 +20,6 @@ from wospp_des.engine.vector.views import PingBatch
 
 __all__: list[str] = []
 
-#: No ping yet (the scratch array of first pings per receiver holds this between instants).
-_NONE = np.iinfo(np.int64).max
 #: Instants with up to this many broadcasts are fanned out on adjacency lists
 #: (:meth:`Phases._hear_few`): on small swarms, Python dicts beat two dozen array calls.
 _FEW_SENDERS = 8
@@ -126,13 +124,17 @@ class Phases(ArrayState):
             )
 
     def _first_pings(self, recv: np.ndarray) -> np.ndarray:
-        """Index of each receiver's first ping, in ping order."""
+        """Index of each receiver's first ping, in ping order.
+
+        numpy assigns repeated indices in order, so the last write wins: assigning the
+        pings in reverse leaves each receiver's first one, in about a third of the time
+        ``np.minimum.at`` and resetting the entries took. Every receiver's entry is
+        written, so what earlier instants left in the scratch array never matters.
+        """
         first = self._first
         idx = np.arange(recv.size)
-        np.minimum.at(first, recv, idx)
-        fpos = np.flatnonzero(first[recv] == idx)
-        first[recv] = _NONE
-        return fpos
+        first[recv[::-1]] = idx[::-1]
+        return np.flatnonzero(first[recv] == idx)
 
     def _hear_direct(self, t: int, recv: np.ndarray, snd: np.ndarray) -> None:
         """Pings heard the instant they are sent (delay 0 on every link, no trace).
