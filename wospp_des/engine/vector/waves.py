@@ -9,10 +9,11 @@ at most ``max delay`` later). A wave past its reach is dead: no agent is active 
 and none of its pings is in flight, so it can never come back.
 
 Who took part. Each agent keeps the numbers of the last :data:`SLOTS` waves it took
-part in, in a column of a ``(SLOTS, n)`` array; a batch of relays (distinct agents) is
-tested against those rows with one comparison. A new membership takes a slot of the
-agent that is empty or holds a dead wave; only if all of its waves are alive is the
-oldest one moved to an overflow set (key ``wave * n + agent``), which is tested too
+part in, in a row of an ``(n, SLOTS)`` array; a batch of relays (distinct agents) takes
+its rows with one gather (``take``: a copy of 32 bytes per agent, several times faster
+than a fancy index per slot) and is tested against them with one comparison. A new
+membership takes a slot of the agent that is empty or holds a dead wave; only if all
+of its waves are alive is the oldest one moved to an overflow set (key ``wave * n + agent``), which is tested too
 while it is not empty and from which dead waves are dropped whenever it has doubled.
 So memory is ``8 * SLOTS`` bytes per agent and 25 bytes per wave, plus the overflow of
 agents that are in more than ``SLOTS`` live waves at once (none in the shipped configs).
@@ -29,6 +30,34 @@ SLOTS = 4
 _MIN_PRUNE = 1 << 12
 #: Batches up to this size are joined agent by agent (:meth:`WaveTable._join_few`).
 _FEW = 8
+
+
+def _any_in_row(b: np.ndarray) -> np.ndarray:
+    """Whether each row of the boolean ``(m, k)`` array ``b`` has a True.
+
+    A row of up to 8 booleans is read as one unsigned integer: numpy's ``any`` along a
+    short axis costs a hundred times more.
+    """
+    k = b.shape[1]
+    if k not in (1, 2, 4, 8):
+        return b.any(axis=1)
+    return np.ascontiguousarray(b).view(f"<u{k}")[:, 0] != 0
+
+
+def _first_in_row(b: np.ndarray) -> np.ndarray:
+    """Column of each row's first True in the boolean ``(m, k)`` array ``b`` (k if none).
+
+    As in :func:`_any_in_row`, a row is one little-endian integer whose byte ``j`` is
+    column ``j``; the first True comes after the columns whose low bytes are all zero.
+    """
+    k = b.shape[1]
+    if k not in (1, 2, 4, 8):
+        return np.where(b.any(axis=1), b.argmax(axis=1), k)
+    v = np.ascontiguousarray(b).view(f"<u{k}")[:, 0]
+    col = (v == 0).astype(np.int64)
+    for j in range(1, k):
+        col += (v & np.uint64((1 << 8 * j) - 1).astype(v.dtype)) == 0
+    return col
 
 
 class WaveTable:
@@ -65,7 +94,7 @@ class WaveTable:
         self.waves_reentrant = 0
         self._n = n
         self._reach = int(reach)
-        self._rows = np.zeros((SLOTS, n), dtype=np.int64)
+        self._rows = np.zeros((n, SLOTS), dtype=np.int64)
         self._over: set[int] = set()
         self._next_prune = _MIN_PRUNE
         self._count = 1
@@ -109,10 +138,8 @@ class WaveTable:
         if agents.size <= _FEW:
             self._join_few(agents.tolist(), wids.tolist(), t)
             return
-        slots = [row[agents] for row in self._rows]  # one array per slot: contiguous gathers
-        again = slots[0] == wids
-        for s in slots[1:]:
-            again |= s == wids
+        held = self._rows.take(agents, axis=0)  # (agents, SLOTS): each agent's waves
+        again = _any_in_row(held == wids[:, None])
         over = self._over
         if over:
             keys = (wids * self._n + agents).tolist()
@@ -121,32 +148,28 @@ class WaveTable:
         if again.any():
             self._count_again(wids[again])
             new = ~again
-            agents, wids = agents[new], wids[new]
-            slots = [s[new] for s in slots]
+            agents, wids, held = agents[new], wids[new], held[new]
             if not agents.size:
                 return
         # the first slot that is empty (0) or holds a dead wave (wave 0's reach is -1)
-        seen = self._seen
-        col = np.full(agents.size, -1, dtype=np.int64)
-        for k in range(len(slots) - 1, -1, -1):
-            col[seen[slots[k]] < t] = k
-        full = col < 0
+        col = _first_in_row(self._seen.take(held) < t)
+        full = col == held.shape[1]
         if full.any():
             # every slot holds a live wave: the oldest (smallest number) overflows
-            held = np.stack([s[full] for s in slots])
-            col[full] = oldest = held.argmin(axis=0)
-            moved = held[oldest, np.arange(oldest.size)]
+            live = held[full]
+            col[full] = oldest = live.argmin(axis=1)
+            moved = live[np.arange(oldest.size), oldest]
             over.update((moved * self._n + agents[full]).tolist())
             if len(over) >= self._next_prune:
                 self._prune(t)
-        self._rows.reshape(-1)[col * self._n + agents] = wids
+        self._rows.reshape(-1)[agents * self._rows.shape[1] + col] = wids
 
     def _join_few(self, agents: list[int], wids: list[int], t: int) -> None:
         """:meth:`_join` agent by agent: for a handful, cheaper than array calls."""
         rows, seen, n = self._rows, self._seen, self._n
         again = []
         for a, w in zip(agents, wids, strict=True):
-            held = rows[:, a].tolist()
+            held = rows[a].tolist()
             if w in held or (self._over and w * n + a in self._over):
                 again.append(w)
                 continue
@@ -159,7 +182,7 @@ class WaveTable:
                 self._over.add(held[k] * n + a)
                 if len(self._over) >= self._next_prune:
                     self._prune(t)
-            rows[k, a] = w
+            rows[a, k] = w
         if again:
             self._count_again(np.asarray(again, dtype=np.int64))
 
