@@ -195,8 +195,10 @@ class Phases(ArrayState):
         self.busy[hearers] = t + p.t_activate + p.t_ref
         self.kernel.n_relays += hearers.size
         self.wave_id[hearers] = hwid
-        self.wave_i[hearers] = waves.init[hwid]
-        self.wave_t[hearers] = waves.start[hwid]
+        if self._trace:
+            # only trace rows read them (waves.init and start of wave_id, by agent)
+            self.wave_i[hearers] = waves.init[hwid]
+            self.wave_t[hearers] = waves.start[hwid]
         waves.relay(hearers, hwid, t)
         if self._per_agent:
             self._relay_agents(hearers, pings)

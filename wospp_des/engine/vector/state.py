@@ -44,6 +44,8 @@ class ArrayState:
     active: np.ndarray
     busy: np.ndarray
     bpending: np.ndarray
+    # initiator and start of each agent's wave: up to date only with a trace (the trace
+    # rows are their only readers; the hot relay path leaves them otherwise)
     wave_i: np.ndarray
     wave_t: np.ndarray
     wave_id: np.ndarray
