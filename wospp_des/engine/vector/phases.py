@@ -63,8 +63,16 @@ class Phases(ArrayState):
         cut = np.flatnonzero(ts[1:] != ts[:-1]) + 1
         a_s, k_s = agents[order].tolist(), k[order].tolist()
         bounds = [0, *cut.tolist(), ts.size]
-        for lo, hi in itertools.pairwise(bounds):
-            self._file_timers(int(ts[lo]), a_s[lo:hi], k_s[lo:hi])
+        # _file_timers inlined: a swarm of 10^5 files about a hundred distinct times per instant
+        tm, heap = self._tm, self._heap
+        for t, lo, hi in zip(ts[bounds[:-1]].tolist(), bounds, bounds[1:], strict=False):
+            lst = tm.get(t)
+            if lst is None:
+                tm[t] = (a_s[lo:hi], k_s[lo:hi])
+                heapq.heappush(heap, t)
+            else:
+                lst[0].extend(a_s[lo:hi])
+                lst[1].extend(k_s[lo:hi])
 
     def _file_timers(self, t: int, agents: list[int], k: list[int]) -> None:
         """File timer entries (agents and their keys, in registration order) under ``t``."""
