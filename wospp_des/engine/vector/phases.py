@@ -149,13 +149,17 @@ class Phases(ArrayState):
 
         Nothing runs between the send and the delivery, so a receiver is deaf to all of
         the instant's pings or to none, and a sender still carries the wave it sent.
+        The pings to deaf receivers are dropped first: what is left are the pings of the
+        hearers, in order, so the first-ping pass runs over those only (a quarter of the
+        pings at N = 100,000 in the benchmark job). ``compress``, not a boolean index:
+        on a mask this mixed numpy's boolean indexing is four times slower.
         """
+        ok = self.busy.take(recv) <= t  # an active agent is busy: busy > now from activation on
+        recv, snd = recv.compress(ok), snd.compress(ok)
         fpos = self._first_pings(recv)
-        cand = recv.take(fpos)
-        ok = self.busy.take(cand) <= t  # an active agent is busy: busy > now from activation on
-        hearers = cand[ok]
+        hearers = recv.take(fpos)
         if hearers.size:
-            wid = self.wave_id.take(snd.take(fpos[ok]))
+            wid = self.wave_id.take(snd.take(fpos))
             self._relay(t, hearers, wid, PingBatch(recv, snd, hearers, by_sender=False))
 
     def _hear_few(self, t: int, b: np.ndarray) -> None:
