@@ -54,17 +54,24 @@ class Phases(ArrayState):
         self._tcount += agents.size
         self._tkey[agents] = k
         self.timer_at[agents] = times
+        tm, heap = self._tm, self._heap
         if agents.size < 64:
+            # timer entries (agents and keys, in registration order) filed under their time
             for a, kk, t in zip(agents.tolist(), k.tolist(), times.tolist(), strict=True):
-                self._file_timers(t, [a], [kk])
+                lst = tm.get(t)
+                if lst is None:
+                    tm[t] = ([a], [kk])
+                    heapq.heappush(heap, t)
+                else:
+                    lst[0].append(a)
+                    lst[1].append(kk)
             return
         order = np.argsort(times, kind="stable")
         ts = times[order]
         cut = np.flatnonzero(ts[1:] != ts[:-1]) + 1
         a_s, k_s = agents[order].tolist(), k[order].tolist()
         bounds = [0, *cut.tolist(), ts.size]
-        # _file_timers inlined: a swarm of 10^5 files about a hundred distinct times per instant
-        tm, heap = self._tm, self._heap
+        # by distinct time, inlined: a swarm of 10^5 files about a hundred per instant
         for t, lo, hi in zip(ts[bounds[:-1]].tolist(), bounds, bounds[1:], strict=False):
             lst = tm.get(t)
             if lst is None:
@@ -73,16 +80,6 @@ class Phases(ArrayState):
             else:
                 lst[0].extend(a_s[lo:hi])
                 lst[1].extend(k_s[lo:hi])
-
-    def _file_timers(self, t: int, agents: list[int], k: list[int]) -> None:
-        """File timer entries (agents and their keys, in registration order) under ``t``."""
-        lst = self._tm.get(t)
-        if lst is None:
-            self._tm[t] = (agents, k)
-            self._push(t)
-        else:
-            lst[0].extend(agents)
-            lst[1].extend(k)
 
     def _schedule_broadcasts(self, agents: np.ndarray) -> None:
         agents = agents[self.active[agents] & (self.bpending[agents] < 0)]

@@ -55,9 +55,15 @@ def _first_in_row(b: np.ndarray) -> np.ndarray:
         return np.where(b.any(axis=1), b.argmax(axis=1), k)
     v = np.ascontiguousarray(b).view(f"<u{k}")[:, 0]
     col = (v == 0).astype(np.int64)
-    for j in range(1, k):
-        col += (v & np.uint64((1 << 8 * j) - 1).astype(v.dtype)) == 0
+    for low in _LOW_BYTES[k]:
+        col += (v & low) == 0
     return col
+
+
+#: Masks of the low 1..k-1 bytes of a row of k booleans read as an integer (_first_in_row).
+_LOW_BYTES = {
+    k: [np.array((1 << 8 * j) - 1, dtype=f"<u{k}") for j in range(1, k)] for k in (1, 2, 4, 8)
+}
 
 
 class WaveTable:
