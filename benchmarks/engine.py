@@ -27,6 +27,7 @@ Usage::
     python benchmarks/engine.py            # the full table (several minutes)
     python benchmarks/engine.py --quick    # small horizons, for a smoke run
     python benchmarks/engine.py --engines [--million]   # engines and baselines
+    python benchmarks/engine.py --engines --sizes 10000 100000 --models numpy --repeats 3
     python benchmarks/engine.py --memory   # vector engine: bytes per agent and per edge
 
 Run it on an otherwise idle machine; the figures are wall-clock.
@@ -192,8 +193,19 @@ def rate(s: dict) -> float:
     return s["relays"] / s["wall"]
 
 
-def engines(scale: float, million: bool) -> None:
-    """The engines and the baselines on the same job, graph and horizon, one run each."""
+def engines(
+    scale: float,
+    million: bool,
+    sizes: list[int] | None = None,
+    models: list[str] | None = None,
+    repeats: int = 1,
+) -> None:
+    """The engines and the baselines on the same job, graph and horizon.
+
+    ``sizes`` and ``models`` pick cases of the table (default: all of it), and each
+    case runs ``repeats`` times, its models one after the other, so every ratio
+    compares runs made moments apart.
+    """
     # (N, models): all at 5 tp_max; the slow models sit out the large swarms
     mesa = have_mesa()
     cases = [
@@ -202,6 +214,12 @@ def engines(scale: float, million: bool) -> None:
         (10000, ["simpy", "vector", "numpy"]),
         (100000, ["vector", "numpy"]),
     ]
+    if sizes:
+        known = dict(cases)
+        cases = [(n, known.get(n, ["vector", "numpy"])) for n in sizes]
+    if models:
+        cases = [(n, [k for k in kinds if k in models or k == "vector"]) for n, kinds in cases]
+    cases = [case for case in cases for _ in range(repeats)]
     h = 5 * TP_MAX * scale
     print("size estimation, t_ref=5, tp_max=1000, random geometric graph, mean degree ~10")
     print(f"every model on the same graph and horizon ({h:.0f} steps), run time only")
@@ -220,7 +238,7 @@ def engines(scale: float, million: bool) -> None:
             got[kind] = measure(kind, n, h)
             print(row(kind, n, h, got[kind]), flush=True)
         v = rate(got["vector"])
-        parts = [f"vector / {k} {v / rate(s):.1f}x" for k, s in got.items() if k != "vector"]
+        parts = [f"vector / {k} {v / rate(s):.2f}x" for k, s in got.items() if k != "vector"]
         if "simpy" in got:
             a, b = got["simpy"]["summary"], got["vector"]["summary"]
             same = list(a) == list(b) and all(
@@ -281,6 +299,18 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="short horizons (smoke run)")
     ap.add_argument("--engines", action="store_true", help="SimPy engine vs vector engine")
     ap.add_argument("--million", action="store_true", help="with --engines: also N = 10^6")
+    ap.add_argument(
+        "--sizes", type=int, nargs="+", metavar="N", help="with --engines: only these N"
+    )
+    ap.add_argument(
+        "--models",
+        nargs="+",
+        choices=["simpy", "numpy", "mesa"],
+        help="with --engines: only these besides the vector engine",
+    )
+    ap.add_argument(
+        "--repeats", type=int, default=1, metavar="R", help="with --engines: run each case R times"
+    )
     ap.add_argument("--memory", action="store_true", help="vector engine bytes per agent/edge")
     args = ap.parse_args()
     if args.memory:
@@ -288,7 +318,7 @@ def main() -> None:
         return
     scale = 0.1 if args.quick else 1.0
     if args.engines:
-        engines(scale, args.million)
+        engines(scale, args.million, args.sizes, args.models, args.repeats)
         return
     # (N, engine horizon, naive horizon): the naive model is slow, so it runs a shorter
     # horizon; the ratio compares both on the naive horizon.
