@@ -107,7 +107,8 @@ def _hear_direct(
 def _join_slots(
     rows: np.ndarray, seen: np.ndarray, agents: np.ndarray, wids: np.ndarray, t: int
 ) -> tuple[np.ndarray, np.ndarray]:
-    """:meth:`WaveTable._join <wospp_des.engine.vector.waves.WaveTable>` without overflow.
+    """:meth:`WaveTable._join <wospp_des.engine.vector.waves.WaveTable>` without overflow
+    (``rows``: the ``(n, SLOTS)`` wave slots).
 
     For each agent (distinct) and its wave: a re-entry if one of its slots holds the
     wave already; otherwise the wave takes its first slot that is empty or dead
@@ -117,25 +118,25 @@ def _join_slots(
     m = agents.size
     again = np.zeros(m, dtype=np.bool_)
     full = np.zeros(m, dtype=np.bool_)
-    slots = rows.shape[0]
+    slots = rows.shape[1]
     for j in range(m):
         a = agents[j]
         w = wids[j]
         for k in range(slots):
-            if rows[k, a] == w:
+            if rows[a, k] == w:
                 again[j] = True
                 break
         if again[j]:
             continue
         col = -1
         for k in range(slots):
-            if seen[rows[k, a]] < t:
+            if seen[rows[a, k]] < t:
                 col = k
                 break
         if col < 0:
             full[j] = True
         else:
-            rows[col, a] = w
+            rows[a, col] = w
     return again, full
 
 

@@ -21,8 +21,6 @@ from wospp_des.engine.vector.views import PingBatch
 
 __all__: list[str] = []
 
-#: No ping yet (the scratch array of first pings per receiver holds this between instants).
-_NONE = np.iinfo(np.int64).max
 #: Instants with up to this many broadcasts are fanned out on adjacency lists
 #: (:meth:`Phases._hear_few`): on small swarms, Python dicts beat two dozen array calls.
 _FEW_SENDERS = 8
@@ -67,27 +65,32 @@ class Phases(ArrayState):
         self._tcount += agents.size
         self._tkey[agents] = k
         self.timer_at[agents] = times
+        tm, heap = self._tm, self._heap
         if agents.size < 64:
+            # timer entries (agents and keys, in registration order) filed under their time
             for a, kk, t in zip(agents.tolist(), k.tolist(), times.tolist(), strict=True):
-                self._file_timers(t, [a], [kk])
+                lst = tm.get(t)
+                if lst is None:
+                    tm[t] = ([a], [kk])
+                    heapq.heappush(heap, t)
+                else:
+                    lst[0].append(a)
+                    lst[1].append(kk)
             return
         order = np.argsort(times, kind="stable")
         ts = times[order]
         cut = np.flatnonzero(ts[1:] != ts[:-1]) + 1
         a_s, k_s = agents[order].tolist(), k[order].tolist()
         bounds = [0, *cut.tolist(), ts.size]
-        for lo, hi in itertools.pairwise(bounds):
-            self._file_timers(int(ts[lo]), a_s[lo:hi], k_s[lo:hi])
-
-    def _file_timers(self, t: int, agents: list[int], k: list[int]) -> None:
-        """File timer entries (agents and their keys, in registration order) under ``t``."""
-        lst = self._tm.get(t)
-        if lst is None:
-            self._tm[t] = (agents, k)
-            self._push(t)
-        else:
-            lst[0].extend(agents)
-            lst[1].extend(k)
+        # by distinct time, inlined: a swarm of 10^5 files about a hundred per instant
+        for t, lo, hi in zip(ts[bounds[:-1]].tolist(), bounds, bounds[1:], strict=False):
+            lst = tm.get(t)
+            if lst is None:
+                tm[t] = (a_s[lo:hi], k_s[lo:hi])
+                heapq.heappush(heap, t)
+            else:
+                lst[0].extend(a_s[lo:hi])
+                lst[1].extend(k_s[lo:hi])
 
     def _schedule_broadcasts(self, agents: np.ndarray) -> None:
         agents = agents[self.active[agents] & (self.bpending[agents] < 0)]
@@ -139,26 +142,34 @@ class Phases(ArrayState):
             )
 
     def _first_pings(self, recv: np.ndarray) -> np.ndarray:
-        """Index of each receiver's first ping, in ping order."""
+        """Index of each receiver's first ping, in ping order.
+
+        numpy assigns repeated indices in order, so the last write wins: assigning the
+        pings in reverse leaves each receiver's first one, in about a third of the time
+        ``np.minimum.at`` and resetting the entries took. Every receiver's entry is
+        written, so what earlier instants left in the scratch array never matters.
+        """
         first = self._first
         idx = np.arange(recv.size)
-        np.minimum.at(first, recv, idx)
-        fpos = np.flatnonzero(first[recv] == idx)
-        first[recv] = _NONE
-        return fpos
+        first[recv[::-1]] = idx[::-1]
+        return np.flatnonzero(first.take(recv) == idx)
 
     def _hear_direct(self, t: int, recv: np.ndarray, snd: np.ndarray) -> None:
         """Pings heard the instant they are sent (delay 0 on every link, no trace).
 
         Nothing runs between the send and the delivery, so a receiver is deaf to all of
         the instant's pings or to none, and a sender still carries the wave it sent.
+        The pings to deaf receivers are dropped first: what is left are the pings of the
+        hearers, in order, so the first-ping pass runs over those only (a quarter of the
+        pings at N = 100,000 in the benchmark job). ``compress``, not a boolean index:
+        on a mask this mixed numpy's boolean indexing is four times slower.
         """
+        ok = self.busy.take(recv) <= t  # an active agent is busy: busy > now from activation on
+        recv, snd = recv.compress(ok), snd.compress(ok)
         fpos = self._first_pings(recv)
-        cand = recv[fpos]
-        ok = self.busy[cand] <= t  # an active agent is busy: busy > now from activation on
-        hearers = cand[ok]
+        hearers = recv.take(fpos)
         if hearers.size:
-            wid = self.wave_id[snd[fpos[ok]]]
+            wid = self.wave_id.take(snd.take(fpos))
             self._relay(t, hearers, wid, PingBatch(recv, snd, hearers, by_sender=False))
 
     def _hear_few(self, t: int, b: np.ndarray) -> None:
@@ -206,8 +217,10 @@ class Phases(ArrayState):
         self.busy[hearers] = t + p.t_activate + p.t_ref
         self._count_relays(hearers)
         self.wave_id[hearers] = hwid
-        self.wave_i[hearers] = waves.init[hwid]
-        self.wave_t[hearers] = waves.start[hwid]
+        if self._trace:
+            # only trace rows read them (waves.init and start of wave_id, by agent)
+            self.wave_i[hearers] = waves.init[hwid]
+            self.wave_t[hearers] = waves.start[hwid]
         waves.relay(hearers, hwid, t)
         if self._per_agent:
             self._relay_agents(hearers, pings)
@@ -265,7 +278,8 @@ class Phases(ArrayState):
         offs = np.cumsum(lens) - lens
         eidx = np.repeat(starts - offs, lens)
         eidx += np.arange(total)
-        return self.indices[eidx], np.repeat(b, lens), eidx, starts, lens
+        # take: a fifth faster than fancy indexing for gathers this large
+        return self.indices.take(eidx), np.repeat(b, lens), eidx, starts, lens
 
     def _lost(self, t: int, recv: np.ndarray, snd: np.ndarray, eidx: np.ndarray) -> np.ndarray:
         """Which pings the links lose: the keyed draw of (sender, time, receiver)."""
