@@ -40,8 +40,9 @@ from wospp_des.errors import ConfigError
 
 __all__ = ["batch_problem", "run_batch"]
 
-#: Agent arrays each run of a batch sees a slice of (``wave_i`` is made local apart).
-_AGENT_ARRAYS = ("alive", "active", "busy", "bpending", "wave_t", "draws", "timer_at")
+#: Agent arrays each run of a batch sees a slice of (``wave_i`` and ``wave_t``, which
+#: hold global indices and are kept only with a trace, are not among them).
+_AGENT_ARRAYS = ("alive", "active", "busy", "bpending", "draws", "timer_at")
 #: A refractory end no instant reaches (the agents of a run past its horizon).
 _NEVER = np.iinfo(np.int64).max // 4
 # rows of the per-agent event counts
@@ -215,11 +216,6 @@ class _Batch(VectorSimulation):
         return WaveTable(self.n, reach, runs=self._run_of)
 
     # -- per run: samples, results -------------------------------------------------
-    def _local_waves(self, r: int) -> np.ndarray:
-        lo, hi = int(self._offsets[r]), int(self._offsets[r + 1])
-        w = self.wave_i[lo:hi]
-        return np.where(w >= 0, w - lo, -1)
-
     def random_timer(self, agents: np.ndarray) -> None:
         """A fresh timer, uniform in 1..tp_max of each agent's run (keyed draws)."""
         agents = np.asarray(agents, dtype=np.int64)
@@ -305,7 +301,6 @@ class _Batch(VectorSimulation):
     def _sample_run(self, r: int, now: int | float) -> None:
         member = self.members[r]
         member._now = now
-        member.wave_i = self._local_waves(r)
         for name, value in member.primitive.vector_sample(member).items():
             member._metric_rows.append((now, name, float(value)))
 
@@ -318,7 +313,6 @@ class _Batch(VectorSimulation):
         waves = self.kernel.waves
         m._now = end
         m.horizon = end
-        m.wave_i = self._local_waves(r)
         m.kernel.n_broadcasts = int(tally[_BROADCASTS].sum())
         m.kernel.n_relays = int(tally[_RELAYS].sum())
         m.kernel.n_initiations = int(tally[_INITIATIONS].sum())
