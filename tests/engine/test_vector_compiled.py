@@ -124,3 +124,28 @@ def test_a_lossy_swarm_takes_the_compiled_path(monkeypatch):
     assert len(calls) > 50 and sum(calls) == on.summary["pings_lost"] > 0
     off = Simulation(g, PRIMITIVES["size_estimation"][0], **kw).run("5 tp_max")
     assert_same_result(off, on)
+
+
+def test_without_a_writable_cache_folder_the_loops_still_compile(monkeypatch):
+    """A read-only install (no folder numba may cache in) compiles in each process."""
+    import importlib
+
+    from numba.core import caching
+
+    def refuse(self):
+        raise OSError("read-only")
+
+    g = nx.random_geometric_graph(30, 0.35, seed=1)
+    kw = {"params": Params(t_ref=3, tp_max=40), "channel": ChannelSpec(p_loss=0.2), "seed": 2}
+    want = Simulation(g, PRIMITIVES["size_estimation"][0], **kw).run("4 tp_max")
+    monkeypatch.setattr(caching._CacheLocator, "ensure_cache_path", refuse)
+    try:
+        with pytest.raises(RuntimeError, match="cannot cache"):
+            compiled.numba.njit(cache=True)(lambda x: x + 1)
+        importlib.reload(compiled)
+        assert compiled.ENABLED
+        got = Simulation(g, PRIMITIVES["size_estimation"][0], engine="vector", **kw).run("4 tp_max")
+    finally:
+        monkeypatch.undo()
+        importlib.reload(compiled)
+    assert_same_result(want, got)

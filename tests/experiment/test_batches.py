@@ -114,7 +114,7 @@ def ids(groups) -> list[list[str]]:
 
 
 def test_runs_differing_only_in_topology_and_seed_go_in_one_group_in_order():
-    specs = [spec(0, n=10), spec(1, n=20), spec(2, topology={"kind": "ring"}, n=None)]
+    specs = [spec(0, n=10), spec(1, n=20), spec(2, topology={"kind": "ring"}, n=7)]
     specs.append(spec(3, params={"t_ref": 6}))  # another point of the sweep
     specs.append(spec(4, n=30))
     assert ids(group_runs(specs, 1)) == [["r0", "r1", "r2", "r4"], ["r3"]]
@@ -165,7 +165,7 @@ def test_runs_of_other_params_channel_sampling_or_base_dir_go_apart():
 
 
 def test_a_group_holds_at_most_max_runs():
-    specs = [spec(i, n=None) for i in range(2 * MAX_RUNS + 1)]
+    specs = [spec(i, n=1) for i in range(2 * MAX_RUNS + 1)]
     sizes = [len(g) for g in group_runs(specs, 1)]
     assert sizes == [MAX_RUNS, MAX_RUNS, 1]
     assert [s.run_id for g in group_runs(specs, 1) for s in g] == [s.run_id for s in specs]
@@ -175,9 +175,9 @@ def test_a_group_holds_at_most_max_agents():
     big = MAX_AGENTS // 3 + 1  # three of them are one too many
     specs = [spec(i, n=big) for i in range(5)]
     assert ids(group_runs(specs, 1)) == [["r0", "r1"], ["r2", "r3"], ["r4"]]
-    # a run larger than the cap goes alone; a topology without n counts no agents
-    specs = [spec(0, n=MAX_AGENTS + 1), spec(1, n=None), spec(2, n=MAX_AGENTS)]
-    assert ids(group_runs(specs, 1)) == [["r0"], ["r1", "r2"]]
+    # a run larger than the cap goes alone; so does one whose size the section hides
+    specs = [spec(0, n=MAX_AGENTS + 1), spec(1, n=None), spec(2, n=MAX_AGENTS), spec(3, n=5)]
+    assert ids(group_runs(specs, 1)) == [["r0"], ["r1"], ["r2"], ["r3"]]
 
 
 def test_groups_are_split_for_idle_workers_but_not_below_min_split():
@@ -304,3 +304,12 @@ def test_a_batch_problem_that_raises_means_run_by_run(tmp_path, monkeypatch, bat
     run_experiment(exp, tmp_path / "alone", workers=1, progress=False, batch=False)
     assert (read(tmp_path / "grouped", "runs")["status"] == "ok").all()
     assert_same_tables(tmp_path / "grouped", tmp_path / "alone")
+
+
+def test_sizes_come_from_the_topology_section_and_unknown_ones_go_alone():
+    grid = [spec(i, n=None, topology={"kind": "grid", "rows": 100, "cols": 100}) for i in range(4)]
+    assert [len(g) for g in group_runs(grid, 1)] == [2, 2]  # 10,000 agents each
+    files = [
+        spec(10 + i, n=None, topology={"kind": "graphml", "path": "net.graphml"}) for i in range(3)
+    ]
+    assert ids(group_runs(files, 1)) == [["r10"], ["r11"], ["r12"]]

@@ -24,7 +24,7 @@ __all__ = ["MAX_AGENTS", "MAX_RUNS", "MIN_SPLIT", "group_runs", "runs_alone"]
 
 #: Most runs in one group.
 MAX_RUNS = 400
-#: Most agents in one group, counting the runs whose topology has an integer ``n``.
+#: Most agents in one group (a run whose topology does not say its size counts as this many).
 MAX_AGENTS = 25_000
 #: Smallest group a split for idle workers makes (a group is split only into halves of
 #: at least this many runs).
@@ -56,21 +56,23 @@ def _batch_key(spec: RunSpec) -> Hashable | None:
         return None
     if config.get("output", {}).get("traces", False) or config.get("faults"):
         return None
+    cls = _primitive(config.get("primitive", {}).get("name"))
+    if cls is None or not vars(cls).get("vector_batch", False):
+        return None  # the engine would refuse the group: not worth building it
     rest = {k: v for k, v in config.items() if k != "topology"}
     # every run of a batch ends at its own horizon; tp_max may vary where the primitive says
     rest["experiment"] = {k: v for k, v in rest.get("experiment", {}).items() if k != "horizon"}
-    if _period_may_vary(config.get("primitive", {}).get("name")):
+    if vars(cls).get("vector_batch_tp_max", False):
         rest["params"] = {k: v for k, v in rest.get("params", {}).items() if k != "tp_max"}
     return (spec.base_dir, _frozen(rest))
 
 
-def _period_may_vary(name: Any) -> bool:
-    """Whether the primitive ``name`` declares ``vector_batch_tp_max`` (False if unknown)."""
+def _primitive(name: Any) -> type | None:
+    """The primitive class ``name`` resolves to, or None (its runs fail when built)."""
     try:
-        cls = primitive_class(name)
-    except Exception:  # an invalid name fails when its runs are built, alone
-        return False
-    return bool(vars(cls).get("vector_batch_tp_max", False))
+        return primitive_class(name)
+    except Exception:
+        return None
 
 
 def _steps(spec: RunSpec) -> float:
@@ -83,23 +85,38 @@ def _steps(spec: RunSpec) -> float:
 
 
 def _agents(spec: RunSpec) -> int:
-    """The run's swarm size if its topology says it (an integer ``n``), else 0."""
-    n = (spec.config.get("topology") or {}).get("n")
-    return n if isinstance(n, int) and not isinstance(n, bool) else 0
+    """The run's swarm size from its topology section (``n``, ``rows * cols``,
+    ``n1 + n2``), or :data:`MAX_AGENTS` if the section does not say it (a file, a
+    dataset): such a run fills a group by itself rather than risk an unbounded one."""
+    topo = spec.config.get("topology") or {}
+
+    def count(key: str) -> int | None:
+        v = topo.get(key)
+        return v if isinstance(v, int) and not isinstance(v, bool) else None
+
+    n, rows, cols, n1, n2 = (count(k) for k in ("n", "rows", "cols", "n1", "n2"))
+    if n is not None:
+        return n
+    if rows is not None and cols is not None:
+        return rows * cols
+    if n1 is not None and n2 is not None:
+        return n1 + n2
+    return MAX_AGENTS
 
 
 def group_runs(specs: Sequence[RunSpec], workers: int) -> list[tuple[RunSpec, ...]]:
     """The runs of ``specs`` in groups, each to be done as one task.
 
-    Runs go in one group when their engine is ``"vector"``, their trace is off, they
+    Runs go in one group when their engine is ``"vector"``, their primitive declares
+    ``vector_batch``, their trace is off, they
     have no ``faults`` and their resolved configs are identical but for the
     ``topology`` section, the seed, ``experiment.horizon`` (each run of a batch ends at
     its own) and, if the primitive declares ``vector_batch_tp_max``, ``params.tp_max``,
     with the same ``base_dir``. Every other run is a group of one. The runs that may go
     together are taken longest horizon first (a batch lasts as long as its longest run,
     so runs of one horizon belong together) and cut into groups of at most
-    :data:`MAX_RUNS` runs and, counting the runs whose topology has an integer ``n``, at
-    most :data:`MAX_AGENTS` agents. Groups come in the order of their kinds' first runs.
+    :data:`MAX_RUNS` runs and :data:`MAX_AGENTS` agents (as the topology section says
+    them: ``n``, ``rows * cols``, ``n1 + n2``; a run of a file or dataset goes alone). Groups come in the order of their kinds' first runs.
 
     With several workers and fewer than ``2 * workers`` groups, some workers would idle
     while others do long groups. The largest group (by runs; the first of equals) is

@@ -143,7 +143,17 @@ def _join_slots(
 #: :func:`_hear_direct` and :func:`_join_slots` compiled (None without numba).
 hear_direct: Any = None
 join_slots: Any = None
+
+
+def _jit(fn: Any, **options: Any) -> Any:
+    """``fn`` compiled, cached on disk where numba can write its cache, else not."""
+    try:
+        return numba.njit(cache=True, **options)(fn)
+    except (RuntimeError, OSError):  # no writable cache folder: compile in each process
+        return numba.njit(cache=False, **options)(fn)
+
+
 if numba is not None:
-    _fmix = numba.njit(cache=True, inline="always")(_fmix)
-    hear_direct = numba.njit(cache=True)(_hear_direct)
-    join_slots = numba.njit(cache=True)(_join_slots)
+    _fmix = _jit(_fmix, inline="always")
+    hear_direct = _jit(_hear_direct)
+    join_slots = _jit(_join_slots)
