@@ -29,7 +29,7 @@ allow_import = true
 engine = "{engine}"
 
 [primitive]
-name = "helpers.mortal:Mortal"
+name = "helpers.mortal:{primitive}"
 
 [params]
 tp_max = 10
@@ -47,7 +47,9 @@ radius = 1.0
 
 def mortal_config(tmp_path: Path, once: str, engine: str = "simpy") -> Path:
     path = tmp_path / "mortal.toml"
-    path.write_text(MORTAL.format(once=once, engine=engine), encoding="utf-8")
+    # on the vector engine, a primitive whose runs batch (its groups are one task each)
+    primitive = "Mortal" if engine == "simpy" else "MortalBatch"
+    path.write_text(MORTAL.format(once=once, engine=engine, primitive=primitive), encoding="utf-8")
     return path
 
 
@@ -162,7 +164,8 @@ def test_in_process_runs_leave_no_simulation_behind(tmp_path, monkeypatch):
     from wospp_des.engine.simulation import Simulation
 
     def simulations() -> int:
-        return sum(isinstance(o, Simulation) for o in gc.get_objects())
+        # type(), not isinstance(): a dead weak proxy (numba keeps some) raises on __class__
+        return sum(issubclass(type(o), Simulation) for o in gc.get_objects())
 
     alive = []
     exp = load_config(write_small(tmp_path, seeds=10))

@@ -3,8 +3,9 @@
 Configs name it as ``primitive.name = "helpers.mortal:Mortal"``. With
 ``die = true`` the first initiation of a run sends SIGKILL to its own process; with
 ``once`` set to a file path it does so only if that file does not exist yet (creating
-it), so the run dies on its first attempt and lives on the second. It runs on either
-engine (on the vector engine, in groups of runs done as one task).
+it), so the run dies on its first attempt and lives on the second. ``MortalBatch`` is
+size estimation that does the same when its agents are set up, and whose runs batch on
+the vector engine (a group of runs is one task there).
 """
 
 from __future__ import annotations
@@ -14,9 +15,22 @@ import signal
 from pathlib import Path
 from typing import Any
 
-from wospp_des.primitives import Primitive
+from wospp_des.primitives import Primitive, SizeEstimation
 
-__all__ = ["Mortal", "pool_workers"]
+__all__ = ["Mortal", "MortalBatch", "pool_workers"]
+
+
+def _maybe_die(opts: dict[str, Any]) -> None:
+    """SIGKILL this process if ``die`` (only once, with ``once`` naming a marker file)."""
+    if not opts["die"]:
+        return
+    once = opts["once"]
+    try:
+        if once:
+            os.close(os.open(once, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+    except FileExistsError:
+        return
+    os.kill(os.getpid(), signal.SIGKILL)
 
 
 class Mortal(Primitive):
@@ -31,15 +45,7 @@ class Mortal(Primitive):
         agent.random_timer()
 
     def initiate(self, agent: Any) -> None:
-        if self.opts["die"]:
-            once = self.opts["once"]
-            try:
-                if once:
-                    os.close(os.open(once, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
-            except FileExistsError:
-                pass
-            else:
-                os.kill(os.getpid(), signal.SIGKILL)
+        _maybe_die(self.opts)
         agent.mem += 1
         agent.random_timer()
 
@@ -48,6 +54,23 @@ class Mortal(Primitive):
 
     def summarize(self, sim: Any, metrics: Any) -> dict[str, Any]:
         return {"initiated_total": sum(a.mem for a in sim.agents)}
+
+
+class MortalBatch(SizeEstimation):
+    """Size estimation that kills its own process when its agents are set up, if ``die``."""
+
+    name = "mortal_batch"
+    options = {**SizeEstimation.options, "die": False, "once": ""}
+    vector_batch = True
+    vector_batch_tp_max = True
+
+    def setup(self, agent: Any) -> None:
+        _maybe_die(self.opts)
+        super().setup(agent)
+
+    def vector_setup(self, vs: Any) -> None:
+        _maybe_die(self.opts)
+        super().vector_setup(vs)
 
 
 def pool_workers(driver: int) -> list[int]:

@@ -65,6 +65,8 @@ def batch_problem(simulations: Sequence[VectorSimulation]) -> str | None:
     cls = type(first.primitive)
     if not vars(cls).get("vector_batch", False):
         return f"primitive {first.primitive.name or cls.__name__!r} does not declare vector_batch"
+    if getattr(cls, "vector_agents", False):
+        return f"primitive {first.primitive.name or cls.__name__!r} runs its blocks agent by agent"
     varies = bool(vars(cls).get("vector_batch_tp_max", False))
     for i, sim in enumerate(simulations):
         if not isinstance(sim, VectorSimulation) or isinstance(sim, _Batch):
