@@ -181,9 +181,9 @@ def test_a_simulation_that_ran_is_refused():
 
 def test_primitives_whose_blocks_run_agent_by_agent_are_refused():
     """Their state lives on agent views, not in arrays a run's slice could be taken of."""
-    from wospp_des.primitives import get
+    from wospp_des.primitives.swarm_center import SwarmCenter
 
-    cls = type("CentreBatch", (get("swarm_center"),), {"vector_batch": True, "vector_agents": True})
+    cls = type("CentreBatch", (SwarmCenter,), {"vector_batch": True, "vector_agents": True})
     g = nx.random_geometric_graph(8, 0.5, seed=1)
     sims = [Simulation(g, cls, seed=s, engine="vector") for s in (0, 1)]
     assert "agent by agent" in batch_problem(sims)
