@@ -250,31 +250,20 @@ class _Batch(VectorSimulation):
         per run (a heap of them) and each run finished (:meth:`_retire`) before the
         first instant after its horizon.
         """
-        if self._ran:
-            raise RuntimeError("this Simulation has already run; build a new one")
-        self._ran = True
+        self._begin()
         members = self.members
         if isinstance(until, Sequence) and not isinstance(until, str):
             ends = [parse_horizon(u, m.params.tp_max) for u, m in zip(until, members, strict=True)]
         else:
             ends = [parse_horizon(until, m.params.tp_max) for m in members]
         self.horizon = max(ends)
-        delay = int(self._delay.max()) if self._delay is not None and self._delay.size else 0
-        self.kernel.waves = self._wave_table(int(self.params.t_activate) + max(self._d0, delay))
         self._results: list[Result] = [cast(Result, None)] * len(members)
         t0 = _time.perf_counter()
         samples: list[tuple[int | float, int]] = [(0, r) for r in range(len(members))]
         order = sorted((end, r) for r, end in enumerate(ends))
         done = 0
-        heap = self._heap
         while True:
-            t_ev = None
-            while heap:
-                t = heap[0]
-                if t in self._bc or t in self._dl or t in self._tm:
-                    t_ev = t
-                    break
-                heapq.heappop(heap)
+            t_ev = self._next_instant()
             if samples and (t_ev is None or samples[0][0] < t_ev):
                 now = samples[0][0]
                 self._now = now
@@ -291,12 +280,7 @@ class _Batch(VectorSimulation):
             if done == len(order):
                 break
             assert t_ev is not None  # runs are left, so an event is due before their end
-            heapq.heappop(heap)
-            self._now = t_ev
-            if t_ev in self._bc or t_ev in self._dl:
-                self.kernel.n_instants += 1
-            self._deliver(t_ev)
-            self._expire(t_ev)
+            self._step(t_ev)
         self._now = self.horizon
         return _time.perf_counter() - t0
 

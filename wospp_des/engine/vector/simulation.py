@@ -293,25 +293,13 @@ class VectorSimulation(Phases, TraceRows):
 
     def _run_loop(self, until: float | str) -> float:
         """Visit every instant with work up to the horizon; returns the wall time."""
-        if self._ran:
-            raise RuntimeError("this Simulation has already run; build a new one")
-        self._ran = True
+        self._begin()
         self.horizon = horizon = parse_horizon(until, self.params.tp_max)
-        delay = int(self._delay.max()) if self._delay is not None and self._delay.size else 0
-        reach = int(self.params.t_activate) + max(self._d0, delay)
-        self.kernel.waves = self._wave_table(reach)
         t0 = _time.perf_counter()
         interval = self.sample_every
         next_sample: int | float | None = 0
-        heap = self._heap
         while True:
-            t_ev = None
-            while heap:
-                t = heap[0]
-                if t in self._bc or t in self._dl or t in self._tm:
-                    t_ev = t
-                    break
-                heapq.heappop(heap)
+            t_ev = self._next_instant()
             if next_sample is not None and (t_ev is None or next_sample < t_ev):
                 self._now = next_sample
                 self._sample(next_sample)
@@ -320,14 +308,36 @@ class VectorSimulation(Phases, TraceRows):
                 continue
             if t_ev is None or t_ev > horizon:
                 break
-            heapq.heappop(heap)
-            self._now = t_ev
-            if t_ev in self._bc or t_ev in self._dl:
-                self.kernel.n_instants += 1
-            self._deliver(t_ev)
-            self._expire(t_ev)
+            self._step(t_ev)
         self._now = horizon
         return _time.perf_counter() - t0
+
+    def _begin(self) -> None:
+        """Once per simulation: mark it run and number its waves from here on."""
+        if self._ran:
+            raise RuntimeError("this Simulation has already run; build a new one")
+        self._ran = True
+        delay = int(self._delay.max()) if self._delay is not None and self._delay.size else 0
+        self.kernel.waves = self._wave_table(int(self.params.t_activate) + max(self._d0, delay))
+
+    def _next_instant(self) -> int | None:
+        """The earliest instant with work (broadcasts, pings or timers due), or None."""
+        heap = self._heap
+        while heap:
+            t = heap[0]
+            if t in self._bc or t in self._dl or t in self._tm:
+                return t
+            heapq.heappop(heap)
+        return None
+
+    def _step(self, t: int) -> None:
+        """The instant ``t`` (the heap's first): deliveries, then timers."""
+        heapq.heappop(self._heap)
+        self._now = t
+        if t in self._bc or t in self._dl:
+            self.kernel.n_instants += 1
+        self._deliver(t)
+        self._expire(t)
 
     def _scratch(self) -> np.ndarray:
         """-1 per agent: the compiled fan-out's record of first senders (left so)."""
