@@ -114,7 +114,7 @@ def test_a_lossy_swarm_takes_the_compiled_path(monkeypatch):
 
     def counting(*args):
         out = real(*args)
-        calls.append(out[2])
+        calls.append(out[3])
         return out
 
     monkeypatch.setattr(compiled, "hear_direct", counting)

@@ -55,9 +55,9 @@ def _hear_direct(
     edge_loss: np.ndarray,
     loss: float,
     lost_by: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, int]:
+) -> tuple[np.ndarray, np.ndarray, int, int]:
     """Receivers that hear the broadcasts of ``b`` (sorted), in the order of their first
-    ping, each one's first sender, and the number of pings lost.
+    ping, each one's first sender, and the numbers of pings sent and lost.
 
     ``first`` is a scratch array of -1 per agent (left so). Loss is drawn when
     ``sender_state`` is not empty: it holds, per agent, the keyed state after the loss
@@ -101,7 +101,7 @@ def _hear_direct(
     for i in range(k):
         senders[i] = first[hearers[i]]
         first[hearers[i]] = -1
-    return hearers[:k], senders, n_lost
+    return hearers[:k], senders, total, n_lost
 
 
 def _join_slots(

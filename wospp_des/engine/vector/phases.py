@@ -283,10 +283,15 @@ class Phases(ArrayState):
 
     def _lost(self, t: int, recv: np.ndarray, snd: np.ndarray, eidx: np.ndarray) -> np.ndarray:
         """Which pings the links lose: the keyed draw of (sender, time, receiver)."""
-        pl = self._ploss[eidx] if isinstance(self._ploss, np.ndarray) else self._ploss
-        lost = self._loss_draws(t, recv, snd) < pl
+        lost = self._loss_draws(t, recv, snd) < self._loss_probability(eidx)
         self._count_lost(snd, lost)
         return lost
+
+    def _loss_probability(self, eidx: np.ndarray) -> np.ndarray | float:
+        """Loss probability of the pings on edges ``eidx`` (per edge, or one for all)."""
+        ploss = self._ploss
+        assert ploss is not None  # only asked where links lose pings
+        return ploss[eidx] if isinstance(ploss, np.ndarray) else ploss
 
     def _loss_draws(self, t: int, recv: np.ndarray, snd: np.ndarray) -> np.ndarray:
         return keyed.uniform_arrays(self.keys.loss, snd, keyed.time_key(t), recv)
@@ -299,8 +304,7 @@ class Phases(ArrayState):
         recv, snd, eidx, _, _ = self._edge_pings(b)
         if self._ploss is None:
             return recv, snd
-        pl = self._ploss[eidx] if isinstance(self._ploss, np.ndarray) else self._ploss
-        kept = self._loss_draws(t, recv, snd) >= pl
+        kept = self._loss_draws(t, recv, snd) >= self._loss_probability(eidx)
         return recv[kept], snd[kept]
 
     def _hear_compiled(self, t: int, b: np.ndarray) -> None:
@@ -313,10 +317,10 @@ class Phases(ArrayState):
         if b.size == 0:
             return
         self._broadcast(t, b)
-        self.channel.n_sent += int((self.indptr[b + 1] - self.indptr[b]).sum())
-        hearers, first, n_lost = compiled.hear_direct(
+        hearers, first, n_sent, n_lost = compiled.hear_direct(
             self.indptr, self.indices, b, self.busy, t, self._scratch(), *self._loss_args(t)
         )
+        self.channel.n_sent += n_sent
         self.channel.n_lost += n_lost
         if hearers.size:
             wid = self.wave_id[first]
