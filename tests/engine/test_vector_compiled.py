@@ -6,12 +6,16 @@ the engine takes its numpy path. Both run on generated graphs (loss global and p
 delay 0 so that the compiled fan-out is taken, every primitive with a vector form, the
 directional ones reading the pings the compiled path builds only on demand), single
 runs and batches, and must agree. A draw keyed on the wrong index, a receiver that
-hears while refractory or a ping lost twice shows in the counts and the series.
+hears while refractory or a ping lost twice shows in the counts and the series. The
+fan-out by words of bit rows (lossless instants) is forced on and off in turn.
 """
 
 from __future__ import annotations
 
+import itertools
+
 import networkx as nx
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -61,6 +65,7 @@ def _without_delay(g: nx.Graph) -> nx.Graph:
     return g
 
 
+@pytest.mark.parametrize("bits", [1, -1])
 @pytest.mark.parametrize("name", sorted(KINDS))
 @settings(
     max_examples=20,
@@ -68,7 +73,8 @@ def _without_delay(g: nx.Graph) -> nx.Graph:
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
 )
 @given(g=graphs(), p=timing, c=losses, seed=st.integers(0, 2**40), horizon=st.integers(0, 250))
-def test_compiled_and_numpy_paths_agree(monkeypatch, name, g, p, c, seed, horizon):
+def test_compiled_and_numpy_paths_agree(monkeypatch, bits, name, g, p, c, seed, horizon):
+    monkeypatch.setattr(compiled, "BIT_ROWS", bits)
     cls, options = KINDS[name]
     if options.get("correct") and p["tp_max"] <= p["t_activate"] + p["t_ref"] + 5:
         p = {**p, "tp_max": p["t_activate"] + p["t_ref"] + 6}
@@ -83,7 +89,7 @@ def test_compiled_and_numpy_paths_agree(monkeypatch, name, g, p, c, seed, horizo
 
 
 @settings(
-    max_examples=15, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+    max_examples=10, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
 )
 @given(
     gs=st.lists(graphs(max_nodes=20), min_size=2, max_size=4),
@@ -91,7 +97,9 @@ def test_compiled_and_numpy_paths_agree(monkeypatch, name, g, p, c, seed, horizo
     c=losses,
     seed=st.integers(0, 2**40),
 )
-def test_compiled_and_numpy_paths_agree_in_a_batch(monkeypatch, gs, p, c, seed):
+@pytest.mark.parametrize("bits", [1, 0, -1])
+def test_compiled_and_numpy_paths_agree_in_a_batch(monkeypatch, bits, gs, p, c, seed):
+    monkeypatch.setattr(compiled, "BIT_ROWS", bits)
     gs = [_without_delay(g) for g in gs]
     kw = {"params": Params(**p), "channel": ChannelSpec(**c)}
 
@@ -105,6 +113,71 @@ def test_compiled_and_numpy_paths_agree_in_a_batch(monkeypatch, gs, p, c, seed):
     on, off = _both_paths(monkeypatch, make)
     for a, b in zip(on, off, strict=True):
         assert_same_result(a, b)
+
+
+def _runs(sizes: list[int], rng: np.random.Generator, density: float):
+    """CSR of disjoint random graphs (ascending rows) and each agent's run bounds."""
+    offsets = np.concatenate(([0], np.cumsum(sizes)))
+    rows = []
+    for lo, hi in itertools.pairwise(offsets.tolist()):
+        for a in range(lo, hi):
+            nb = np.flatnonzero(rng.random(hi - lo) < density) + lo
+            rows.append(nb[nb != a])
+    indptr = np.concatenate(([0], np.cumsum([r.size for r in rows]))).astype(np.int64)
+    indices = np.concatenate(rows).astype(np.int64)
+    run = np.repeat(np.arange(len(sizes)), sizes)
+    return indptr, indices, offsets[run].astype(np.int64), offsets[run + 1].astype(np.int64)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    sizes=st.lists(
+        st.sampled_from([1, 2, 63, 64, 65, 127, 129]) | st.integers(1, 150), min_size=1, max_size=4
+    ),
+    density=st.floats(0.0, 1.0),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_the_fan_out_by_words_hears_as_the_fan_out_by_pings(sizes, density, seed):
+    """Same hearers, in the same order, with the same first senders and ping counts.
+
+    Several runs of up to 150 agents (rows of one to three words, sizes at the words'
+    edges) with half of the agents deaf (busy after the instant, some busy until it)
+    and a random set of senders. Taking a word's bits in the wrong order, reading one
+    word too few, or letting a deaf or already-served receiver hear change the hearers.
+    """
+    rng = np.random.default_rng(seed)
+    indptr, indices, lo, hi = _runs(sizes, rng, density)
+    n = indptr.size - 1
+    bits, row_at = compiled.bit_rows(indptr, indices, lo, hi, 1024)
+    assert bits.size == sum(s * ((s + 63) // 64) for s in sizes)
+    busy = rng.choice(np.array([3, 5, 6, 9], dtype=np.int64), n)  # t = 5: hear at 3, 5
+    b = np.flatnonzero(rng.random(n) < rng.random()).astype(np.int64)
+    none = (np.empty(0, np.uint64), np.uint64(0), np.empty(0, np.int64), np.empty(0))
+    loss = (*none, 0.0, np.empty(0, np.int64))
+    free = np.zeros(3, dtype=np.uint64)
+    out = {}
+    for mode in (1, -1):
+        first = np.full(n, -1, dtype=np.int64)
+        args = (indptr, indices, b, busy, 5, first, *loss, bits, row_at, lo, hi, free, mode)
+        got = compiled.hear_direct(*args)
+        assert (first == -1).all()
+        out[mode] = got
+    (h1, s1, n1, l1), (h0, s0, n0, l0) = out[1], out[-1]
+    assert h1.tolist() == h0.tolist() and s1.tolist() == s0.tolist()
+    assert (n1, l1) == (n0, l0) == (int(np.diff(indptr)[b].sum()), 0)
+    assert set(h1.tolist()) == {
+        int(r) for s in b for r in indices[indptr[s] : indptr[s + 1]] if busy[r] <= 5
+    }
+
+
+def test_bit_rows_refuse_unsorted_rows_and_large_runs():
+    """Rows out of ascending order, or a run above the limit, get no bit rows."""
+    indptr = np.array([0, 2, 3, 4], dtype=np.int64)
+    lo, hi = np.zeros(3, dtype=np.int64), np.full(3, 3, dtype=np.int64)
+    bits, row_at = compiled.bit_rows(indptr, np.array([1, 2, 0, 0]), lo, hi, 3)
+    assert bits.tolist() == [6, 1, 1] and row_at.tolist() == [0, 1, 2]
+    assert compiled.bit_rows(indptr, np.array([2, 1, 0, 0]), lo, hi, 3)[0].size == 0
+    assert compiled.bit_rows(indptr, np.array([1, 2, 0, 0]), lo, hi, 2)[0].size == 0
 
 
 def test_a_lossy_swarm_takes_the_compiled_path(monkeypatch):

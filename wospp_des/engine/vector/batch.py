@@ -214,6 +214,9 @@ class _Batch(VectorSimulation):
         bound.opts = dict(proto.opts)
         return bound
 
+    def _run_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._offsets[self._run_of], self._offsets[self._run_of + 1]
+
     def _wave_table(self, reach: int) -> WaveTable:
         return WaveTable(self.n, reach, runs=self._run_of)
 

@@ -25,15 +25,26 @@ try:  # optional: the numpy path runs without it
 except ImportError:  # pragma: no cover - exercised where numba is not installed
     numba = None  # type: ignore[assignment]
 
-__all__ = ["ENABLED", "hear_direct", "join_slots"]
+__all__ = ["BIT_ROWS", "ENABLED", "bit_rows", "hear_direct", "join_slots"]
 
 #: Whether the compiled loops are used (numba is importable); tests switch it off.
 ENABLED = numba is not None
+
+#: How :func:`hear_direct` uses bit rows: 0 where they cost less, 1 always, -1 never
+#: (tests force each path).
+BIT_ROWS = 0
+
+#: Largest run whose agents get bit rows (16 words a row).
+BIT_ROWS_MAX_AGENTS = 1024
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
 _M2 = np.uint64(0x94D049BB133111EB)
 _INV53 = 1.0 / (1 << 53)
+# the lowest set bit of a word, times a de Bruijn sequence, indexes its position here
+_DEBRUIJN = np.uint64(0x03F79D71B4CB0A89)
+_CTZ = np.zeros(64, dtype=np.int64)
+_CTZ[[(((1 << k) * 0x03F79D71B4CB0A89) % 2**64) >> 58 for k in range(64)]] = np.arange(64)
 
 
 def _fmix(z: Any) -> Any:
@@ -55,6 +66,12 @@ def _hear_direct(
     edge_loss: np.ndarray,
     loss: float,
     lost_by: np.ndarray,
+    bits: np.ndarray,
+    row_at: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    free: np.ndarray,
+    mode: int,
 ) -> tuple[np.ndarray, np.ndarray, int, int]:
     """Receivers that hear the broadcasts of ``b`` (sorted), in the order of their first
     ping, each one's first sender, and the numbers of pings sent and lost.
@@ -65,43 +82,148 @@ def _hear_direct(
     ``uniform`` of that state, ``time_key`` and the receiver's index (``local[r]`` if
     ``local`` is not empty); the loss probability is ``edge_loss[e]`` if not empty,
     else ``loss``. ``lost_by`` (if not empty) counts lost pings per sender.
+
+    Without loss, and with bit rows (``bits`` not empty, from :func:`bit_rows`; agent
+    ``a``'s run is ``lo[a]..hi[a]-1``, ``free`` a scratch of a row's words), the senders
+    of a run whose pings outnumber its agents are fanned out by words of 64 receivers
+    (``mode`` 1: always, -1: never, 0: by that count).
     """
     total = 0
     for s in b:
         total += indptr[s + 1] - indptr[s]
-    # every ping writes at k (and keeps it only if it counts): branch-free, the receivers
-    # that hear are unpredictable to the processor's branch predictor
     cap = min(total, busy.size) + 1
     hearers = np.empty(cap, dtype=np.int64)
+    senders = np.empty(cap, dtype=np.int64)
     k = 0
     n_lost = 0
     draws = sender_state.size > 0
     per_edge = edge_loss.size > 0
     has_local = local.size > 0
     by_sender = lost_by.size > 0
-    for s in b:
-        if draws:
-            zs = _fmix(sender_state[s] + _GOLDEN + time_key)
-        for e in range(indptr[s], indptr[s + 1]):
-            r = indices[e]
-            keep = busy[r] <= t
+    by_words = bits.size > 0 and not draws and mode >= 0
+    m = b.size
+    i = 0
+    while i < m:
+        j = m
+        if by_words:
+            start = lo[b[i]]
+            j = i + 1
+            while j < m and lo[b[j]] == start:
+                j += 1
+            pings = 0
+            for q in range(i, j):
+                pings += indptr[b[q] + 1] - indptr[b[q]]
+            size = hi[b[i]] - start
+            words = (size + 63) >> 6
+            if mode == 1 or pings > size + 2 * (j - i) * words:
+                k = _hear_words(
+                    b, i, j, busy, t, bits, row_at, start, size, free, hearers, senders, k
+                )
+                i = j
+                continue
+        # every ping writes at k (and keeps it only if it counts): branch-free, the
+        # receivers that hear are unpredictable to the processor's branch predictor
+        for q in range(i, j):
+            s = b[q]
             if draws:
-                rr = local[r] if has_local else r
-                u = (_fmix(zs + _GOLDEN + np.uint64(rr)) >> np.uint64(11)) * _INV53
-                p = edge_loss[e] if per_edge else loss
-                n_lost += u < p
-                if by_sender:
-                    lost_by[s] += u < p
-                keep = keep & (u >= p)
-            hear = keep & (first[r] < 0)
-            hearers[k] = r
-            first[r] = s if hear else first[r]
-            k += hear
-    senders = np.empty(k, dtype=np.int64)
-    for i in range(k):
-        senders[i] = first[hearers[i]]
-        first[hearers[i]] = -1
-    return hearers[:k], senders, total, n_lost
+                zs = _fmix(sender_state[s] + _GOLDEN + time_key)
+            for e in range(indptr[s], indptr[s + 1]):
+                r = indices[e]
+                keep = busy[r] <= t
+                if draws:
+                    rr = local[r] if has_local else r
+                    u = (_fmix(zs + _GOLDEN + np.uint64(rr)) >> np.uint64(11)) * _INV53
+                    p = edge_loss[e] if per_edge else loss
+                    n_lost += u < p
+                    if by_sender:
+                        lost_by[s] += u < p
+                    keep = keep & (u >= p)
+                hear = keep & (first[r] < 0)
+                hearers[k] = r
+                senders[k] = s
+                first[r] = s if hear else first[r]
+                k += hear
+        i = j
+    for q in range(k):
+        first[hearers[q]] = -1
+    return hearers[:k], senders[:k], total, n_lost
+
+
+def _hear_words(
+    b: np.ndarray,
+    i: int,
+    j: int,
+    busy: np.ndarray,
+    t: int,
+    bits: np.ndarray,
+    row_at: np.ndarray,
+    start: int,
+    size: int,
+    free: np.ndarray,
+    hearers: np.ndarray,
+    senders: np.ndarray,
+    k: int,
+) -> int:
+    """The senders ``b[i:j]`` of the run of agents ``start..start+size-1``, by words.
+
+    A word of ``free`` holds 64 agents that can hear and have not heard yet; a sender's
+    row and'ed with it gives its new hearers, taken in ascending order (the adjacency
+    order of a row, which :func:`bit_rows` requires). Appends at ``k``; returns the end.
+    """
+    words = (size + 63) >> 6
+    for w in range(words):
+        free[w] = np.uint64(0)
+    for a in range(size):
+        bit = np.uint64(busy[start + a] <= t) << np.uint64(a & 63)
+        free[a >> 6] |= bit
+    one = np.uint64(1)
+    for q in range(i, j):
+        s = b[q]
+        base = row_at[s]
+        for w in range(words):
+            c = bits[base + w] & free[w]
+            if c == 0:
+                continue
+            free[w] ^= c
+            off = start + (w << 6)
+            while c != 0:
+                low = c & (~c + one)
+                hearers[k] = off + _CTZ[(low * _DEBRUIJN) >> np.uint64(58)]
+                senders[k] = s
+                k += 1
+                c ^= low
+    return k
+
+
+def bit_rows(
+    indptr: np.ndarray, indices: np.ndarray, lo: np.ndarray, hi: np.ndarray, max_size: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each agent's out-neighbours as bits over its run's agents, for :func:`hear_direct`.
+
+    Agent ``a``'s row is ``ceil((hi[a] - lo[a]) / 64)`` words from ``row_at[a]`` of
+    ``bits``; bit ``c - lo[a]`` is set for each neighbour ``c``. Returns empty arrays
+    (no bit rows) when a run has more than ``max_size`` agents (a row's words would
+    cost more than its pings) or a row does not list its neighbours in ascending order
+    (hearers are taken from a word in ascending order, and must come in adjacency order).
+    """
+    none = (np.empty(0, dtype=np.uint64), np.empty(0, dtype=np.int64))
+    n = indptr.size - 1
+    if n == 0 or int((hi - lo).max()) > max_size:
+        return none
+    deg = np.diff(indptr)
+    src = np.repeat(np.arange(n, dtype=np.int64), deg)
+    if indices.size > 1:
+        same = src[1:] == src[:-1]
+        if bool(np.any(indices[1:][same] <= indices[:-1][same])):
+            return none
+    words = (hi - lo + 63) >> 6
+    row_at = np.zeros(n, dtype=np.int64)
+    np.cumsum(words[:-1], out=row_at[1:])
+    bits = np.zeros(int(words.sum()), dtype=np.uint64)
+    rel = indices - lo[src]
+    one = np.uint64(1)
+    np.bitwise_or.at(bits, row_at[src] + (rel >> 6), one << (rel & 63).astype(np.uint64))
+    return bits, row_at
 
 
 def _join_slots(
@@ -155,5 +277,6 @@ def _jit(fn: Any, **options: Any) -> Any:
 
 if numba is not None:
     _fmix = _jit(_fmix, inline="always")
+    _hear_words = _jit(_hear_words)
     hear_direct = _jit(_hear_direct)
     join_slots = _jit(_join_slots)

@@ -318,7 +318,14 @@ class Phases(ArrayState):
             return
         self._broadcast(t, b)
         hearers, first, n_sent, n_lost = compiled.hear_direct(
-            self.indptr, self.indices, b, self.busy, t, self._scratch(), *self._loss_args(t)
+            self.indptr,
+            self.indices,
+            b,
+            self.busy,
+            t,
+            self._scratch(),
+            *self._loss_args(t),
+            *self._bit_args(),
         )
         self.channel.n_sent += n_sent
         self.channel.n_lost += n_lost

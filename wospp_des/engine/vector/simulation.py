@@ -23,6 +23,7 @@ from wospp_des.engine.csr import CSRGraph
 from wospp_des.engine.params import Params
 from wospp_des.engine.primitive import Primitive
 from wospp_des.engine.result import Result, parse_horizon, primitive_instance, sampling_interval
+from wospp_des.engine.vector import compiled
 from wospp_des.engine.vector.phases import _LIST_EDGES, Phases
 from wospp_des.engine.vector.support import _is_int, _refuse, check_supported
 from wospp_des.engine.vector.tracing import TraceRows
@@ -113,6 +114,7 @@ class VectorSimulation(Phases, TraceRows):
         self.wave_id = np.zeros(n, dtype=np.int64)
         self._first = np.full(n, np.iinfo(np.int64).max, dtype=np.int64)
         self._first_sender: np.ndarray | None = None
+        self._bits: tuple[np.ndarray, ...] | None = None
         self._loss_state: np.ndarray | None = None
         self.draws = np.zeros(n, dtype=np.int64)
         self.timer_at = np.full(n, -1, dtype=np.int64)
@@ -344,6 +346,20 @@ class VectorSimulation(Phases, TraceRows):
         if self._first_sender is None:
             self._first_sender = np.full(self.n, -1, dtype=np.int64)
         return self._first_sender
+
+    def _run_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """First agent of each agent's run and the one after its last (one run: all)."""
+        return np.zeros(self.n, dtype=np.int64), np.full(self.n, self.n, dtype=np.int64)
+
+    def _bit_args(self) -> tuple[Any, ...]:
+        """The bit-row inputs of :func:`~wospp_des.engine.vector.compiled.hear_direct`."""
+        if self._bits is None:
+            lo, hi = self._run_bounds()
+            limit = compiled.BIT_ROWS_MAX_AGENTS
+            bits, row_at = compiled.bit_rows(self.indptr, self.indices, lo, hi, limit)
+            free = np.zeros(int((hi - lo).max(initial=0) + 63) // 64, dtype=np.uint64)
+            self._bits = (bits, row_at, lo, hi, free)
+        return (*self._bits, compiled.BIT_ROWS)
 
     def _loss_args(self, t: int) -> tuple[Any, ...]:
         """The loss inputs of :func:`~wospp_des.engine.vector.compiled.hear_direct` at ``t``."""
