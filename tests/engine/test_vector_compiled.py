@@ -222,3 +222,32 @@ def test_without_a_writable_cache_folder_the_loops_still_compile(monkeypatch):
         monkeypatch.undo()
         importlib.reload(compiled)
     assert_same_result(want, got)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    sizes=st.lists(st.integers(0, 700), min_size=1, max_size=4),
+    scale=st.integers(-6, 6),
+    kept=st.floats(0.5, 1.0),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_the_mean_and_deviation_by_run_are_numpys(sizes, scale, kept, seed):
+    """Each run's mean and standard deviation equal ``x.mean()`` and ``x.std()``, bit for bit.
+
+    Lengths up to 700 take every branch of numpy's pairwise summation (under 8, blocks
+    of 8 up to 128, halving above); values of mixed sign and magnitude make any other
+    order of additions (a plain running sum, halves split elsewhere) differ in the last
+    bits, which the batch's samples would then not share with the run alone.
+    """
+    rng = np.random.default_rng(seed)
+    total = sum(sizes)
+    values = rng.standard_normal(total) * 10.0 ** rng.integers(scale - 3, scale + 3, total)
+    keep = rng.random(total) < kept
+    offsets = np.concatenate(([0], np.cumsum(sizes))).astype(np.int64)
+    means, stds = compiled.mean_std(values, keep, offsets[:-1], offsets[1:])
+    for j, (lo, hi) in enumerate(itertools.pairwise(offsets.tolist())):
+        x = values[lo:hi][keep[lo:hi]]
+        if x.size == 0:
+            assert np.isnan(means[j]) and np.isnan(stds[j])
+        else:
+            assert (means[j], stds[j]) == (x.mean(), x.std())

@@ -457,6 +457,15 @@ class SizeEstimation(Primitive):
             out["n_est_corr_valid"] = valid.size / corr.size if corr.size else math.nan
         return out
 
+    def vector_sample_runs(self, vs, runs) -> list[dict[str, float]] | None:
+        """:meth:`vector_sample` of several ``runs`` of a batch ``vs`` at once (or None)."""
+        if self._correct:
+            return None
+        stats = vs.mean_std_by_run(self._v_estimates(vs), runs)
+        if stats is None:
+            return None
+        return [{"n_est_mean": m, "n_est_std": s} for m, s in zip(*stats, strict=True)]
+
     def vector_summarize(self, vs, metrics) -> dict[str, Any]:
         """Vector form of :meth:`summarize`."""
         est = self._v_estimates(vs)[vs.alive]

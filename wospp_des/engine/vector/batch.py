@@ -33,6 +33,7 @@ from wospp_des.engine import rng as keyed
 from wospp_des.engine.params import Params
 from wospp_des.engine.primitive import Primitive
 from wospp_des.engine.result import Result, parse_horizon
+from wospp_des.engine.vector import compiled
 from wospp_des.engine.vector.simulation import VectorSimulation
 from wospp_des.engine.vector.views import _ChannelView
 from wospp_des.engine.vector.waves import WaveTable
@@ -270,12 +271,14 @@ class _Batch(VectorSimulation):
             if samples and (t_ev is None or samples[0][0] < t_ev):
                 now = samples[0][0]
                 self._now = now
+                due = []
                 while samples and samples[0][0] == now:
                     _, r = heapq.heappop(samples)
-                    self._sample_run(r, now)
+                    due.append(r)
                     nxt = now + members[r].sample_every
                     if nxt <= ends[r]:
                         heapq.heappush(samples, (nxt, r))
+                self._sample_runs(due, now)
                 continue
             while done < len(order) and (t_ev is None or order[done][0] < t_ev):
                 self._retire(order[done][1], order[done][0])
@@ -287,11 +290,36 @@ class _Batch(VectorSimulation):
         self._now = self.horizon
         return _time.perf_counter() - t0
 
-    def _sample_run(self, r: int, now: int | float) -> None:
-        member = self.members[r]
-        member._now = now
-        for name, value in member.primitive.vector_sample(member).items():
-            member._metric_rows.append((now, name, float(value)))
+    def _sample_runs(self, runs: list[int], now: int | float) -> None:
+        """Sample ``runs`` at ``now``: all at once if the primitive can, else one by one."""
+        at_once = getattr(self.primitive, "vector_sample_runs", None)
+        rows = at_once(self, runs) if at_once is not None and len(runs) > 1 else None
+        if rows is None:
+            rows = [None] * len(runs)
+        for r, row in zip(runs, rows, strict=True):
+            member = self.members[r]
+            member._now = now
+            if row is None:
+                row = member.primitive.vector_sample(member)
+            for name, value in row.items():
+                member._metric_rows.append((now, name, float(value)))
+
+    def mean_std_by_run(
+        self, values: np.ndarray, runs: Sequence[int]
+    ) -> tuple[list[float], list[float]] | None:
+        """``x.mean()`` and ``x.std()`` of each run's ``x = values[alive]`` (its slice).
+
+        The same numbers numpy gives for each slice, in one compiled pass
+        (:func:`~wospp_des.engine.vector.compiled.mean_std`): a batch samples a hundred
+        runs at an instant, and two reductions per run cost more than the rest of the
+        instant. ``None`` without the compiled loops (the caller samples run by run).
+        """
+        if not compiled.ENABLED:
+            return None
+        idx = np.asarray(runs, dtype=np.int64)
+        lo, hi = self._offsets[idx], self._offsets[idx + 1]
+        means, stds = compiled.mean_std(np.asarray(values, dtype=float), self.alive, lo, hi)
+        return means.tolist(), stds.tolist()
 
     def _retire(self, r: int, end: float) -> None:
         """Run ``r`` reached its horizon: its result, then its agents never act again."""

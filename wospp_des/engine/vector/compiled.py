@@ -25,7 +25,7 @@ try:  # optional: the numpy path runs without it
 except ImportError:  # pragma: no cover - exercised where numba is not installed
     numba = None  # type: ignore[assignment]
 
-__all__ = ["BIT_ROWS", "ENABLED", "bit_rows", "hear_direct", "join_slots"]
+__all__ = ["BIT_ROWS", "ENABLED", "bit_rows", "hear_direct", "join_slots", "mean_std"]
 
 #: Whether the compiled loops are used (numba is importable); tests switch it off.
 ENABLED = numba is not None
@@ -262,9 +262,108 @@ def _join_slots(
     return again, full
 
 
-#: :func:`_hear_direct` and :func:`_join_slots` compiled (None without numba).
+def _block_sum(a: np.ndarray, lo: int, n: int) -> float:
+    """``a[lo:lo+n].sum()`` for ``n <= 128``, as numpy adds float64 (see :func:`_pairwise_sum`)."""
+    if n < 8:
+        res = -0.0
+        for i in range(lo, lo + n):
+            res += a[i]
+        return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = lo + 8
+    stop = lo + n - n % 8
+    while i < stop:
+        r0 += a[i]
+        r1 += a[i + 1]
+        r2 += a[i + 2]
+        r3 += a[i + 3]
+        r4 += a[i + 4]
+        r5 += a[i + 5]
+        r6 += a[i + 6]
+        r7 += a[i + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < lo + n:
+        res += a[i]
+        i += 1
+    return res
+
+
+def _pairwise_sum(a: np.ndarray, lo: int, n: int) -> float:
+    """``a[lo:lo+n].sum()`` as numpy adds float64 (its pairwise summation), bit for bit.
+
+    Blocks of up to 128 in eight running sums, longer spans halved (at a multiple of 8)
+    and their halves' sums added: numpy's ``pairwise_sum``, walked with a stack instead
+    of recursion (numba cannot cache recursive functions), so a mean or a standard
+    deviation computed from it is the one ``ndarray.mean`` and ``ndarray.std`` give.
+    """
+    if n <= 128:
+        return _block_sum(a, lo, n)
+    # spans to sum (start, length, stage: 0 new, 1 left half done, 2 both halves done)
+    starts = np.empty(64, dtype=np.int64)
+    lens = np.empty(64, dtype=np.int64)
+    stage = np.zeros(64, dtype=np.int64)
+    sums = np.empty(64)
+    top, done = 0, 0
+    starts[0], lens[0] = lo, n
+    while top >= 0:
+        s, m = starts[top], lens[top]
+        if m <= 128:
+            sums[done] = _block_sum(a, s, m)
+            done += 1
+            top -= 1
+            continue
+        half = m // 2
+        half -= half % 8
+        if stage[top] == 2:
+            sums[done - 2] = sums[done - 2] + sums[done - 1]
+            done -= 1
+            stage[top] = 0
+            top -= 1
+            continue
+        stage[top] += 1
+        first = stage[top] == 1
+        top += 1
+        starts[top] = s if first else s + half
+        lens[top] = half if first else m - half
+        stage[top] = 0
+    return sums[0]
+
+
+def _mean_std(
+    values: np.ndarray, keep: np.ndarray, lo: np.ndarray, hi: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """``x.mean()`` and ``x.std()`` of ``x = values[lo[i]:hi[i]][keep[lo[i]:hi[i]]]``
+    for each ``i`` (float64), with numpy's arithmetic; NaN for an empty ``x``."""
+    m = lo.size
+    means = np.empty(m)
+    stds = np.empty(m)
+    buf = np.empty(values.size)
+    for j in range(m):
+        k = 0
+        for i in range(lo[j], hi[j]):
+            if keep[i]:
+                buf[k] = values[i]
+                k += 1
+        if k == 0:
+            means[j] = np.nan
+            stds[j] = np.nan
+            continue
+        mean = (0.0 + _pairwise_sum(buf, 0, k)) / k
+        for i in range(k):
+            d = buf[i] - mean
+            buf[i] = d * d
+        means[j] = mean
+        stds[j] = np.sqrt((0.0 + _pairwise_sum(buf, 0, k)) / k)
+    return means, stds
+
+
+#: :func:`_hear_direct`, :func:`_join_slots` and :func:`_mean_std` compiled (None without
+#: numba).
 hear_direct: Any = None
 join_slots: Any = None
+mean_std: Any = None
 
 
 def _jit(fn: Any, **options: Any) -> Any:
@@ -280,3 +379,6 @@ if numba is not None:
     _hear_words = _jit(_hear_words)
     hear_direct = _jit(_hear_direct)
     join_slots = _jit(_join_slots)
+    _block_sum = _jit(_block_sum)
+    _pairwise_sum = _jit(_pairwise_sum)
+    mean_std = _jit(_mean_std)
