@@ -25,7 +25,16 @@ try:  # optional: the numpy path runs without it
 except ImportError:  # pragma: no cover - exercised where numba is not installed
     numba = None  # type: ignore[assignment]
 
-__all__ = ["BIT_ROWS", "ENABLED", "bit_rows", "hear_direct", "join_slots", "mean_std"]
+__all__ = [
+    "BIT_ROWS",
+    "ENABLED",
+    "bit_rows",
+    "hear_direct",
+    "join_slots",
+    "mean_std",
+    "timers_set",
+    "timers_take",
+]
 
 #: Whether the compiled loops are used (numba is importable); tests switch it off.
 ENABLED = numba is not None
@@ -359,11 +368,92 @@ def _mean_std(
     return means, stds
 
 
-#: :func:`_hear_direct`, :func:`_join_slots` and :func:`_mean_std` compiled (None without
-#: numba).
+def _timers_set(
+    ht: np.ndarray,
+    hk: np.ndarray,
+    ha: np.ndarray,
+    size: np.ndarray,
+    agents: np.ndarray,
+    times: np.ndarray,
+    first_key: int,
+    tkey: np.ndarray,
+    timer_at: np.ndarray,
+) -> None:
+    """Push a timer entry per agent (key ``first_key + i``) onto the heap ``(ht, hk, ha)``
+    of ``size[0]`` entries, ordered by time then key; mark each agent's live timer."""
+    n = size[0]
+    for i in range(agents.size):
+        a = agents[i]
+        t = times[i]
+        k = first_key + i
+        tkey[a] = k
+        timer_at[a] = t
+        j = n
+        n += 1
+        while j > 0:
+            up = (j - 1) >> 1
+            if ht[up] < t or (ht[up] == t and hk[up] < k):
+                break
+            ht[j] = ht[up]
+            hk[j] = hk[up]
+            ha[j] = ha[up]
+            j = up
+        ht[j] = t
+        hk[j] = k
+        ha[j] = a
+    size[0] = n
+
+
+def _timers_take(
+    ht: np.ndarray,
+    hk: np.ndarray,
+    ha: np.ndarray,
+    size: np.ndarray,
+    t: int,
+    tkey: np.ndarray,
+    out: np.ndarray,
+) -> int:
+    """Pop the heap's entries for time ``t``; the agents of the live ones (their key still
+    the agent's ``tkey``) go to ``out`` in key order. Returns how many."""
+    c = 0
+    n = size[0]
+    while n > 0 and ht[0] == t:
+        a = ha[0]
+        if tkey[a] == hk[0]:
+            out[c] = a
+            c += 1
+        n -= 1
+        if n == 0:
+            break
+        lt, lk, la = ht[n], hk[n], ha[n]
+        j = 0
+        while True:
+            m = 2 * j + 1
+            if m >= n:
+                break
+            r = m + 1
+            if r < n and (ht[r] < ht[m] or (ht[r] == ht[m] and hk[r] < hk[m])):
+                m = r
+            if ht[m] < lt or (ht[m] == lt and hk[m] < lk):
+                ht[j] = ht[m]
+                hk[j] = hk[m]
+                ha[j] = ha[m]
+                j = m
+            else:
+                break
+        ht[j] = lt
+        hk[j] = lk
+        ha[j] = la
+    size[0] = n
+    return c
+
+
+#: The compiled loops (None without numba).
 hear_direct: Any = None
 join_slots: Any = None
 mean_std: Any = None
+timers_set: Any = None
+timers_take: Any = None
 
 
 def _jit(fn: Any, **options: Any) -> Any:
@@ -382,3 +472,5 @@ if numba is not None:
     _block_sum = _jit(_block_sum)
     _pairwise_sum = _jit(_pairwise_sum)
     mean_std = _jit(_mean_std)
+    timers_set = _jit(_timers_set)
+    timers_take = _jit(_timers_take)

@@ -1,7 +1,7 @@
 """The phases of one instant of the vector engine: broadcasts, fan-out, delivery, timers.
 
 A mixin of :class:`~wospp_des.engine.vector.simulation.VectorSimulation`: scheduling
-(the instant heap, timers, pending broadcasts), the CSR fan-out of broadcasts with
+(the instant heap, pending broadcasts; timers in :mod:`.timers`), the CSR fan-out of broadcasts with
 keyed loss draws, the delivery of pings to receivers in the SimPy engine's order, and
 timer expiry under the ``defer``, ``literal`` and ``skip`` rules.
 """
@@ -24,7 +24,7 @@ __all__: list[str] = []
 #: Instants with up to this many broadcasts are fanned out on adjacency lists
 #: (:meth:`Phases._hear_few`): on small swarms, Python dicts beat two dozen array calls.
 _FEW_SENDERS = 8
-#: Instants where this many timers expire (0 or 1) take :meth:`Phases._expire_one`.
+#: Instants where this many live timers expire (1) take :meth:`Phases._expire_one`.
 _ONE_TIMER = 1
 #: Adjacency lists are kept (for :meth:`Phases._hear_few`) on graphs up to this many edges.
 _LIST_EDGES = 1 << 18
@@ -61,36 +61,7 @@ class Phases(ArrayState):
         heapq.heappush(self._heap, int(t))
 
     def _add_timers(self, agents: np.ndarray, times: np.ndarray) -> None:
-        k = np.arange(self._tcount, self._tcount + agents.size, dtype=np.int64)
-        self._tcount += agents.size
-        self._tkey[agents] = k
-        self.timer_at[agents] = times
-        tm, heap = self._tm, self._heap
-        if agents.size < 64:
-            # timer entries (agents and keys, in registration order) filed under their time
-            for a, kk, t in zip(agents.tolist(), k.tolist(), times.tolist(), strict=True):
-                lst = tm.get(t)
-                if lst is None:
-                    tm[t] = ([a], [kk])
-                    heapq.heappush(heap, t)
-                else:
-                    lst[0].append(a)
-                    lst[1].append(kk)
-            return
-        order = np.argsort(times, kind="stable")
-        ts = times[order]
-        cut = np.flatnonzero(ts[1:] != ts[:-1]) + 1
-        a_s, k_s = agents[order].tolist(), k[order].tolist()
-        bounds = [0, *cut.tolist(), ts.size]
-        # by distinct time, inlined: a swarm of 10^5 files about a hundred per instant
-        for t, lo, hi in zip(ts[bounds[:-1]].tolist(), bounds, bounds[1:], strict=False):
-            lst = tm.get(t)
-            if lst is None:
-                tm[t] = (a_s[lo:hi], k_s[lo:hi])
-                heapq.heappush(heap, t)
-            else:
-                lst[0].extend(a_s[lo:hi])
-                lst[1].extend(k_s[lo:hi])
+        self._timers.set(agents, times)
 
     def _schedule_broadcasts(self, agents: np.ndarray) -> None:
         agents = agents[self.active[agents] & (self.bpending[agents] < 0)]
@@ -392,15 +363,11 @@ class Phases(ArrayState):
             lst.append(item)
 
     def _expire(self, t: int) -> None:
-        entries = self._tm.pop(t, None)
-        if entries is None:
+        due = self._timers.take(t)
+        if due is None or due.size == 0:
             return
-        if len(entries[0]) <= _ONE_TIMER and not self._trace:
-            self._expire_one(t, entries[0][0], entries[1][0])
-            return
-        a = np.asarray(entries[0], dtype=np.int64)
-        due = a[self._tkey[a] == np.asarray(entries[1], dtype=np.int64)]
-        if due.size == 0:
+        if due.size <= _ONE_TIMER and not self._trace:
+            self._expire_one(t, int(due[0]))
             return
         p = self.params
         free = ~self.active[due] & (self.busy[due] <= t)
@@ -457,14 +424,12 @@ class Phases(ArrayState):
                 self.primitive.vector_initiate(self, woken)
             self._schedule_broadcasts(woken)
 
-    def _expire_one(self, t: int, a: int, k: int) -> None:
-        """:meth:`_expire` of a single timer entry (agent ``a``, key ``k``), no trace.
+    def _expire_one(self, t: int, a: int) -> None:
+        """:meth:`_expire` of a single live timer (agent ``a``), no trace.
 
         The same writes in the same order, read and decided on scalars: at most instants
         of a small swarm one timer expires, and two dozen array calls would cost more.
         """
-        if self._tkey[a] != k:
-            return
         p = self.params
         one = np.array([a], dtype=np.int64)
         waves = self.kernel.waves

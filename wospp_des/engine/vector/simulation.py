@@ -26,6 +26,7 @@ from wospp_des.engine.result import Result, parse_horizon, primitive_instance, s
 from wospp_des.engine.vector import compiled
 from wospp_des.engine.vector.phases import _LIST_EDGES, Phases
 from wospp_des.engine.vector.support import _is_int, _refuse, check_supported
+from wospp_des.engine.vector.timers import make_timers
 from wospp_des.engine.vector.tracing import TraceRows
 from wospp_des.engine.vector.views import (
     AgentView,
@@ -119,12 +120,11 @@ class VectorSimulation(Phases, TraceRows):
         self.draws = np.zeros(n, dtype=np.int64)
         self.timer_at = np.full(n, -1, dtype=np.int64)
         self._tkey = np.full(n, -1, dtype=np.int64)
-        self._tcount = 0
+        self._timers = make_timers(self._tkey, self.timer_at)
         self._seq = 0
         self._now: int | float = 0
         self._bc: dict[int, list[np.ndarray]] = {}
         self._dl: dict[int, list[tuple[np.ndarray, ...]]] = {}
-        self._tm: dict[int, tuple[list[int], list[int]]] = {}
         self._heap: list[int] = []
         self._trace = bool(trace)
         # pings heard the instant they are sent, without filing them (see _hear_direct)
@@ -325,16 +325,17 @@ class VectorSimulation(Phases, TraceRows):
     def _next_instant(self) -> int | None:
         """The earliest instant with work (broadcasts, pings or timers due), or None."""
         heap = self._heap
-        while heap:
-            t = heap[0]
-            if t in self._bc or t in self._dl or t in self._tm:
-                return t
+        while heap and not (heap[0] in self._bc or heap[0] in self._dl):
             heapq.heappop(heap)
-        return None
+        t = self._timers.next_time()
+        if not heap:
+            return t
+        return heap[0] if t is None or heap[0] < t else t
 
     def _step(self, t: int) -> None:
-        """The instant ``t`` (the heap's first): deliveries, then timers."""
-        heapq.heappop(self._heap)
+        """The instant ``t`` (the first with work): deliveries, then timers."""
+        if self._heap and self._heap[0] == t:
+            heapq.heappop(self._heap)
         self._now = t
         if t in self._bc or t in self._dl:
             self.kernel.n_instants += 1

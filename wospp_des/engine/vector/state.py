@@ -17,6 +17,7 @@ from wospp_des.engine import rng as keyed
 from wospp_des.engine.params import Params
 
 if TYPE_CHECKING:
+    from wospp_des.engine.vector.timers import HeapTimers, ListTimers
     from wospp_des.engine.vector.views import AgentView, PingBatch, _ChannelView, _Counters
 
 __all__: list[str] = []
@@ -54,12 +55,11 @@ class ArrayState:
     _first: np.ndarray
     # scheduling
     _now: int | float
-    _tcount: int
     _seq: int
     _heap: list[int]
     _bc: dict[int, list[np.ndarray]]
     _dl: dict[int, list[tuple[np.ndarray, ...]]]
-    _tm: dict[int, tuple[list[int], list[int]]]
+    _timers: ListTimers | HeapTimers
     _per_agent: bool
     _direct: bool
     _nbrs: list[list[int]] | None
