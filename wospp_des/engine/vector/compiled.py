@@ -368,10 +368,13 @@ def _mean_std(
     return means, stds
 
 
+def _before(h: np.ndarray, i: int, t: int, k: int) -> bool:
+    """Whether heap entry ``i`` comes before time ``t`` and key ``k``."""
+    return h[i, 0] < t or (h[i, 0] == t and h[i, 1] < k)
+
+
 def _timers_set(
-    ht: np.ndarray,
-    hk: np.ndarray,
-    ha: np.ndarray,
+    h: np.ndarray,
     size: np.ndarray,
     agents: np.ndarray,
     times: np.ndarray,
@@ -379,8 +382,9 @@ def _timers_set(
     tkey: np.ndarray,
     timer_at: np.ndarray,
 ) -> None:
-    """Push a timer entry per agent (key ``first_key + i``) onto the heap ``(ht, hk, ha)``
-    of ``size[0]`` entries, ordered by time then key; mark each agent's live timer."""
+    """Push a timer entry per agent (key ``first_key + i``) onto the heap ``h`` of
+    ``size[0]`` rows ``(time, key, agent)``, ordered by time then key; mark each agent's
+    live timer. (A row per entry: a step down the heap reads one cache line, not three.)"""
     n = size[0]
     for i in range(agents.size):
         a = agents[i]
@@ -392,58 +396,40 @@ def _timers_set(
         n += 1
         while j > 0:
             up = (j - 1) >> 1
-            if ht[up] < t or (ht[up] == t and hk[up] < k):
+            if _before(h, up, t, k):
                 break
-            ht[j] = ht[up]
-            hk[j] = hk[up]
-            ha[j] = ha[up]
+            h[j, 0], h[j, 1], h[j, 2] = h[up, 0], h[up, 1], h[up, 2]
             j = up
-        ht[j] = t
-        hk[j] = k
-        ha[j] = a
+        h[j, 0], h[j, 1], h[j, 2] = t, k, a
     size[0] = n
 
 
-def _timers_take(
-    ht: np.ndarray,
-    hk: np.ndarray,
-    ha: np.ndarray,
-    size: np.ndarray,
-    t: int,
-    tkey: np.ndarray,
-    out: np.ndarray,
-) -> int:
+def _timers_take(h: np.ndarray, size: np.ndarray, t: int, tkey: np.ndarray, out: np.ndarray) -> int:
     """Pop the heap's entries for time ``t``; the agents of the live ones (their key still
     the agent's ``tkey``) go to ``out`` in key order. Returns how many."""
     c = 0
     n = size[0]
-    while n > 0 and ht[0] == t:
-        a = ha[0]
-        if tkey[a] == hk[0]:
+    while n > 0 and h[0, 0] == t:
+        a = h[0, 2]
+        if tkey[a] == h[0, 1]:
             out[c] = a
             c += 1
         n -= 1
         if n == 0:
             break
-        lt, lk, la = ht[n], hk[n], ha[n]
+        lt, lk, la = h[n, 0], h[n, 1], h[n, 2]
         j = 0
         while True:
             m = 2 * j + 1
             if m >= n:
                 break
-            r = m + 1
-            if r < n and (ht[r] < ht[m] or (ht[r] == ht[m] and hk[r] < hk[m])):
-                m = r
-            if ht[m] < lt or (ht[m] == lt and hk[m] < lk):
-                ht[j] = ht[m]
-                hk[j] = hk[m]
-                ha[j] = ha[m]
-                j = m
-            else:
+            if m + 1 < n and _before(h, m + 1, h[m, 0], h[m, 1]):
+                m += 1
+            if not _before(h, m, lt, lk):
                 break
-        ht[j] = lt
-        hk[j] = lk
-        ha[j] = la
+            h[j, 0], h[j, 1], h[j, 2] = h[m, 0], h[m, 1], h[m, 2]
+            j = m
+        h[j, 0], h[j, 1], h[j, 2] = lt, lk, la
     size[0] = n
     return c
 
@@ -472,5 +458,6 @@ if numba is not None:
     _block_sum = _jit(_block_sum)
     _pairwise_sum = _jit(_pairwise_sum)
     mean_std = _jit(_mean_std)
+    _before = _jit(_before, inline="always")
     timers_set = _jit(_timers_set)
     timers_take = _jit(_timers_take)

@@ -6,7 +6,7 @@ instant the live entries due expire in the order they were set (their keys), as 
 SimPy engine's timeouts fire. Two forms keep them, with the same answers:
 
 - :class:`ListTimers`, a dict from time to the entries set for it (numpy path);
-- :class:`HeapTimers`, a binary heap of ``(time, key, agent)`` in arrays, filed and
+- :class:`HeapTimers`, a binary heap of ``(time, key, agent)`` rows, filed and
   taken in compiled loops (:mod:`~wospp_des.engine.vector.compiled`). A swarm sets
   timers at nearly every instant, each for a time of its own, and filing them one by
   one in Python was the largest cost of a batch of small runs after the fan-out.
@@ -95,7 +95,7 @@ class ListTimers:
 
 
 class HeapTimers:
-    """Timer entries in a binary heap of ``(time, key, agent)`` arrays (compiled loops).
+    """Timer entries in a binary heap of ``(time, key, agent)`` rows (compiled loops).
 
     The same interface and answers as :class:`ListTimers`: keys grow with every timer
     set, so the heap's order (time, then key) is each time's setting order.
@@ -106,16 +106,15 @@ class HeapTimers:
         self._at = timer_at
         self.count = 0
         self._size = np.zeros(1, dtype=np.int64)
+        self._heap = np.empty((0, 3), dtype=np.int64)
         self._grow(capacity)
 
     def _grow(self, capacity: int) -> None:
         size = int(self._size[0])
-        old = [getattr(self, name, None) for name in ("_t", "_k", "_a")]
-        new = [np.empty(capacity, dtype=np.int64) for _ in range(3)]
-        for o, x in zip(old, new, strict=True):
-            if o is not None:
-                x[:size] = o[:size]
-        self._t, self._k, self._a = new
+        heap = np.empty((capacity, 3), dtype=np.int64)  # rows (time, key, agent)
+        if size:
+            heap[:size] = self._heap[:size]
+        self._heap = heap
         self._out = np.empty(capacity, dtype=np.int64)
 
     def set(self, agents: np.ndarray, times: np.ndarray) -> None:
@@ -124,25 +123,23 @@ class HeapTimers:
         if m == 0:
             return
         need = int(self._size[0]) + m
-        if need > self._t.size:
-            self._grow(max(need, 2 * self._t.size))
+        if need > self._out.size:
+            self._grow(max(need, 2 * self._out.size))
         agents = np.asarray(agents, dtype=np.int64)
         times = np.asarray(times, dtype=np.int64)
-        compiled.timers_set(
-            self._t, self._k, self._a, self._size, agents, times, self.count, self._tkey, self._at
-        )
+        compiled.timers_set(self._heap, self._size, agents, times, self.count, self._tkey, self._at)
         self.count += m
 
     def next_time(self) -> int | None:
         """The earliest time with timer entries (live or stale), or None."""
-        return int(self._t[0]) if self._size[0] else None
+        return int(self._heap[0, 0]) if self._size[0] else None
 
     def take(self, t: int) -> np.ndarray | None:
         """The agents whose live timers expire at ``t``, in setting order; their entries
         go (stale ones too). None if no entry was filed for ``t``."""
-        if not self._size[0] or self._t[0] != t:
+        if not self._size[0] or self._heap[0, 0] != t:
             return None
-        c = compiled.timers_take(self._t, self._k, self._a, self._size, t, self._tkey, self._out)
+        c = compiled.timers_take(self._heap, self._size, t, self._tkey, self._out)
         return self._out[:c].copy()
 
 
