@@ -6,7 +6,8 @@ networkx dictionaries takes most of the time (and memory) of generating it. A
 pairs (from the k-d tree) as arrays and builds the dictionaries the first time anything
 reads them, with the same code as a plain build, so the graph is the same in every
 respect once built. The vector engine reads the arrays directly (:meth:`CSRGraph.csr`)
-and never builds them.
+and never builds them; connectivity is read from the pairs too (:func:`is_connected`),
+so generating and validating a graph does not build them either.
 """
 
 from __future__ import annotations
@@ -15,8 +16,10 @@ from typing import Any
 
 import networkx as nx
 import numpy as np
+from scipy.sparse import csr_array
+from scipy.sparse.csgraph import connected_components
 
-__all__ = ["CSRGraph", "graph_from_pairs"]
+__all__ = ["CSRGraph", "graph_from_pairs", "is_connected", "pair_components"]
 
 
 def graph_from_pairs(pts: np.ndarray, pairs: np.ndarray, r: float) -> nx.Graph:
@@ -30,6 +33,56 @@ def graph_from_pairs(pts: np.ndarray, pairs: np.ndarray, r: float) -> nx.Graph:
     if len(pairs):
         g.add_edges_from(zip(pairs[:, 0].tolist(), pairs[:, 1].tolist(), strict=True))
     return g
+
+
+def pair_components(n: int, pairs: np.ndarray) -> tuple[int, np.ndarray]:
+    """Connected components of the graph on nodes ``0..n-1`` with edges ``pairs``.
+
+    Computed on the arrays (:func:`scipy.sparse.csgraph.connected_components`), so no
+    networkx dictionaries are needed.
+
+    Parameters
+    ----------
+    n
+        Number of nodes.
+    pairs
+        Edges as index pairs, shape ``(E, 2)``, each in ``0..n-1``; rows sorted by their
+        first column take the quicker way to the sparse matrix.
+
+    Returns
+    -------
+    count : int
+        Number of components.
+    labels : numpy.ndarray
+        Component of each node, shape ``(n,)``.
+    """
+    if n == 0:
+        return 0, np.empty(0, dtype=np.int32)
+    pairs = np.asarray(pairs).reshape(-1, 2)
+    rows, cols = pairs[:, 0], pairs[:, 1]
+    ones = np.ones(len(pairs))  # float64: connected_components would convert any other
+    if len(pairs) < 2 or bool(np.all(rows[1:] >= rows[:-1])):
+        indptr = np.zeros(n + 1, dtype=np.int64)
+        np.cumsum(np.bincount(rows, minlength=n), out=indptr[1:])
+        adj = csr_array((ones, np.ascontiguousarray(cols), indptr), shape=(n, n))
+    else:
+        adj = csr_array((ones, (rows, cols)), shape=(n, n))
+    count, labels = connected_components(adj, directed=False)
+    return int(count), labels
+
+
+def is_connected(g: nx.Graph) -> bool:
+    """Whether the undirected graph ``g`` is connected, without building a lazy graph.
+
+    An unbuilt :class:`CSRGraph` is answered from its edge pairs
+    (:func:`pair_components`); any other graph by :func:`networkx.is_connected`
+    (which raises on a graph without nodes).
+    """
+    if isinstance(g, CSRGraph):
+        got = g.component_labels()
+        if got is not None:
+            return got[0] == 1
+    return bool(nx.is_connected(g))
 
 
 class CSRGraph(nx.Graph):
@@ -123,6 +176,19 @@ class CSRGraph(nx.Graph):
         if lazy is not None:
             return lazy[0][:, :2]
         return np.array([self._node[v]["pos"] for v in range(len(self._node))], dtype=float)
+
+    def edge_pairs(self) -> np.ndarray | None:
+        """The edge pairs ``(i, j)``, shape ``(E, 2)``; ``None`` once the graph is built."""
+        lazy = self.__dict__.get("_lazy")
+        return None if lazy is None else lazy[1]
+
+    def component_labels(self) -> tuple[int, np.ndarray] | None:
+        """Connected components from the arrays (:func:`pair_components`), unbuilt.
+
+        ``None`` once the dictionaries are built (they may have been changed since).
+        """
+        lazy = self.__dict__.get("_lazy")
+        return None if lazy is None else pair_components(len(lazy[0]), lazy[1])
 
     def csr(self) -> tuple[np.ndarray, np.ndarray] | None:
         """``(indptr, indices)`` of the adjacency, neighbours in networkx's order.

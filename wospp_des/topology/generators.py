@@ -14,7 +14,7 @@ import networkx as nx
 import numpy as np
 from scipy.spatial import cKDTree
 
-from wospp_des.engine.csr import CSRGraph
+from wospp_des.engine.csr import CSRGraph, is_connected
 from wospp_des.errors import TopologyError
 
 __all__ = [
@@ -137,7 +137,8 @@ def random_disc(
 
     Positions are resampled until the unit-disc graph is connected, as the paper does
     ("such that every agent is connected to at least one neighbor"; we ask for the
-    stronger, usual condition that the whole swarm is one component).
+    stronger, usual condition that the whole swarm is one component). Connectivity is
+    read from the edge pairs, so the networkx dictionaries are not built.
 
     Parameters
     ----------
@@ -168,7 +169,7 @@ def random_disc(
     r = _check_positive("r", r)
     for _ in range(max_tries):
         g = geometric_graph(_disc_points(n, radius, rng), r)
-        if nx.is_connected(g):
+        if is_connected(g):
             g.graph["name"] = f"random_disc(n={n}, radius={radius})"
             return g
     raise TopologyError(
@@ -394,7 +395,7 @@ def two_clusters(
     def cluster(n: int, cx: float) -> np.ndarray:
         for _ in range(max_tries):
             pts = _disc_points(n, radius, rng)
-            if nx.is_connected(geometric_graph(pts, r)):
+            if is_connected(geometric_graph(pts, r)):
                 return pts + np.array([cx, 0.0])
         raise TopologyError(
             f"two_clusters: no connected placement of {n} agents in a disc of "
@@ -404,7 +405,7 @@ def two_clusters(
     for _ in range(max_tries if require else 1):
         pts = np.vstack([cluster(n1, -distance / 2.0), cluster(n2, distance / 2.0)])
         g = geometric_graph(pts, r)
-        joined = nx.is_connected(g)
+        joined = is_connected(g)
         if require is None or joined == (require == "joined"):
             break
     else:

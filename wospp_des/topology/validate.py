@@ -8,6 +8,7 @@ from collections.abc import Hashable, Iterable
 import networkx as nx
 import numpy as np
 
+from wospp_des.engine.csr import CSRGraph
 from wospp_des.errors import TopologyError
 
 __all__ = [
@@ -142,6 +143,33 @@ def _range_hint(g: nx.Graph) -> str:
     )
 
 
+def _arrays_pass(g: CSRGraph, on_disconnected: str) -> bool:
+    """Whether an unbuilt ``g`` passes every check of :func:`validate_graph` as it is.
+
+    Read from the arrays, so the networkx dictionaries are not built: positions are
+    finite pairs, the pairs are in range and no self-loops, there are no edge
+    attributes (none exist before the build), and the graph is connected unless
+    ``on_disconnected == "keep"``. False when any of it fails or the graph is already
+    built: :func:`validate_graph` then checks the dictionaries, with its usual messages
+    (and returns the largest component when asked).
+    """
+    pairs = g.edge_pairs()
+    if pairs is None:
+        return False
+    n = g.number_of_nodes()
+    pos = g.positions()
+    if n == 0 or pos.shape != (n, 2) or not np.isfinite(pos).all():
+        return False
+    if pairs.ndim != 2 or pairs.shape[1] != 2 or not np.issubdtype(pairs.dtype, np.integer):
+        return False
+    if len(pairs) and (pairs.min() < 0 or pairs.max() >= n or (pairs[:, 0] == pairs[:, 1]).any()):
+        return False
+    if on_disconnected == "keep":
+        return True
+    got = g.component_labels()
+    return got is not None and got[0] == 1
+
+
 def validate_graph(
     g: nx.Graph,
     *,
@@ -156,7 +184,10 @@ def validate_graph(
     empty; no self-loops; ``pos`` (where present, and on every node when
     ``needs_positions``) is a pair of finite numbers; edge ``p_loss`` is a number in
     [0, 1]; edge ``delay`` is a finite number >= 0; and the graph is connected
-    (strongly connected when directed), unless told otherwise.
+    (strongly connected when directed), unless told otherwise. An unbuilt
+    :class:`~wospp_des.engine.csr.CSRGraph` that passes is checked on its arrays and
+    stays unbuilt; one that fails is built and checked as any graph, with the same
+    messages.
 
     Parameters
     ----------
@@ -184,6 +215,8 @@ def validate_graph(
     check_on_disconnected(on_disconnected, source)
     if not isinstance(g, nx.Graph):
         raise TopologyError(f"expected a networkx graph, got {type(g).__name__}", source=source)
+    if isinstance(g, CSRGraph) and _arrays_pass(g, on_disconnected):
+        return g  # a lazy graph that passes stays unbuilt
     if g.is_multigraph():
         pairs = [(u, v) for u, v in g.edges() if g.number_of_edges(u, v) > 1]
         raise TopologyError(
