@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pickle
+
 import networkx as nx
 import numpy as np
 import pytest
@@ -55,7 +57,7 @@ def test_build_topology_leaves_a_lazy_graph_unbuilt(spec):
 
 
 def test_components_from_the_arrays_agree_with_networkx():
-    """Mean degrees 1..12 on 300 agents give both connected and disconnected graphs."""
+    """Mean degrees 1..12 on 1..299 agents give both connected and disconnected graphs."""
     seen = set()
     for seed in range(60):
         rng = np.random.default_rng(seed)
@@ -63,14 +65,12 @@ def test_components_from_the_arrays_agree_with_networkx():
         n = int(rng.integers(1, 300))
         g = random_geometric(n, rng=rng, mean_degree=mean_degree, torus=seed % 3 == 0 and n > 40)
         h = built_copy(g)
-        got = g.component_labels()
-        assert got is not None
-        count, labels = got
-        assert count == nx.number_connected_components(h)
-        assert partition(labels) == {frozenset(c) for c in nx.connected_components(h)}
-        assert is_connected(g) == nx.is_connected(h)
         pairs = g.edge_pairs()
         assert pairs is not None
+        count, labels = pair_components(n, pairs)
+        assert count == g.component_count() == nx.number_connected_components(h)
+        assert partition(labels) == {frozenset(c) for c in nx.connected_components(h)}
+        assert is_connected(g) == nx.is_connected(h)
         shuffled = pairs[rng.permutation(len(pairs))][:, ::-1]  # the unsorted way in
         assert partition(pair_components(n, shuffled)[1]) == partition(labels)
         assert not g.built
@@ -88,7 +88,7 @@ def test_built_and_plain_graphs_are_answered_by_networkx():
     g = CSRGraph(np.array([[0.0, 0.0], [5.0, 0.0]]), np.empty((0, 2), dtype=np.intp))
     assert not is_connected(g)
     g.add_edge(0, 1)  # builds: the arrays no longer describe the graph
-    assert g.built and g.component_labels() is None and g.edge_pairs() is None
+    assert g.built and g.component_count() is None and g.edge_pairs() is None
     assert is_connected(g) and is_connected(nx.path_graph(3))
     assert not is_connected(nx.empty_graph(2))
 
@@ -170,3 +170,13 @@ def test_both_engines_run_the_same_lazy_topology_and_the_vector_one_leaves_it_un
     assert g.built
     assert a.summary == b.summary
     assert a.metrics.equals(b.metrics)
+
+
+def test_the_kept_count_travels_with_a_pickle_and_goes_with_the_build():
+    g = random_geometric(200, rng=np.random.default_rng(3), mean_degree=3)
+    count = g.component_count()
+    assert count is not None and count > 1
+    p = pickle.loads(pickle.dumps(g))
+    assert p.component_count() == count and not p.built
+    g.add_edges_from((0, v) for v in range(1, 200))  # builds, then joins everything
+    assert g.component_count() is None and is_connected(g)

@@ -78,10 +78,9 @@ def is_connected(g: nx.Graph) -> bool:
     (:func:`pair_components`); any other graph by :func:`networkx.is_connected`
     (which raises on a graph without nodes).
     """
-    if isinstance(g, CSRGraph):
-        got = g.component_labels()
-        if got is not None:
-            return got[0] == 1
+    count = g.component_count() if isinstance(g, CSRGraph) else None
+    if count is not None:
+        return count == 1
     return bool(nx.is_connected(g))
 
 
@@ -182,13 +181,19 @@ class CSRGraph(nx.Graph):
         lazy = self.__dict__.get("_lazy")
         return None if lazy is None else lazy[1]
 
-    def component_labels(self) -> tuple[int, np.ndarray] | None:
-        """Connected components from the arrays (:func:`pair_components`), unbuilt.
+    def component_count(self) -> int | None:
+        """Number of connected components, from the arrays (:func:`pair_components`).
 
         ``None`` once the dictionaries are built (they may have been changed since).
+        Kept, as the arrays do not change: the generator and the validation both ask.
         """
         lazy = self.__dict__.get("_lazy")
-        return None if lazy is None else pair_components(len(lazy[0]), lazy[1])
+        if lazy is None:
+            return None
+        count = self.__dict__.get("_count")
+        if count is None:
+            count = self.__dict__["_count"] = pair_components(len(lazy[0]), lazy[1])[0]
+        return int(count)
 
     def csr(self) -> tuple[np.ndarray, np.ndarray] | None:
         """``(indptr, indices)`` of the adjacency, neighbours in networkx's order.

@@ -166,8 +166,7 @@ def _arrays_pass(g: CSRGraph, on_disconnected: str) -> bool:
         return False
     if on_disconnected == "keep":
         return True
-    got = g.component_labels()
-    return got is not None and got[0] == 1
+    return g.component_count() == 1
 
 
 def validate_graph(
