@@ -187,3 +187,31 @@ def test_primitives_whose_blocks_run_agent_by_agent_are_refused():
     g = nx.random_geometric_graph(8, 0.5, seed=1)
     sims = [Simulation(g, cls, seed=s, engine="vector") for s in (0, 1)]
     assert "agent by agent" in batch_problem(sims)
+
+
+class _WithSpread(SizeEstimation):
+    """A subclass with a sample of its own (both forms): one more metric per sample."""
+
+    vector_batch = True
+
+    def sample(self, sim):
+        """The parent's sample and the spread of the estimates."""
+        out = super().sample(sim)
+        return {**out, "spread": out["n_est_std"] * 2.0}
+
+    def vector_sample(self, vs):
+        """Vector form of :meth:`sample`."""
+        out = super().vector_sample(vs)
+        return {**out, "spread": out["n_est_std"] * 2.0}
+
+
+def test_a_subclass_with_its_own_sample_is_sampled_by_it_in_a_batch():
+    """The parent's all-runs-at-once sample would drop the subclass's metric."""
+    gs = [nx.random_geometric_graph(20, 0.4, seed=s) for s in (1, 2, 3)]
+    kw = {"params": Params(t_ref=2, tp_max=20)}
+    together = run_batch(_sims(gs, [1, 2, 3], _WithSpread, **kw), "5 tp_max")
+    for sim, b in zip(_sims(gs, [1, 2, 3], _WithSpread, **kw), together, strict=True):
+        assert_same_result(sim.run("5 tp_max"), b)
+        assert "spread" in set(b.metrics["metric"])
+    alone = Simulation(gs[0], _WithSpread, seed=1, **kw).run("5 tp_max")  # SimPy engine
+    assert_same_result(alone, together[0])

@@ -28,7 +28,8 @@ A primitive runs here only if it declares its vector form next to its code block
 ``vector_relay(vs, agents, pings)``, ``vector_sample(vs)``,
 ``vector_summarize(vs, metrics)`` and ``vector_agent_table(vs)``, where ``vs`` is the
 :class:`VectorSimulation` and ``agents`` an integer array of agent indices in the order
-the SimPy engine runs their code blocks. A subclass that overrides a code block without
+the SimPy engine runs their code blocks (and, optionally, ``vector_sample_runs(vs,
+runs)``: the samples of several runs of a batch at once). A subclass that overrides a code block without
 overriding its vector form is refused (:func:`vector_form_problem`), so the two forms
 cannot drift apart silently. A class that sets ``vector_agents = True`` instead (the
 directional primitives, whose blocks sum per-ping floats) has its own code blocks run

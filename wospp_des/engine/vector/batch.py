@@ -123,6 +123,15 @@ def _merged_edges(values: list[Any], sizes: list[int], fill: Any, dtype: Any) ->
     return np.concatenate([np.asarray(p, dtype=dtype) for p in parts])
 
 
+def _sample_at_once(primitive: Primitive) -> Any:
+    """The primitive's ``vector_sample_runs``, if the class that gives its ``vector_sample``
+    gives it too (a subclass with a sample of its own is sampled run by run), else None."""
+    for klass in type(primitive).__mro__:
+        if "vector_sample" in vars(klass):
+            return primitive.vector_sample_runs if "vector_sample_runs" in vars(klass) else None
+    return None
+
+
 class _Batch(VectorSimulation):
     """The disjoint union of several vector simulations, run as one."""
 
@@ -292,7 +301,7 @@ class _Batch(VectorSimulation):
 
     def _sample_runs(self, runs: list[int], now: int | float) -> None:
         """Sample ``runs`` at ``now``: all at once if the primitive can, else one by one."""
-        at_once = getattr(self.primitive, "vector_sample_runs", None)
+        at_once = _sample_at_once(self.primitive)
         rows = at_once(self, runs) if at_once is not None and len(runs) > 1 else None
         if rows is None:
             rows = [None] * len(runs)
