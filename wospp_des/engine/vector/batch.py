@@ -128,7 +128,11 @@ def _sample_at_once(primitive: Primitive) -> Any:
     gives it too (a subclass with a sample of its own is sampled run by run), else None."""
     for klass in type(primitive).__mro__:
         if "vector_sample" in vars(klass):
-            return primitive.vector_sample_runs if "vector_sample_runs" in vars(klass) else None
+            return (
+                getattr(primitive, "vector_sample_runs", None)
+                if "vector_sample_runs" in vars(klass)
+                else None
+            )
     return None
 
 
