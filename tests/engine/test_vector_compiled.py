@@ -24,7 +24,7 @@ from wospp_des.engine.channel import ChannelSpec
 from wospp_des.engine.params import Params
 from wospp_des.engine.simulation import Simulation
 from wospp_des.engine.vector import compiled
-from wospp_des.engine.vector.batch import run_batch
+from wospp_des.engine.vector.batch import _Batch, run_batch
 from wospp_des.primitives import get
 
 from helpers.vector import PRIMITIVES, assert_same_result, graphs, timing
@@ -156,18 +156,74 @@ def test_the_fan_out_by_words_hears_as_the_fan_out_by_pings(sizes, density, seed
     loss = (*none, 0.0, np.empty(0, np.int64))
     free = np.zeros(3, dtype=np.uint64)
     out = {}
-    for mode in (1, -1):
+    for mode in (1, 0, -1):  # words, words where they pay (mixed in one call), pings
         first = np.full(n, -1, dtype=np.int64)
         args = (indptr, indices, b, busy, 5, first, *loss, bits, row_at, lo, hi, free, mode)
         got = compiled.hear_direct(*args)
         assert (first == -1).all()
         out[mode] = got
-    (h1, s1, n1, l1), (h0, s0, n0, l0) = out[1], out[-1]
-    assert h1.tolist() == h0.tolist() and s1.tolist() == s0.tolist()
-    assert (n1, l1) == (n0, l0) == (int(np.diff(indptr)[b].sum()), 0)
-    assert set(h1.tolist()) == {
+    (h0, s0, n0, l0) = out[-1]
+    for mode in (1, 0):
+        h1, s1, n1, l1 = out[mode]
+        assert h1.tolist() == h0.tolist() and s1.tolist() == s0.tolist()
+        assert (n1, l1) == (n0, l0) == (int(np.diff(indptr)[b].sum()), 0)
+    assert set(h0.tolist()) == {
         int(r) for s in b for r in indices[indptr[s] : indptr[s + 1]] if busy[r] <= 5
     }
+
+
+def test_the_fan_out_by_words_refuses_a_short_scratch():
+    """A scratch of free receivers shorter than a row is an error, not a write past it."""
+    indptr, indices, lo, hi = _runs([130], np.random.default_rng(1), 0.5)
+    bits, row_at = compiled.bit_rows(indptr, indices, lo, hi, 1024)
+    b = np.arange(0, 130, 7, dtype=np.int64)
+    none = (np.empty(0, np.uint64), np.uint64(0), np.empty(0, np.int64), np.empty(0))
+    first = np.full(130, -1, dtype=np.int64)
+    busy = np.zeros(130, dtype=np.int64)
+    args = (indptr, indices, b, busy, 5, first, *none, 0.0, np.empty(0, np.int64), bits, row_at)
+    with pytest.raises(ValueError, match="shorter than a row"):
+        compiled.hear_direct(*args, lo, hi, np.zeros(2, dtype=np.uint64), 1)
+
+
+@pytest.mark.parametrize("sizes", [[700], [64, 65, 129, 300], [1000, 1]])
+def test_the_bit_row_scratch_holds_the_longest_row(sizes):
+    """Each simulation's scratch of free receivers has a word per 64 agents of its
+    largest run (alone: all its agents), so the fan-out by words stays inside it."""
+    sims = [
+        Simulation(nx.path_graph(k), PRIMITIVES["size_estimation"][0], seed=k, engine="vector")
+        for k in sizes
+    ]
+    for sim in sims:
+        assert sim._bit_args()[4].size == (sim.n + 63) // 64
+    batch = _Batch(sims)
+    _, _, lo, hi, free, _ = batch._bit_args()
+    assert free.size == (max(sizes) + 63) // 64
+    assert (lo == np.repeat(batch._offsets[:-1], sizes)).all()
+    assert (hi == np.repeat(batch._offsets[1:], sizes)).all()
+
+
+@pytest.mark.parametrize("bits", [1, 0])
+@pytest.mark.parametrize("name", ["size_estimation", "synchronization"])
+def test_runs_of_hundreds_of_agents_fan_out_by_words_as_by_pings(monkeypatch, bits, name):
+    """Rows of two to five words (N = 100-300, lossless, no delay): the word path against
+    the numpy path and against the SimPy engine, alone and in a batch of unequal runs."""
+    monkeypatch.setattr(compiled, "BIT_ROWS", bits)
+    cls, options = KINDS[name]
+    gs = [nx.random_geometric_graph(k, 0.25, seed=k) for k in (100, 171, 300)]
+    gs = [g for g in gs if nx.is_connected(g)]
+    assert len(gs) >= 2
+    kw = {"params": Params(t_ref=3, tp_max=60), "seed": 5, "options": options}
+
+    def make():
+        return [Simulation(g, cls, engine="vector", **kw).run("6 tp_max") for g in gs]
+
+    on, off = _both_paths(monkeypatch, make)
+    for a, b in zip(on, off, strict=True):
+        assert_same_result(a, b)
+    assert_same_result(Simulation(gs[0], cls, **kw).run("6 tp_max"), on[0])
+    together = run_batch([Simulation(g, cls, engine="vector", **kw) for g in gs], "6 tp_max")
+    for a, b in zip(on, together, strict=True):
+        assert_same_result(a, b)
 
 
 def test_bit_rows_refuse_unsorted_rows_and_large_runs():
@@ -178,6 +234,27 @@ def test_bit_rows_refuse_unsorted_rows_and_large_runs():
     assert bits.tolist() == [6, 1, 1] and row_at.tolist() == [0, 1, 2]
     assert compiled.bit_rows(indptr, np.array([2, 1, 0, 0]), lo, hi, 3)[0].size == 0
     assert compiled.bit_rows(indptr, np.array([1, 2, 0, 0]), lo, hi, 2)[0].size == 0
+
+
+def test_a_batch_samples_its_due_runs_together(monkeypatch):
+    """Size estimation's runs due at one instant are sampled in one compiled pass."""
+    calls = []
+    real = compiled.mean_std
+
+    def counting(values, keep, lo, hi):
+        calls.append(lo.size)
+        return real(values, keep, lo, hi)
+
+    monkeypatch.setattr(compiled, "mean_std", counting)
+    gs = [nx.random_geometric_graph(20, 0.4, seed=s) for s in (1, 2, 3)]
+    kw = {"params": Params(t_ref=2, tp_max=20)}
+    sims = [
+        Simulation(g, KINDS["size_estimation"][0], seed=s, engine="vector", **kw)
+        for s, g in enumerate(gs)
+    ]
+    together = run_batch(sims, "5 tp_max")
+    assert calls and set(calls) == {3}
+    assert len(calls) == together[0].metrics["time"].nunique()
 
 
 def test_a_lossy_swarm_takes_the_compiled_path(monkeypatch):
@@ -226,7 +303,9 @@ def test_without_a_writable_cache_folder_the_loops_still_compile(monkeypatch):
 
 @settings(max_examples=200, deadline=None)
 @given(
-    sizes=st.lists(st.integers(0, 700), min_size=1, max_size=4),
+    sizes=st.lists(
+        st.integers(0, 700) | st.sampled_from([5000, 70_001, 250_000]), min_size=1, max_size=4
+    ),
     scale=st.integers(-6, 6),
     kept=st.floats(0.5, 1.0),
     seed=st.integers(0, 2**32 - 1),
@@ -235,7 +314,7 @@ def test_the_mean_and_deviation_by_run_are_numpys(sizes, scale, kept, seed):
     """Each run's mean and standard deviation equal ``x.mean()`` and ``x.std()``, bit for bit.
 
     Lengths up to 700 take every branch of numpy's pairwise summation (under 8, blocks
-    of 8 up to 128, halving above); values of mixed sign and magnitude make any other
+    of 8 up to 128, halving above), some up to 250,000 halve it a dozen times; values of mixed sign and magnitude make any other
     order of additions (a plain running sum, halves split elsewhere) differ in the last
     bits, which the batch's samples would then not share with the run alone.
     """

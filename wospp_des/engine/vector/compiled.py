@@ -93,9 +93,9 @@ def _hear_direct(
     else ``loss``. ``lost_by`` (if not empty) counts lost pings per sender.
 
     Without loss, and with bit rows (``bits`` not empty, from :func:`bit_rows`; agent
-    ``a``'s run is ``lo[a]..hi[a]-1``, ``free`` a scratch of a row's words), the senders
-    of a run whose pings outnumber its agents are fanned out by words of 64 receivers
-    (``mode`` 1: always, -1: never, 0: by that count).
+    ``a``'s run is ``lo[a]..hi[a]-1``, ``free`` a scratch of the longest row's words),
+    the senders of a run whose pings outnumber its agents plus two words per sender are
+    fanned out by words of 64 receivers (``mode`` 1: always, -1: never, 0: by that count).
     """
     total = 0
     for s in b:
@@ -180,6 +180,8 @@ def _hear_words(
     order of a row, which :func:`bit_rows` requires). Appends at ``k``; returns the end.
     """
     words = (size + 63) >> 6
+    if free.size < words:
+        raise ValueError("the scratch of free receivers is shorter than a row")
     for w in range(words):
         free[w] = np.uint64(0)
     for a in range(size):

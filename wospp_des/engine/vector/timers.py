@@ -101,7 +101,7 @@ class HeapTimers:
     set, so the heap's order (time, then key) is each time's setting order.
     """
 
-    def __init__(self, tkey: np.ndarray, timer_at: np.ndarray, capacity: int = 1024) -> None:
+    def __init__(self, tkey: np.ndarray, timer_at: np.ndarray, capacity: int = 64) -> None:
         self._tkey = tkey
         self._at = timer_at
         self.count = 0
