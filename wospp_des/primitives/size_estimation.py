@@ -432,15 +432,13 @@ class SizeEstimation(Primitive):
             self._v_activated(vs, agents)
 
     def _v_estimates(self, vs) -> np.ndarray:
-        if self.v_recent is not None:
-            k = np.minimum(self.v_cycles, self.v_recent.shape[1])
-            est = np.zeros(vs.n)
-            ok = k > 0
-            est[ok] = self.v_recent[ok].sum(axis=1) / k[ok]
+        if self.v_recent is not None:  # integer sums: exact, whichever rows are summed
+            k, sums = np.minimum(self.v_cycles, self.v_recent.shape[1]), self.v_recent.sum(axis=1)
         else:
-            est = np.zeros(vs.n)
-            ok = self.v_cycles > 0
-            est[ok] = self.v_total[ok] / self.v_cycles[ok]
+            k, sums = self.v_cycles, self.v_total
+        est = np.zeros(vs.n)
+        ok = k > 0
+        est[ok] = sums[ok] / k[ok]
         return est
 
     def _v_corrected(self, vs) -> np.ndarray:
@@ -459,12 +457,9 @@ class SizeEstimation(Primitive):
 
     def vector_sample_runs(self, vs, runs) -> list[dict[str, float]] | None:
         """:meth:`vector_sample` of several ``runs`` of a batch ``vs`` at once (or None)."""
-        if self._correct:
-            return None
-        stats = vs.mean_std_by_run(self._v_estimates(vs), runs)
-        if stats is None:
-            return None
-        return [{"n_est_mean": m, "n_est_std": s} for m, s in zip(*stats, strict=True)]
+        stats = None if self._correct else vs.mean_std_by_run(self._v_estimates(vs), runs)
+        pairs = zip(*stats, strict=True) if stats is not None else None
+        return None if pairs is None else [{"n_est_mean": m, "n_est_std": s} for m, s in pairs]
 
     def vector_summarize(self, vs, metrics) -> dict[str, Any]:
         """Vector form of :meth:`summarize`."""
@@ -494,10 +489,7 @@ class SizeEstimation(Primitive):
 
     def vector_agent_table(self, vs) -> dict[str, list]:
         """Vector form of :meth:`agent_table`."""
-        table = {
-            "n_est": self._v_estimates(vs).tolist(),
-            "cycles": self.v_cycles.tolist(),
-        }
+        table = {"n_est": self._v_estimates(vs).tolist(), "cycles": self.v_cycles.tolist()}
         if self._correct:
             table["n_est_corr"] = self._v_corrected(vs).tolist()
             table["n_est_corr_se"] = [
