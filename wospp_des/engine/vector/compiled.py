@@ -102,7 +102,6 @@ def _hear_direct(
         total += indptr[s + 1] - indptr[s]
     cap = min(total, busy.size) + 1
     hearers = np.empty(cap, dtype=np.int64)
-    senders = np.empty(cap, dtype=np.int64)
     k = 0
     n_lost = 0
     draws = sender_state.size > 0
@@ -126,7 +125,7 @@ def _hear_direct(
             words = (size + 63) >> 6
             if mode == 1 or pings > size + 2 * (j - i) * words:
                 k = _hear_words(
-                    b, i, j, busy, t, bits, row_at, start, size, free, hearers, senders, k
+                    b, i, j, busy, t, bits, row_at, start, size, free, first, hearers, k
                 )
                 i = j
                 continue
@@ -149,13 +148,14 @@ def _hear_direct(
                     keep = keep & (u >= p)
                 hear = keep & (first[r] < 0)
                 hearers[k] = r
-                senders[k] = s
                 first[r] = s if hear else first[r]
                 k += hear
         i = j
+    senders = np.empty(k, dtype=np.int64)
     for q in range(k):
+        senders[q] = first[hearers[q]]
         first[hearers[q]] = -1
-    return hearers[:k], senders[:k], total, n_lost
+    return hearers[:k], senders, total, n_lost
 
 
 def _hear_words(
@@ -169,15 +169,17 @@ def _hear_words(
     start: int,
     size: int,
     free: np.ndarray,
+    first: np.ndarray,
     hearers: np.ndarray,
-    senders: np.ndarray,
     k: int,
 ) -> int:
     """The senders ``b[i:j]`` of the run of agents ``start..start+size-1``, by words.
 
     A word of ``free`` holds 64 agents that can hear and have not heard yet; a sender's
     row and'ed with it gives its new hearers, taken in ascending order (the adjacency
-    order of a row, which :func:`bit_rows` requires). Appends at ``k``; returns the end.
+    order of a row, which :func:`bit_rows` requires). Appends them to ``hearers`` at
+    ``k`` and marks each one's sender in ``first``, as the fan-out by pings does; returns
+    the end.
     """
     words = (size + 63) >> 6
     if free.size < words:
@@ -199,8 +201,9 @@ def _hear_words(
             off = start + (w << 6)
             while c != 0:
                 low = c & (~c + one)
-                hearers[k] = off + _CTZ[(low * _DEBRUIJN) >> np.uint64(58)]
-                senders[k] = s
+                r = off + _CTZ[(low * _DEBRUIJN) >> np.uint64(58)]
+                hearers[k] = r
+                first[r] = s
                 k += 1
                 c ^= low
     return k
