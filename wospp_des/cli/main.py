@@ -40,6 +40,7 @@ VERBS = (
     "wospp_des.cli.topology",
     "wospp_des.cli.report",
     "wospp_des.cli.pictures",
+    "wospp_des.cli.view",
     "wospp_des.cli.check",
     "wospp_des.cli.primitives",
 )
@@ -55,6 +56,7 @@ examples:
   wospp topology plot random_disc:n=50,radius=3.34,seed=1 -o swarm.png
   wospp snapshot experiments/fig05_synchronization.toml -o sync.png --times 0,"1 tp_max"
   wospp animate experiments/fig05_synchronization.toml -o sync.gif --frames 40
+  wospp view results/traced -o replay.html
   wospp primitives size_estimation
   wospp COMMAND --help      the options of one command
 
