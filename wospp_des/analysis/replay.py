@@ -339,8 +339,7 @@ def _assemble(
             kept_times = time[keep]
             cut = kept_times[max_events]  # first time that does not fit whole
             keep &= time < cut
-            ends = float(kept_times[max_events - 1]) if cut > kept_times[0] else 0.0
-            horizon = float(time[keep].max()) if keep.any() else ends
+            horizon = float(time[keep].max()) if keep.any() else 0.0
             notes.append(f"events from t = {cut:g} on left out: the replay ends at t = {horizon:g}")
     sel = trace[keep]
     w0 = _indices(sel["wave_initiator"], index)

@@ -201,9 +201,8 @@
   function drawSeries() {
     if (!metrics.length) return;
     sctx.drawImage(plot, 0, 0, SW, SH);
-    const x = tx(T);
-    sctx.strokeStyle = "#d00000"; sctx.lineWidth = 1.5; sctx.beginPath();
-    sctx.moveTo(x, 0); sctx.lineTo(x, SH - AXIS + 4); sctx.stroke();
+    sctx.fillStyle = "#d00000"; // a crisp two-pixel band
+    sctx.fillRect(Math.round(tx(T)) - 1, 0, 2, SH - AXIS + 4);
     sctx.font = "11px sans-serif"; sctx.fillStyle = "#d00000";
     metrics.forEach((m, r) => {
       const v = valueAt(m, T);
@@ -467,7 +466,7 @@
       const a = indexOf.get(String(id));
       return a === undefined ? null : { x: (PX[a] + R + 3.5) * dpr, y: PY[a] * dpr };
     },
-    cursorX: () => tx(T) * dpr,
+    cursorX: () => (Math.round(tx(T)) - 1) * dpr, // first pixel of the band
     select: (id) => { const a = indexOf.get(String(id)); selected = a === undefined ? -1 : a; pinned = selected >= 0; draw(); },
     info: () => $("info").textContent,
     loadMs: 0,

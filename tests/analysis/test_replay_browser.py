@@ -1,0 +1,189 @@
+"""The replay page in a real browser: what it draws is what the trace says.
+
+One headless Chromium for the module (``helpers.browser``); the tests skip when it is
+not installed, and fail instead in CI (``CI=true``). The agents' states at a time are
+computed here from the stored trace by the pictures' own reconstruction
+(:func:`wospp_des.analysis.swarm_view.agent_states`), and compared with the colour of
+the canvas pixel at each agent's centre.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import wospp_des as w
+from wospp_des.analysis.replay import write_replay
+from wospp_des.analysis.replay_page import COLOURS
+from wospp_des.analysis.swarm_view import agent_states
+
+from helpers.browser import Browser, need_browser
+
+
+def _rgb(hex_colour: str) -> tuple[int, int, int]:
+    return tuple(int(hex_colour[i : i + 2], 16) for i in (1, 3, 5))  # type: ignore[return-value]
+
+
+def _close(a, b, tol=10) -> bool:
+    return all(abs(int(x) - int(y)) <= tol for x, y in zip(a, b, strict=True))
+
+
+@pytest.fixture(scope="module")
+def browser():
+    b = Browser(need_browser())
+    yield b
+    b.close()
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    """A traced run of 14 agents under loss, its trace and its page."""
+    folder = tmp_path_factory.mktemp("replay-browser")
+    config = {
+        "experiment": {"name": "page", "seeds": 1, "horizon": "3 tp_max", "sample_every": 10},
+        "primitive": {"name": "synchronization"},
+        "params": {"t_ref": 10, "tp_max": 60},
+        "topology": {"kind": "random_disc", "n": 14, "radius": 2.0},
+        "channel": {"p_loss": 0.3},
+        "output": {"traces": True},
+    }
+    res = w.run_config(config, folder / "res")
+    page = folder / "page.html"
+    replay = write_replay(folder / "res", page)
+    trace = res.traces[res.traces["run_id"] == replay.run_id].drop(columns="run_id")
+    return {"page": page, "replay": replay, "trace": trace, "url": page.as_uri()}
+
+
+def _pixels(browser) -> dict:
+    return {a: browser.js(f"replay.agentPixel({a})") for a in browser.js("replay.agents")}
+
+
+def _isolated(pixels: dict, gap: float) -> list:
+    """Agents whose centre is at least ``gap`` canvas pixels from every other centre."""
+    out = []
+    for a, p in pixels.items():
+        d = min(math.hypot(p["x"] - q["x"], p["y"] - q["y"]) for b, q in pixels.items() if b != a)
+        if d >= gap:
+            out.append(a)
+    return out
+
+
+def _check_colours(browser, trace, t: float) -> int:
+    pixels = _pixels(browser)
+    states = agent_states(trace, list(pixels), [t]).iloc[0]
+    for a, p in pixels.items():
+        got = browser.pixel("replay.canvas", p["x"], p["y"])
+        assert _close(got, _rgb(COLOURS[states[a]])), (t, a, states[a], got)
+    return len(pixels)
+
+
+def test_the_page_opens_at_the_time_of_its_hash(browser, run):
+    t = float(run["trace"]["time"].iloc[len(run["trace"]) // 2])
+    browser.open(f"{run['url']}#t={t:g}")
+    assert browser.js("replay.time()") == t
+    assert _check_colours(browser, run["trace"], t) == 14
+    browser.open(run["url"])
+    assert browser.js("replay.time()") == 0
+
+
+def test_agents_are_drawn_in_the_colours_of_their_state_at_each_time(browser, run):
+    browser.open(run["url"])
+    trace = run["trace"]
+    active = trace[trace["event"].isin(["initiate", "relay"])]["time"]
+    times = sorted({*active.iloc[:: max(1, len(active) // 5)], 0.0, 45.5, 179.0})
+    for t in times:
+        assert browser.js(f"replay.seek({t})") == t
+        _check_colours(browser, trace, t)
+    # the page's own state scan agrees with the pictures' reconstruction
+    for t in times:
+        states = agent_states(trace, browser.js("replay.agents"), [t]).iloc[0]
+        assert browser.js(f"replay.stateAt({t})") == list(states)
+
+
+def test_a_broadcast_shows_at_its_instant_and_not_just_before(browser, run):
+    browser.open(run["url"])
+    trace = run["trace"]
+    pixels = _pixels(browser)
+    radius = pixels[next(iter(pixels))]["radius"]
+    lone = _isolated(pixels, 2 * radius + 12)
+    sent = trace[(trace["event"] == "broadcast") & trace["agent"].isin(lone)]
+    assert len(sent) >= 3, "the layout leaves too few agents apart to see their halo"
+    gold = _rgb(COLOURS["broadcast"])
+    for _, row in sent.iloc[:: max(1, len(sent) // 6)].iterrows():
+        a, tb = int(row["agent"]), float(row["time"])
+        ring = browser.js(f"replay.haloPixel({a})")
+        browser.js(f"replay.seek({tb})")
+        assert _close(browser.pixel("replay.canvas", ring["x"], ring["y"]), gold), (a, tb)
+        browser.js(f"replay.seek({tb - 1})")
+        assert not _close(browser.pixel("replay.canvas", ring["x"], ring["y"]), gold, 40)
+        browser.js(f"replay.seek({tb + 1})")
+        assert not _close(browser.pixel("replay.canvas", ring["x"], ring["y"]), gold, 40)
+
+
+def test_steps_go_to_the_next_instant_and_the_next_wave(browser, run):
+    browser.open(f"{run['url']}#t=0")
+    trace = run["trace"]
+    instants = np.unique(trace["time"].to_numpy())
+    for k in range(4):
+        assert browser.js("replay.stepInstant(1)") == instants[k]
+    assert browser.js("replay.stepInstant(-1)") == instants[2]
+    starts = np.unique(trace["wave_start"].dropna().to_numpy())
+    browser.js("replay.seek(0)")
+    for k in range(3):
+        assert browser.js("replay.stepWave(1)") == starts[k]
+    assert browser.js("replay.stepWave(-1)") == starts[1]
+
+
+def test_hovering_an_agent_tells_its_id_state_and_events(browser, run):
+    trace = run["trace"]
+    row = trace[trace["event"] == "relay"].iloc[0]
+    a, t = int(row["agent"]), float(row["time"])
+    browser.open(f"{run['url']}#t={t:g}")
+    p = browser.js(f"replay.agentPixel({a})")
+    box = browser.js(
+        "(() => { const b = replay.canvas.getBoundingClientRect(); return [b.left, b.top]; })()"
+    )
+    browser.call(
+        "Input.dispatchMouseEvent", type="mouseMoved", x=box[0] + p["x"], y=box[1] + p["y"]
+    )
+    info = browser.js("replay.info()")
+    state = agent_states(trace, [a], [t]).iloc[0][a]
+    assert f"agent {a}: {state} at t = {t:g}" in info
+    n = int((trace["agent"] == a).sum())
+    assert f"({n} events;" in info and "relay" in info
+
+
+def test_the_metric_cursor_follows_the_time(browser, run):
+    browser.open(run["url"])
+    red = _rgb("#d00000")
+    for t in (0.0, 60.0, 150.0):
+        browser.js(f"replay.seek({t})")
+        x = browser.js("replay.cursorX()")
+        assert _close(browser.pixel("replay.series", x, 30), red, 40), t
+        assert not _close(browser.pixel("replay.series", x + 6, 30), red, 40)
+
+
+def test_the_page_makes_no_network_request(browser, run):
+    before = len(browser.requests())
+    browser.open(f"{run['url']}#t=30")
+    browser.js("replay.play()")
+    browser.js("new Promise((done) => setTimeout(done, 300))")
+    browser.js("replay.pause()")
+    urls = browser.requests()[before:]
+    assert run["url"] in [u.split("#")[0] for u in urls]  # the watch sees the page itself
+    outside = [u for u in urls if not u.startswith(("file:", "data:", "about:"))]
+    assert outside == []
+    assert browser.js("replay.time()") > 30  # it played
+
+
+def test_trace_states_change_between_the_times_checked(run):
+    # the colour checks above would pass on a page that draws every agent inactive if
+    # the run had no activity at the times checked: make sure it has
+    trace = run["trace"]
+    active = trace[trace["event"].isin(["initiate", "relay"])]["time"]
+    states = agent_states(trace, run["replay"].agents, sorted(set(active.iloc[:10])))
+    assert (states == "active").to_numpy().any() and (states == "refractory").to_numpy().any()
+    assert isinstance(states, pd.DataFrame)
