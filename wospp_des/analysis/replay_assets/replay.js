@@ -94,7 +94,7 @@
   // -- geometry ----------------------------------------------------------------------
   const dpr = window.devicePixelRatio || 1;
   const swarm = document.getElementById("swarm");
-  const ctx = swarm.getContext("2d");
+  const ctx = swarm.getContext("2d", { willReadFrequently: true });
   let xmin = Infinity, xmax = -Infinity, ymin = Infinity, ymax = -Infinity;
   for (let i = 0; i < N; i++) {
     xmin = Math.min(xmin, X[i]); xmax = Math.max(xmax, X[i]);
@@ -115,7 +115,7 @@
   function sized(canvas, w, h) {
     canvas.width = Math.round(w * dpr); canvas.height = Math.round(h * dpr);
     canvas.style.width = w + "px"; canvas.style.height = h + "px";
-    const c = canvas.getContext("2d");
+    const c = canvas.getContext("2d", { willReadFrequently: true });
     c.setTransform(dpr, 0, 0, dpr, 0, 0);
     return c;
   }
@@ -217,7 +217,30 @@
   function windowEvents() {
     return [eventsUpTo(T - halo), eventsUpTo(T)];
   }
+  // Over STAMP agents the dots are written into the pixels directly: thousands of arcs
+  // are slow to fill, a disc of a few pixels per agent is not.
+  const STAMP = 2000;
+  const rgba = (hex) => { const v = parseInt(hex.slice(1), 16); return 0xff000000 | (v & 0xff) << 16 | (v & 0xff00) | (v >> 16); };
+  const STATE_RGBA = STATES.map((s) => rgba(C[s])); // little-endian RGBA as one uint32
+  const disc = []; // pixel offsets of a dot
+  { const r = R * dpr; for (let dy = -Math.ceil(r); dy <= Math.ceil(r); dy++)
+    for (let dx = -Math.ceil(r); dx <= Math.ceil(r); dx++) if (dx * dx + dy * dy <= r * r) disc.push([dx, dy]); }
+  function stampDots() {
+    const w = swarm.width, h = swarm.height;
+    const image = ctx.getImageData(0, 0, w, h);
+    const px = new Uint32Array(image.data.buffer);
+    for (let a = 0; a < N; a++) {
+      const cx = Math.round(PX[a] * dpr), cy = Math.round(PY[a] * dpr), colour = STATE_RGBA[state[a]];
+      for (const [dx, dy] of disc) {
+        const x = cx + dx, y = cy + dy;
+        if (x >= 0 && y >= 0 && x < w && y < h) px[y * w + x] = colour;
+      }
+    }
+    ctx.putImageData(image, 0, 0);
+  }
+  let frames = 0, drawMs = 0; // frames drawn, and the time the last one took
   function draw() {
+    const t0 = performance.now();
     moveTo(eventsUpTo(T));
     ctx.drawImage(links, 0, 0, W, H);
     const [lo, hi] = windowEvents();
@@ -242,13 +265,15 @@
       ctx.moveTo(PX[a] + R + 3.5, PY[a]); ctx.arc(PX[a], PY[a], R + 3.5, 0, 2 * Math.PI);
     }
     ctx.stroke();
-    for (let s = 0; s < 4; s++) {
-      ctx.fillStyle = C[STATES[s]]; ctx.beginPath();
-      for (let a = 0; a < N; a++) {
-        if (state[a] !== s) continue;
-        ctx.moveTo(PX[a] + R, PY[a]); ctx.arc(PX[a], PY[a], R, 0, 2 * Math.PI);
+    if (N > STAMP) stampDots(); else {
+      for (let s = 0; s < 4; s++) {
+        ctx.fillStyle = C[STATES[s]]; ctx.beginPath();
+        for (let a = 0; a < N; a++) {
+          if (state[a] !== s) continue;
+          ctx.moveTo(PX[a] + R, PY[a]); ctx.arc(PX[a], PY[a], R, 0, 2 * Math.PI);
+        }
+        ctx.fill();
       }
-      ctx.fill();
     }
     if (selected >= 0) {
       ctx.lineWidth = 1.5; ctx.strokeStyle = "#1f5fa8"; ctx.beginPath();
@@ -257,6 +282,8 @@
     drawSeries();
     showClock();
     showInfo();
+    frames++;
+    drawMs = performance.now() - t0;
   }
 
   // -- controls ----------------------------------------------------------------------
@@ -470,6 +497,8 @@
     select: (id) => { const a = indexOf.get(String(id)); selected = a === undefined ? -1 : a; pinned = selected >= 0; draw(); },
     info: () => $("info").textContent,
     loadMs: 0,
+    frames: () => frames,
+    drawMs: () => drawMs,
   };
   window.replay.loadMs = performance.now() - started;
 })();
