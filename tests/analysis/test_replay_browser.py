@@ -187,3 +187,109 @@ def test_trace_states_change_between_the_times_checked(run):
     states = agent_states(trace, run["replay"].agents, sorted(set(active.iloc[:10])))
     assert (states == "active").to_numpy().any() and (states == "refractory").to_numpy().any()
     assert isinstance(states, pd.DataFrame)
+
+
+def test_a_large_swarm_is_drawn_pixel_by_pixel_in_its_states(browser, tmp_path):
+    """Over 2,000 agents the page writes the dots into the pixels: check that path too."""
+    from wospp_des.analysis.replay import Replay
+    from wospp_des.analysis.replay_page import write_page
+    from wospp_des.engine.trace import EVENT_KINDS
+
+    side = 55  # 3,025 agents on a grid, far enough apart on the canvas to tell apart
+    n = side * side
+    ids = np.arange(n)
+    rng = np.random.default_rng(3)
+    code = {k: i for i, k in enumerate(EVENT_KINDS)}
+    start = rng.integers(0, 50, size=n).astype(float)
+    rows = [(start, "relay"), (start + 2, "broadcast"), (start + 12, "inactive")]
+    fail = ids[rng.random(n) < 0.05]
+    time_ = np.concatenate([t for t, _ in rows] + [np.full(fail.size, 30.0)])
+    kind = np.concatenate(
+        [np.full(n, code[k]) for _, k in rows] + [np.full(fail.size, code["fail"])]
+    )
+    agent = np.concatenate([ids, ids, ids, fail])
+    order = np.argsort(time_, kind="stable")
+    replay = Replay(
+        run_id="grid",
+        title="grid",
+        agents=list(ids),
+        x=(ids % side).astype(float),
+        y=(ids // side).astype(float),
+        edges=np.empty((0, 2), dtype=np.int64),
+        one_way=np.empty(0, dtype=bool),
+        time=time_[order],
+        agent=agent[order],
+        kind=kind[order].astype(np.int8),
+        sender=np.full(time_.size, -1),
+        wave=np.full(time_.size, -1),
+        wave_initiator=np.empty(0, dtype=np.int64),
+        wave_start=np.empty(0),
+        horizon=80.0,
+    )
+    page = write_page(replay, tmp_path / "grid.html")
+    trace = pd.DataFrame(
+        {"time": time_[order], "agent": agent[order], "event": np.array(EVENT_KINDS)[kind[order]]}
+    )
+    browser.open(f"{page.as_uri()}#t=31")
+    pixels = browser.js("replay.agents.map((a) => replay.agentPixel(a))")
+    image = browser.js(
+        "Array.from(replay.canvas.getContext('2d')"
+        ".getImageData(0, 0, replay.canvas.width, replay.canvas.height).data)"
+    )
+    width = browser.js("replay.canvas.width")
+    states = agent_states(trace, list(ids), [31.0]).iloc[0]
+    assert {"active", "refractory", "inactive", "failed"} <= set(states)
+    for a in rng.choice(n, size=400, replace=False):
+        p = pixels[a]
+        k = 4 * (int(p["y"]) * width + int(p["x"]))
+        got = tuple(image[k : k + 3])
+        assert _close(got, _rgb(COLOURS[states[a]]), 0), (a, states[a], got)
+
+
+def test_one_way_links_are_dashed_arrows_and_two_way_ones_plain_lines(browser, tmp_path):
+    from wospp_des.analysis.replay import Replay
+    from wospp_des.analysis.replay_page import write_page
+
+    replay = Replay(
+        run_id="links",
+        title="links",
+        agents=[0, 1, 2],
+        x=np.array([0.0, 10.0, 0.0]),
+        y=np.array([0.0, 0.0, 10.0]),
+        edges=np.array([[0, 1], [0, 2]]),
+        one_way=np.array([False, True]),
+        time=np.empty(0),
+        agent=np.empty(0, dtype=np.int64),
+        kind=np.empty(0, dtype=np.int8),
+        sender=np.empty(0, dtype=np.int64),
+        wave=np.empty(0, dtype=np.int64),
+        wave_initiator=np.empty(0, dtype=np.int64),
+        wave_start=np.empty(0),
+        horizon=10.0,
+    )
+    page = write_page(replay, tmp_path / "links.html")
+    browser.open(page.as_uri())
+    p = [browser.js(f"replay.agentPixel({a})") for a in (0, 1, 2)]
+
+    def along(a, b, steps=120):
+        """The darkest of 3 pixels across the segment from a to b, along it (dots left out)."""
+        ux, uy = p[b]["x"] - p[a]["x"], p[b]["y"] - p[a]["y"]
+        nx, ny = -uy / math.hypot(ux, uy), ux / math.hypot(ux, uy)
+        out = []
+        for f in np.linspace(0.15, 0.85, steps):
+            x, y = p[a]["x"] + f * ux, p[a]["y"] + f * uy
+            across = [browser.pixel("replay.canvas", x + k * nx, y + k * ny) for k in (-1, 0, 1)]
+            out.append(min(across, key=sum))
+        return out
+
+    white = (255, 255, 255)
+    two_way = along(0, 1)
+    one_way = along(0, 2)
+    assert all(not _close(c, white, 8) and c[0] == c[1] == c[2] for c in two_way)  # solid grey
+    gaps = sum(_close(c, white, 8) for c in one_way)
+    assert 0.2 * len(one_way) < gaps < 0.7 * len(one_way)  # dashed
+    assert all(c[2] > c[0] + 15 for c in one_way if not _close(c, white, 8))  # blue
+    # the arrowhead: blue pixels just short of the target's dot, none at the source's
+    head = browser.pixel("replay.canvas", p[2]["x"] + 2, p[2]["y"] + p[2]["radius"] + 7)
+    tail = browser.pixel("replay.canvas", p[0]["x"] + 2, p[0]["y"] - p[0]["radius"] - 7)
+    assert head[2] > head[0] + 40 and _close(tail, white, 8)
