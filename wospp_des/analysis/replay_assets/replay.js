@@ -10,6 +10,7 @@
   // -- decoding ----------------------------------------------------------------------
   const TYPES = { u8: Uint8Array, u16: Uint16Array, u32: Uint32Array };
   function bytes(text) {
+    if (Uint8Array.fromBase64) return Uint8Array.fromBase64(text); // newer browsers: native
     const bin = atob(text);
     const out = new Uint8Array(bin.length);
     for (let i = 0; i < bin.length; i++) out[i] = bin.charCodeAt(i);
