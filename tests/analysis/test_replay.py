@@ -184,3 +184,17 @@ def test_the_page_names_no_url_and_escapes_its_data(traced, tmp_path):
     assert not re.search(r"https?://", html), "the page must fetch nothing"
     assert not re.search(r"<(link|img|iframe)\b|\bsrc=", html)
     assert html.count("</script>") == 2  # the data block and the code, nothing else
+
+
+def test_a_topology_file_that_cannot_be_found_is_named(tmp_path, monkeypatch, capsys):
+    links = tmp_path / "cfg" / "links.txt"
+    links.parent.mkdir()
+    links.write_text("0 1\n1 2\n2 0\n")
+    monkeypatch.chdir(links.parent)  # the run resolves links.txt here
+    out = tmp_path / "res"
+    w.run_config(_config("rel", True, {"kind": "edgelist", "path": "links.txt"}), out)
+    assert len(load_replay(out).agents) == 3  # found from the working directory
+    monkeypatch.chdir(tmp_path)
+    assert main(["view", str(out), "-o", str(tmp_path / "p.html")]) == 2
+    err = capsys.readouterr().err
+    assert "links.txt" in err and "where wospp run ran" in err

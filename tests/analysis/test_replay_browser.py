@@ -231,18 +231,19 @@ def test_a_large_swarm_is_drawn_pixel_by_pixel_in_its_states(browser, tmp_path):
         {"time": time_[order], "agent": agent[order], "event": np.array(EVENT_KINDS)[kind[order]]}
     )
     browser.open(f"{page.as_uri()}#t=31")
-    pixels = browser.js("replay.agents.map((a) => replay.agentPixel(a))")
-    image = browser.js(
-        "Array.from(replay.canvas.getContext('2d')"
-        ".getImageData(0, 0, replay.canvas.width, replay.canvas.height).data)"
+    sample = [int(a) for a in rng.choice(n, size=400, replace=False)]
+    colours = browser.js(
+        f"""(() => {{
+        const c = replay.canvas, data = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+        return {sample}.map((a) => {{
+          const p = replay.agentPixel(a), k = 4 * (Math.floor(p.y) * c.width + Math.floor(p.x));
+          return [data[k], data[k + 1], data[k + 2]];
+        }});
+      }})()"""
     )
-    width = browser.js("replay.canvas.width")
     states = agent_states(trace, list(ids), [31.0]).iloc[0]
     assert {"active", "refractory", "inactive", "failed"} <= set(states)
-    for a in rng.choice(n, size=400, replace=False):
-        p = pixels[a]
-        k = 4 * (int(p["y"]) * width + int(p["x"]))
-        got = tuple(image[k : k + 3])
+    for a, got in zip(sample, colours, strict=True):
         assert _close(got, _rgb(COLOURS[states[a]]), 0), (a, states[a], got)
 
 
@@ -293,3 +294,17 @@ def test_one_way_links_are_dashed_arrows_and_two_way_ones_plain_lines(browser, t
     head = browser.pixel("replay.canvas", p[2]["x"] + 2, p[2]["y"] + p[2]["radius"] + 7)
     tail = browser.pixel("replay.canvas", p[0]["x"] + 2, p[0]["y"] - p[0]["radius"] - 7)
     assert head[2] > head[0] + 40 and _close(tail, white, 8)
+
+
+def test_the_page_decodes_its_data_without_native_base64_too(browser, run):
+    """Browsers without Uint8Array.fromBase64 take the atob path: same pixels."""
+    script = browser.call(
+        "Page.addScriptToEvaluateOnNewDocument", source="delete Uint8Array.fromBase64;"
+    )
+    try:
+        t = float(run["trace"]["time"].iloc[len(run["trace"]) // 3])
+        browser.open(f"{run['url']}#t={t:g}")
+        assert browser.js("typeof Uint8Array.fromBase64") == "undefined"
+        assert _check_colours(browser, run["trace"], t) == 14
+    finally:
+        browser.call("Page.removeScriptToEvaluateOnNewDocument", identifier=script["identifier"])

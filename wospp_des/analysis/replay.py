@@ -268,7 +268,9 @@ def _graph(folder: Path, rid: str) -> nx.Graph:
         except StopIteration:
             errors.append(f"run {rid} is not a run of the config copy")
     raise ConfigError(
-        f"cannot rebuild the run's topology from experiment.toml: {errors[-1]}",
+        f"cannot rebuild the run's topology from experiment.toml: {errors[-1]} (a "
+        "relative topology path is looked up from the results folder, then from the "
+        "working directory: run wospp view where wospp run ran)",
         source=str(folder),
     )
 
