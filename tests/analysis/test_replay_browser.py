@@ -177,6 +177,8 @@ def test_the_page_makes_no_network_request(browser, run):
     outside = [u for u in urls if not u.startswith(("file:", "data:", "about:"))]
     assert outside == []
     assert browser.js("replay.time()") > 30  # it played
+    thrown = [p for m, p in browser.events if m == "Runtime.exceptionThrown"]
+    assert thrown == [], "the page's script raised"
 
 
 def test_trace_states_change_between_the_times_checked(run):

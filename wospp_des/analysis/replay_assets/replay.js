@@ -19,8 +19,7 @@
   const f64 = (text) => new Float64Array(bytes(text).buffer);
   const column = (c) => new TYPES[c.type](bytes(c.data).buffer);
 
-  const ids = D.agents;
-  const N = ids.length;
+  const ids = D.agents, N = ids.length;
   const indexOf = new Map(ids.map((a, i) => [String(a), i]));
   const X = f64(D.x), Y = f64(D.y);
   const EDGE = column(D.edges), ONE_WAY = bytes(D.one_way);
@@ -421,14 +420,9 @@
 
   // -- legend and notes --------------------------------------------------------------
   function legendEntry(label, paint) {
-    const row = document.createElement("div");
-    const c = document.createElement("canvas");
-    const g = sized(c, 28, 16);
-    paint(g);
+    const row = document.createElement("div"), c = document.createElement("canvas");
     const span = document.createElement("span");
-    span.textContent = label;
-    row.append(c, span);
-    $("legend").appendChild(row);
+    paint(sized(c, 28, 16)); span.textContent = label; row.append(c, span); $("legend").appendChild(row);
   }
   const has = (kind) => { for (let e = 0; e < NE; e++) if (EK[e] === kind) return true; return false; };
   const dot = (colour) => (g) => { g.fillStyle = colour; g.beginPath(); g.arc(14, 8, 5, 0, 7); g.fill(); };
@@ -458,7 +452,7 @@
     g.strokeStyle = "#d00000"; g.lineWidth = 1.5; g.beginPath(); g.moveTo(14, 1); g.lineTo(14, 15); g.stroke();
   });
   const notes = D.notes.slice();
-  if (D.layout !== "positions") notes.push(`the topology has no positions: agents placed by a ${D.layout}`);
+  if (D.layout !== "positions") $("title").textContent += ` (the topology has no positions: agents placed by a ${D.layout})`;
   if (D.metrics.length > metrics.length) notes.push(`${D.metrics.length - metrics.length} metric series not drawn`);
   if (notes.length) { $("notes").hidden = false; $("notes").textContent = "Not shown whole: " + notes.join("; ") + "."; }
 
@@ -484,7 +478,6 @@
     playing: () => playing,
     stepInstant: stepInstant,
     stepWave: stepWave,
-    instants: () => Array.from(IT),
     stateAt: (t) => Array.from(statesAtPos(eventsUpTo(t), new Uint8Array(N)), (s) => STATES[s]),
     agentPixel: (id) => {
       const a = indexOf.get(String(id));
