@@ -58,7 +58,9 @@ def run(tmp_path_factory):
 
 
 def _pixels(browser) -> dict:
-    return {a: browser.js(f"replay.agentPixel({a})") for a in browser.js("replay.agents")}
+    """Each agent's pixel position on the canvas (``x``, ``y``, ``radius``)."""
+    where = browser.js("replay.agents.map((a) => replay.agentPixel(a))")
+    return dict(zip(browser.js("replay.agents"), where, strict=True))
 
 
 def _isolated(pixels: dict, gap: float) -> list:
@@ -74,8 +76,8 @@ def _isolated(pixels: dict, gap: float) -> list:
 def _check_colours(browser, trace, t: float) -> int:
     pixels = _pixels(browser)
     states = agent_states(trace, list(pixels), [t]).iloc[0]
-    for a, p in pixels.items():
-        got = browser.pixel("replay.canvas", p["x"], p["y"])
+    colours = browser.pixels("replay.canvas", [(p["x"], p["y"]) for p in pixels.values()])
+    for a, got in zip(pixels, colours, strict=True):
         assert _close(got, _rgb(COLOURS[states[a]])), (t, a, states[a], got)
     return len(pixels)
 
@@ -85,8 +87,26 @@ def test_the_page_opens_at_the_time_of_its_hash(browser, run):
     browser.open(f"{run['url']}#t={t:g}")
     assert browser.js("replay.time()") == t
     assert _check_colours(browser, run["trace"], t) == 14
+    browser.js("location.hash = '#t=50'")
+    browser.js("new Promise((done) => setTimeout(done, 50))")  # the hashchange event
+    assert browser.js("replay.time()") == 50
     browser.open(run["url"])
     assert browser.js("replay.time()") == 0
+
+
+def test_playing_advances_the_time_at_the_chosen_speed(browser, run):
+    browser.open(f"{run['url']}#t=0")
+    elapsed = browser.js(
+        """new Promise((done) => {
+          const speed = document.getElementById("speed");
+          speed.value = "100"; replay.seek(0);
+          const t0 = performance.now(); replay.play();
+          setTimeout(() => { replay.pause(); done((performance.now() - t0) / 1000); }, 500);
+        })"""
+    )
+    advanced = browser.js("replay.time()")
+    assert 0.2 * 100 * elapsed < advanced <= 1.05 * 100 * elapsed
+    assert not browser.js("replay.playing()")
 
 
 def test_agents_are_drawn_in_the_colours_of_their_state_at_each_time(browser, run):
@@ -278,12 +298,13 @@ def test_one_way_links_are_dashed_arrows_and_two_way_ones_plain_lines(browser, t
         """The darkest of 3 pixels across the segment from a to b, along it (dots left out)."""
         ux, uy = p[b]["x"] - p[a]["x"], p[b]["y"] - p[a]["y"]
         nx, ny = -uy / math.hypot(ux, uy), ux / math.hypot(ux, uy)
-        out = []
-        for f in np.linspace(0.15, 0.85, steps):
-            x, y = p[a]["x"] + f * ux, p[a]["y"] + f * uy
-            across = [browser.pixel("replay.canvas", x + k * nx, y + k * ny) for k in (-1, 0, 1)]
-            out.append(min(across, key=sum))
-        return out
+        points = [
+            (p[a]["x"] + f * ux + k * nx, p[a]["y"] + f * uy + k * ny)
+            for f in np.linspace(0.15, 0.85, steps)
+            for k in (-1, 0, 1)
+        ]
+        got = browser.pixels("replay.canvas", points)
+        return [min(got[i : i + 3], key=sum) for i in range(0, len(got), 3)]
 
     white = (255, 255, 255)
     two_way = along(0, 1)

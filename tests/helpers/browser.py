@@ -166,6 +166,16 @@ class Browser:
         )
         return int(rgba[0]), int(rgba[1]), int(rgba[2])
 
+    def pixels(self, canvas: str, points: list[tuple[float, float]]) -> list[tuple[int, int, int]]:
+        """The RGB of the pixels at ``points`` (canvas pixels), read in one call."""
+        where = json.dumps([[int(x), int(y)] for x, y in points])
+        rgb = self.js(
+            f"(() => {{ const g = ({canvas}).getContext('2d');"
+            f" return {where}.map(([x, y]) => Array.from(g.getImageData(x, y, 1, 1).data)"
+            ".slice(0, 3)); })()"
+        )
+        return [(int(r), int(g), int(b)) for r, g, b in rgb]
+
     def requests(self) -> list[str]:
         """URLs of every request the page made so far (Network.requestWillBeSent)."""
         return [p["request"]["url"] for m, p in self.events if m == "Network.requestWillBeSent"]
