@@ -198,3 +198,13 @@ def test_a_topology_file_that_cannot_be_found_is_named(tmp_path, monkeypatch, ca
     assert main(["view", str(out), "-o", str(tmp_path / "p.html")]) == 2
     err = capsys.readouterr().err
     assert "links.txt" in err and "where wospp run ran" in err
+
+
+def test_a_topology_file_changed_since_the_run_is_refused(tmp_path, capsys):
+    links = tmp_path / "links.txt"
+    links.write_text("0 1\n1 2\n2 3\n3 0\n")
+    out = tmp_path / "res"
+    w.run_config(_config("changed", True, {"kind": "edgelist", "path": str(links)}), out)
+    links.write_text("0 1\n1 2\n2 0\n")  # agent 3 is gone
+    assert main(["view", str(out), "-o", str(tmp_path / "p.html")]) == 2
+    assert "names agent 3" in capsys.readouterr().err

@@ -344,6 +344,13 @@ def _assemble(
             horizon = float(time[keep].max()) if keep.any() else 0.0
             notes.append(f"events from t = {cut:g} on left out: the replay ends at t = {horizon:g}")
     sel = trace[keep]
+    agent = _indices(sel["agent"], index)
+    if (agent < 0).any():
+        stranger = sel["agent"].iloc[int(np.argmax(agent < 0))]
+        raise ConfigError(
+            f"run {rid}: the trace names agent {stranger}, which the topology rebuilt "
+            "from experiment.toml does not have (did a topology file change?)"
+        )
     w0 = _indices(sel["wave_initiator"], index)
     ws = sel["wave_start"].to_numpy(dtype=np.float64)
     has_wave = w0 >= 0
@@ -364,7 +371,7 @@ def _assemble(
         edges=edges,
         one_way=one_way,
         time=time[keep],
-        agent=_indices(sel["agent"], index),
+        agent=agent,
         kind=kind[keep].astype(np.int8),
         sender=_indices(sel["sender"], index),
         wave=wave,
@@ -380,22 +387,16 @@ def _indices(column: pd.Series, index: dict[Any, int]) -> np.ndarray:
     """Agent indices of a node-id column (-1 where missing or not a node of the graph)."""
     ids = list(index)
     if pd.api.types.is_numeric_dtype(column.dtype) and all(type(a) is int for a in ids):
-        nodes = np.array(ids, dtype=np.int64)
+        nodes = np.array(ids, dtype=np.int64)  # integer ids: look them up sorted
         order = np.argsort(nodes, kind="stable")
-        v = pd.to_numeric(column).to_numpy(dtype=np.float64, na_value=np.nan)
-        j = np.clip(np.searchsorted(nodes[order], v), 0, max(len(ids) - 1, 0))
-        hit = np.isfinite(v) & (nodes[order][j] == v) if ids else np.zeros(v.size, bool)
-        return np.where(hit, order[j] if ids else -1, -1).astype(np.int64)
-    values = column.to_numpy(dtype=object)
-    out = np.full(values.size, -1, dtype=np.int64)
-    uniq, inverse = np.unique(
-        np.array([_node(v) for v in values], dtype=object).astype(str), return_inverse=True
-    )
+        values = pd.to_numeric(column).to_numpy(dtype=np.float64, na_value=np.nan)
+        at = np.clip(np.searchsorted(nodes[order], values), 0, len(ids) - 1)
+        return np.where(nodes[order][at] == values, order[at], -1).astype(np.int64)
+    text = np.array([_node(v) for v in column.to_numpy(dtype=object)], dtype=object).astype(str)
+    uniq, inverse = np.unique(text, return_inverse=True)
     by_text = {str(a): i for a, i in index.items()}
     lookup = np.array([by_text.get(u, -1) for u in uniq], dtype=np.int64)
-    if values.size:
-        out = lookup[inverse]
-    return out
+    return lookup[inverse] if text.size else np.empty(0, dtype=np.int64)
 
 
 def _node(value: Any) -> Any:
