@@ -331,3 +331,19 @@ def test_the_page_decodes_its_data_without_native_base64_too(browser, run):
         assert _check_colours(browser, run["trace"], t) == 14
     finally:
         browser.call("Page.removeScriptToEvaluateOnNewDocument", identifier=script["identifier"])
+
+
+def test_a_page_cut_to_its_limit_says_so_and_ends_where_the_events_do(browser, run, tmp_path):
+    folder = run["page"].parent / "res"
+    page = tmp_path / "cut.html"
+    replay = write_replay(folder, page, run["replay"].run_id, max_events=60)
+    browser.open(page.as_uri())
+    shown = browser.js(
+        "document.getElementById('notes').hidden ? '' : document.getElementById('notes').textContent"
+    )
+    assert shown.startswith("Not shown whole: ") and "hear/busy events left out" in shown
+    assert "the replay ends at" in shown
+    assert browser.js("replay.end") == replay.horizon < run["replay"].horizon
+    assert browser.js("replay.nEvents") == replay.time.size <= 60
+    browser.open(run["url"])  # a page shown whole says nothing
+    assert browser.js("document.getElementById('notes').hidden")
