@@ -105,7 +105,8 @@ def test_playing_advances_the_time_at_the_chosen_speed(browser, run):
         })"""
     )
     advanced = browser.js("replay.time()")
-    assert 0.2 * 100 * elapsed < advanced <= 1.05 * 100 * elapsed
+    # frames advance by the real time they took (at most 0.25 s each, for a slow machine)
+    assert 0.1 * 100 * elapsed < advanced <= 1.05 * 100 * elapsed
     assert not browser.js("replay.playing()")
 
 
