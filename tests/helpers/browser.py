@@ -145,10 +145,11 @@ class Browser:
 
     def open(self, url: str) -> None:
         """Load ``url`` afresh (via about:blank, so a new hash reloads) and wait for it."""
-        self.call("Page.navigate", url="about:blank")
-        self.wait_for("Page.loadEventFired")
-        self.call("Page.navigate", url=url)
-        self.wait_for("Page.loadEventFired")
+        for target in ("about:blank", url):
+            # only a load event after this navigation counts
+            self.events = [e for e in self.events if e[0] != "Page.loadEventFired"]
+            self.call("Page.navigate", url=target)
+            self.wait_for("Page.loadEventFired")
 
     def js(self, expression: str) -> Any:
         """The value of a JavaScript expression in the page (exceptions raise)."""
