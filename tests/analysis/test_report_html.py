@@ -93,7 +93,7 @@ def test_html_has_every_table_with_its_cells(report):
     assert len(separators) >= 3
     assert sum(1 for t, _ in page.tags if t == "table") == len(separators)
     cells = [
-        cell.strip().replace("\\|", "|")
+        re.sub(r"\\([!-/:-@\[-`{-~])", r"\1", cell.strip())  # the Markdown escapes
         for line in markdown.splitlines()
         if line.startswith("|") and not line.startswith("| ---")
         for cell in re.split(r"(?<!\\)\|", line.strip()[1:-1])
@@ -129,7 +129,7 @@ def test_markdown_to_html_escapes_and_never_points_outside(tmp_path):
             "| a \\| b | 1.5 [1, 2] |",
         ]
     )
-    page = markdown_to_html(text, tmp_path)
+    page = markdown_to_html(text, tmp_path, files=[tmp_path / "fig.png"])
     elements = parse(page)
     assert "<title>A &lt;b&gt; title</title>" in page and "<b>" not in page
     assert "<code>a&lt;b&gt;</code>" in page
@@ -161,6 +161,6 @@ def test_report_verb_writes_html_only_when_asked(report, tmp_path, capsys, monke
 
 
 def test_write_html_report_is_the_html_beside_the_markdown(report, tmp_path):
-    again = write_html_report(report[-2], tmp_path / "again.html")
+    again = write_html_report(report[-2], tmp_path / "again.html", files=report[:-2])
     assert again.read_text(encoding="utf-8") == report[-1].read_text(encoding="utf-8")
-    assert write_html_report(report[-2]) == report[-1]
+    assert write_html_report(report[-2], files=report[:-2]) == report[-1]

@@ -1,4 +1,11 @@
-"""Markdown text for reports: tables from data frames and value formatting."""
+"""Markdown text for reports: tables from data frames, value formatting and escaping.
+
+Every string that comes from the data (a parameter value, a name, a column, a path)
+goes into a report through :func:`escape_text`, so it reads as the text it is, never
+as Markdown: a ``[x](file)`` in a config stays those characters and is no link, an
+``![a](file)`` no image, a ``<script>`` no tag. :func:`markdown_table` and
+:func:`parameter_list` escape every cell and name they are given.
+"""
 
 from __future__ import annotations
 
@@ -11,6 +18,7 @@ import numpy as np
 import pandas as pd
 
 __all__ = [
+    "escape_text",
     "estimate_text",
     "format_value",
     "markdown_table",
@@ -73,11 +81,11 @@ def markdown_table(frame: pd.DataFrame, columns: Sequence[str] | None = None) ->
     if frame.empty:
         return "(no rows)"
     lines = [
-        "| " + " | ".join(_escape(header) for header in headers) + " |",
+        "| " + " | ".join(escape_text(header) for header in headers) + " |",
         "|" + "|".join(" --- " for _ in headers) + "|",
     ]
     for row in frame.itertuples(index=False, name=None):
-        lines.append("| " + " | ".join(_escape(format_value(value)) for value in row) + " |")
+        lines.append("| " + " | ".join(escape_text(format_value(v)) for v in row) + " |")
     return "\n".join(lines)
 
 
@@ -92,11 +100,15 @@ def parameter_list(parameters: Mapping[str, Any]) -> str:
     Returns
     -------
     str
-        ``name=value`` pairs joined by commas; ``"none"`` when empty.
+        ``name=value`` pairs joined by commas, each name and value escaped
+        (:func:`escape_text`); ``"none"`` when empty.
     """
     if not parameters:
         return "none"
-    return ", ".join(f"{name}={format_value(value)}" for name, value in parameters.items())
+    return ", ".join(
+        f"{escape_text(name)}={escape_text(format_value(value))}"
+        for name, value in parameters.items()
+    )
 
 
 def estimate_text(mean: float, low: float, high: float) -> str:
@@ -118,5 +130,32 @@ def slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9_-]+", "-", text.replace(".", "-")).strip("-") or "metric"
 
 
-def _escape(text: str) -> str:
-    return text.replace("|", "\\|").replace("\n", " ")
+#: Characters with a meaning in (GitHub-flavoured) Markdown or HTML, escaped with a
+#: backslash; ``_`` only where it could open or close emphasis (not inside a word).
+_SPECIAL = re.compile(r"[\\`*\[\]<>&|~$#]|(?<![A-Za-z0-9])_|_(?![A-Za-z0-9])")
+#: Control characters, line and paragraph separators and the bidirectional controls:
+#: shown by their code point, so no string can break a line or reorder the text.
+_INVISIBLE = re.compile("[\x00-\x1f\x7f-\x9f\u061c\u200e\u200f\u2028-\u202e\u2066-\u2069]")
+
+
+def escape_text(text: Any) -> str:
+    """A string from the data as Markdown that shows exactly that string.
+
+    Parameters
+    ----------
+    text
+        The string (anything else is converted with ``str``).
+
+    Returns
+    -------
+    str
+        ``text`` with every character that Markdown or HTML would read as markup
+        (``\\ ` * [ ] < > & | ~ $ #`` and a ``_`` that is not inside a word) escaped
+        by a backslash, a tab or line break as a space, and every other control or
+        bidirectional-override character as its code point (``\\u202e``), so the
+        text stays on one line of a table cell, heading or caption and cannot link,
+        embed, emphasise or reorder anything.
+    """
+    value = re.sub(r"[\t\n\r]", " ", str(text))
+    value = _INVISIBLE.sub(lambda match: f"\\u{ord(match.group()):04x}", value)
+    return _SPECIAL.sub(lambda match: "\\" + match.group(), value)

@@ -113,7 +113,7 @@ def write_report(
     path = out / "report.md"
     path.write_text("\n".join(report.lines).rstrip() + "\n", encoding="utf-8")
     if html:
-        return [*report.written, path, write_html_report(path)]
+        return [*report.written, path, write_html_report(path, files=report.written)]
     return [*report.written, path]
 
 

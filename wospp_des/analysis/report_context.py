@@ -18,6 +18,7 @@ import pandas as pd
 
 from wospp_des.analysis.load import Results
 from wospp_des.analysis.markdown import (
+    escape_text,
     estimate_text,
     parameter_list,
 )
@@ -146,7 +147,7 @@ def excluded_text(report: ReportContext, runs: pd.DataFrame, column: str) -> str
         return ""
     unit = "run" if excluded == 1 else "runs"
     return (
-        f"{excluded} {unit} of primitives that do not report {column} are left out "
+        f"{excluded} {unit} of primitives that do not report {escape_text(column)} are left out "
         "(not applicable). "
     )
 

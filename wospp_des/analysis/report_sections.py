@@ -13,6 +13,7 @@ import pandas as pd
 from wospp_des.analysis import figures
 from wospp_des.analysis.labels import GROUND_TRUTH_COLUMNS, axis_label, summary_metric_columns
 from wospp_des.analysis.markdown import (
+    escape_text,
     format_value,
     markdown_table,
     parameter_list,
@@ -66,16 +67,17 @@ def write_header(report: ReportContext) -> None:
     all_runs = results.runs
     failed = int((all_runs["status"] != "ok").sum())
     lines = report.lines
-    lines += [f"# Report: {results.name}", ""]
+    lines += [f"# Report: {escape_text(results.name)}", ""]
     lines.append(
-        f"Results folder `{results.path.name}`: {len(all_runs)} runs, "
+        f"Results folder {escape_text(results.path.name)}: {len(all_runs)} runs, "
         f"{len(all_runs) - failed} ok, {failed} failed"
         + (" (failed runs included)." if report.include_failed and failed else ".")
     )
     for column in ("version", "config_hash"):
         if column in all_runs.columns:
             values = ", ".join(sorted(all_runs[column].dropna().astype(str).unique()))
-            lines.append(f"{column.replace('_', ' ').capitalize()}: {values or '–'}.")
+            text = escape_text(values or "–")
+            lines.append(f"{column.replace('_', ' ').capitalize()}: {text}.")
     lines.append("")
     if results.sweep_keys:
         lines += ["## Sweep", ""]
@@ -163,7 +165,7 @@ def write_series(report: ReportContext) -> None:
         )
         report.written += [png, csv]
         caption = (
-            f"{axis_label(name)} against time (steps); lines: mean over runs "
+            f"{escape_text(axis_label(name))} against time (steps); lines: mean over runs "
             f"({n_text(summary)}), bands: {band_text(report, name, series_metrics)}. {note}"
             f"Fixed: {fixed_text(report)}."
         )
@@ -171,9 +173,9 @@ def write_series(report: ReportContext) -> None:
         last = summary.groupby(keys, dropna=False).tail(1) if keys else summary.tail(1)
         last = last[[*keys, "time", "n", "mean", "ci_low", "ci_high"]]
         report.lines += [
-            f"### {name}",
+            f"### {escape_text(name)}",
             "",
-            f"![{name} against time]({png.name})",
+            f"![{escape_text(name)} against time]({png.name})",
             "",
             f"*{sentence(caption)}*",
             "",
@@ -200,7 +202,7 @@ def write_resilience(report: ReportContext) -> None:
         "## Resilience to signal loss",
         "",
         "Each summary metric against the loss probability p_loss, one line per "
-        + (f"value of {', '.join(hue)}" if hue else "experiment")
+        + (f"value of {', '.join(map(escape_text, hue))}" if hue else "experiment")
         + ".",
         "",
     ]
@@ -281,7 +283,7 @@ def write_size_surface(report: ReportContext) -> None:
             pivot,
             report.out_dir / f"size_deviation{'_' + suffix if suffix else ''}.png",
             value_label=axis_label(DEVIATION),
-            title="deviation of N_est from N" + (f" ({parameter_list(held)})" if held else ""),
+            title="deviation of N_est from N" + (f" ({_plain_list(held)})" if held else ""),
             limit=limit,
         )
         report.written.append(png)
@@ -318,7 +320,8 @@ def _write_size_curve(report: ReportContext, x: str) -> None:
     )
     report.written.append(png)
     caption = (
-        f"Percentage deviation 100·(N_est − N)/N of `n_est_mean` against {axis_label(x)}; "
+        "Percentage deviation 100·(N_est − N)/N of `n_est_mean` against "
+        f"{escape_text(axis_label(x))}; "
         f"points: mean over runs ({n_text(summary)}), bars: "
         f"{report.metric_ci_text(DEVIATION)}. {note}"
         f"Fixed: {fixed_text(report)}."
@@ -326,7 +329,7 @@ def _write_size_curve(report: ReportContext, x: str) -> None:
     report.lines += [
         "## Size estimation error",
         "",
-        f"![deviation of N_est from N against {x}]({png.name})",
+        f"![deviation of N_est from N against {escape_text(x)}]({png.name})",
         "",
         f"*{caption}*",
         "",
@@ -358,7 +361,7 @@ def write_outcomes(report: ReportContext) -> None:
         table = success_rates(runs, column, keys, level=report.level)
         csv = report.out_dir / f"outcome_{slug(column)}.csv"
         table.to_csv(csv, index=False)
-        report.lines += [f"### {column}", ""]
+        report.lines += [f"### {escape_text(column)}", ""]
         x = outcome_axis(runs, keys)
         if x is not None:
             hue = [key for key in keys if key != x]
@@ -375,14 +378,15 @@ def write_outcomes(report: ReportContext) -> None:
             )
             report.written.append(png)
             caption = (
-                f"{axis_label(column)} against {axis_label(x)}; points: share of runs "
+                f"{escape_text(axis_label(column))} against {escape_text(axis_label(x))}; "
+                "points: share of runs "
                 f"({n_text(table)}), bars: {report.level * 100:g}% Wilson score interval"
                 + (" (lines shifted slightly along x to keep the bars apart)" if hue else "")
                 + ". "
                 f"{excluded_text(report, runs, column)}{note}Fixed: {fixed_text(report)}."
             )
             report.lines += [
-                f"![{column} against {x}]({png.name})",
+                f"![{escape_text(column)} against {escape_text(x)}]({png.name})",
                 "",
                 f"*{sentence(caption)}*",
                 "",
@@ -458,13 +462,13 @@ def _write_curve(
     png = figures.plot_against(shown, report.out_dir / f"{stem}.png", x=x, metric=metric, by=hue)
     report.written.append(png)
     caption = (
-        f"{axis_label(metric)} against {x_text}; points: mean over runs "
+        f"{escape_text(axis_label(metric))} against {escape_text(x_text)}; points: mean over runs "
         f"({n_text(summary)}), bars: {report.metric_ci_text(metric, runs[metric])}. "
         f"{missing_text(report, summary, metric)}"
         f"{note}Fixed: {fixed_text(report)}."
     )
     report.lines += [
-        f"![{metric} against {x_alt}]({png.name})",
+        f"![{escape_text(metric)} against {escape_text(x_alt)}]({png.name})",
         "",
         f"*{sentence(caption)}*",
         "",
@@ -483,4 +487,6 @@ SECTIONS = (
 )
 
 
-# --- helpers -------------------------------------------------------------------------
+def _plain_list(parameters: dict[str, object]) -> str:
+    """``name=value`` pairs for a figure's title (plain text, not Markdown)."""
+    return ", ".join(f"{name}={format_value(value)}" for name, value in parameters.items())
