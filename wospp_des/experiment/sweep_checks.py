@@ -19,6 +19,7 @@ from wospp_des.engine.primitive import did_you_mean
 from wospp_des.errors import ConfigError
 from wospp_des.experiment.build import check_import_path, names_code
 from wospp_des.experiment.checks import CHANNEL_KEYS, PointChecker, columns
+from wospp_des.experiment.limits import check_limits
 from wospp_des.experiment.spec import Point
 from wospp_des.experiment.sweep import (
     canonical_json,
@@ -257,6 +258,7 @@ class SweepChecks:
         try:
             self.check_code(config)
             self.checker.check(config)
+            check_limits(config)
         except ConfigError as exc:
             raise self.point_error(exc, values, entry) from None
         return config, columns(config, import_code=self.checker.import_code)

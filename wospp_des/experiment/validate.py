@@ -33,6 +33,7 @@ from wospp_des.engine.primitive import did_you_mean
 from wospp_des.engine.simulation import ENGINES
 from wospp_des.errors import ConfigError
 from wospp_des.experiment.checks import CHANNEL_KEYS, PointChecker
+from wospp_des.experiment.limits import check_text
 from wospp_des.experiment.spec import Experiment, Points
 from wospp_des.experiment.sweep import (
     column_name,
@@ -236,7 +237,8 @@ class _Validator(SweepChecks):
 
     # bounds
     def check_values(self, value: Any, dotted: str, depth: int) -> None:
-        """Every integer fits int64 and nothing nests deeper than :data:`MAX_DEPTH`."""
+        """Every integer fits int64, no key or string holds a control or bidirectional
+        character, and nothing nests deeper than :data:`MAX_DEPTH`."""
         if depth > MAX_DEPTH:
             section, _, key = dotted.partition(".")
             raise self.at(
@@ -244,7 +246,11 @@ class _Validator(SweepChecks):
             )
         if isinstance(value, dict):
             for k, v in value.items():
-                self.check_values(v, f"{dotted}.{k}" if dotted else str(k), depth + 1)
+                inner = f"{dotted}.{k}" if dotted else str(k)
+                self.check_text(str(k), inner)
+                self.check_values(v, inner, depth + 1)
+        elif isinstance(value, str):
+            self.check_text(value, dotted)
         elif isinstance(value, list):
             for v in value:
                 self.check_values(v, dotted, depth + 1)
@@ -257,6 +263,14 @@ class _Validator(SweepChecks):
                 f"must fit a 64-bit integer (at most {INT64_MAX}), got an integer of "
                 f"{digits} digits",
             )
+
+    def check_text(self, text: str, dotted: str) -> None:
+        """A key or string without control or bidirectional characters (``limits``)."""
+        try:
+            check_text(text, dotted)
+        except ConfigError as exc:
+            section, _, key = dotted.partition(".")
+            raise self.fail(str(exc), self.lines.find(section, key or None), dotted) from None
 
     def check_size(
         self, grid: Mapping[str, list[Any]], entries: list[dict[str, Any]], seeds: int

@@ -167,6 +167,7 @@ def random_disc(
     n = _check_count("n", n)
     radius = _check_positive("radius", radius)
     r = _check_positive("r", r)
+    max_tries = _check_count("max_tries", max_tries)
     for _ in range(max_tries):
         g = geometric_graph(_disc_points(n, radius, rng), r)
         if is_connected(g):
@@ -382,6 +383,7 @@ def two_clusters(
     radius = _check_positive("radius", radius)
     distance = _check_positive("distance", distance, allow_zero=True)
     r = _check_positive("r", r)
+    max_tries = _check_count("max_tries", max_tries)
     if require not in (None, "joined", "split"):
         raise TopologyError(
             f"topology.require must be 'joined', 'split' or absent, got {require!r}",

@@ -19,6 +19,7 @@ import networkx as nx
 import numpy as np
 
 from wospp_des.errors import TopologyError
+from wospp_des.topology.file_limits import NodeCount
 from wospp_des.topology.generators import geometric_pairs
 from wospp_des.topology.parsing import (
     RECEIVER_NAMES,
@@ -80,8 +81,10 @@ def _normalise(g: nx.Graph, source: str) -> nx.Graph:
 
 def _duplicate_xml_ids(lines: Sequence[str], source: str) -> None:
     seen: dict[str, int] = {}
+    count = NodeCount(source)
     for lineno, text in enumerate(lines, start=1):
         for match in re.finditer(r"<node\b[^>]*?\bid\s*=\s*[\"']([^\"']*)[\"']", text):
+            count.add(lineno)
             node = match.group(1)
             if node in seen:
                 raise TopologyError(
@@ -107,6 +110,7 @@ def _check_graphml_structure(text: str, source: str) -> None:
     stack: list[str] = []
     nodes: set[str] = set()
     edges: list[tuple[str, str, int]] = []
+    count = NodeCount(source)
 
     def start(tag: str, attrs: dict[str, str]) -> None:
         name = tag.rsplit("}", 1)[-1]
@@ -123,6 +127,7 @@ def _check_graphml_structure(text: str, source: str) -> None:
                 source=source,
             )
         if name == "node" and "graph" in stack:
+            count.add(line)
             nodes.add(attrs.get("id", ""))
         elif name == "edge" and "graph" in stack:
             edges.append((attrs.get("source", ""), attrs.get("target", ""), line))
@@ -217,6 +222,10 @@ def _with_range(g: nx.Graph, r: float | None, source: str) -> nx.Graph:
     return g
 
 
+#: A GML node record's start (``node [``), counted against the node limit.
+_GML_NODE = re.compile(r"\bnode\s*\[")
+
+
 def read_gml(path: PathLike) -> nx.Graph:
     """Read a GML file.
 
@@ -238,7 +247,12 @@ def read_gml(path: PathLike) -> nx.Graph:
         self-loops or bad attribute values.
     """
     source = str(path)
-    text = "\n".join(open_lines(path))
+    lines = open_lines(path)
+    count = NodeCount(source)
+    for lineno, line in enumerate(lines, start=1):
+        if "node" in line:
+            count.add(lineno, len(_GML_NODE.findall(line)))
+    text = "\n".join(lines)
     try:
         try:
             g = nx.parse_gml(text, label="label")
@@ -343,6 +357,8 @@ def read_edgelist(
     header: list[str] | None = None
     edges: list[tuple[str, str, dict[str, object], int]] = []
     seen: dict[tuple[str, str], int] = {}
+    nodes: set[str] = set()
+    count = NodeCount(source)
     first = True
     for lineno, fields in read_rows(path, delimiter, dict_tail=True):
         if first:
@@ -357,6 +373,8 @@ def read_edgelist(
                 f"line {lineno}: expected two node ids, got {' '.join(fields)!r}", source=source
             )
         u, v = fields[0], fields[1]
+        count.add(lineno, (u not in nodes) + (v not in nodes))
+        nodes.update((u, v))
         if u == v:
             raise TopologyError(f"line {lineno}: self-loop on node {u!r}", source=source)
         key = (u, v) if directed else (min(u, v), max(u, v))

@@ -98,7 +98,7 @@ _GEOMETRIC = {
 #: one of side, density, mean_degree) or needs the draw (a connected placement) is
 #: checked when the graph is drawn.
 GENERATOR_CHECKS: Mapping[str, Mapping[str, Callable[[str, object], object]]] = {
-    "random_disc": {"n": _count(), "radius": _positive(), "r": _positive()},
+    "random_disc": {"n": _count(), "radius": _positive(), "r": _positive(), "max_tries": _count()},
     "geometric": _GEOMETRIC,
     "random_geometric": _GEOMETRIC,
     "grid": {"rows": _count(), "cols": _count()},
@@ -110,6 +110,7 @@ GENERATOR_CHECKS: Mapping[str, Mapping[str, Callable[[str, object], object]]] = 
         "radius": _positive(),
         "distance": _positive(allow_zero=True),
         "r": _positive(),
+        "max_tries": _count(),
     },
 }
 

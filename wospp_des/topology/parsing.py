@@ -17,6 +17,7 @@ from collections.abc import Hashable, Iterable, Iterator, Mapping, Sequence
 import numpy as np
 
 from wospp_des.errors import TopologyError
+from wospp_des.topology.file_limits import check_file_size
 
 __all__ = [
     "PRR_NAMES",
@@ -45,11 +46,16 @@ _INT64 = 2**63 - 1
 
 
 def open_lines(path: PathLike) -> list[str]:
-    """Read a text file, raising TopologyError if it is missing or unreadable."""
+    """Read a text file, raising TopologyError if it is missing, unreadable or too large.
+
+    A file larger than :func:`~wospp_des.topology.file_limits.max_file_bytes` is refused
+    before it is opened.
+    """
     if "\0" in str(path):
         shown = repr(str(path))
         shown = shown if len(shown) <= 200 else shown[:197] + "..."
         raise TopologyError(f"the path contains a NUL character: {shown}", key="topology.path")
+    check_file_size(path)
     try:
         with open(path, encoding="utf-8") as fh:
             return fh.read().splitlines()

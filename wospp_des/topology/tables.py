@@ -16,6 +16,7 @@ import networkx as nx
 import numpy as np
 
 from wospp_des.errors import TopologyError
+from wospp_des.topology.file_limits import NodeCount
 from wospp_des.topology.generators import geometric_pairs
 from wospp_des.topology.parsing import (
     PRR_NAMES,
@@ -93,6 +94,7 @@ def read_positions(
     coords: list[tuple[float, float, float]] = []
     dropped: list[str] = []
     seen: dict[str, int] = {}
+    count = NodeCount(source)
     first = True
     for lineno, fields in read_rows(path, delimiter):
         if first:
@@ -129,6 +131,7 @@ def read_positions(
                 source=source,
             )
         seen[node] = lineno
+        count.add(lineno)
         raw = [fields[ix], fields[iy]] + ([fields[iz]] if iz is not None else [])
         if missing == "drop" and all(not f for f in raw):
             dropped.append(node)
@@ -306,6 +309,7 @@ def read_link_table(
     skipped: list[int] = []
     rows: list[tuple[str, str, float, dict[str, float], int]] = []
     nodes_seen: dict[str, None] = {}
+    count = NodeCount(source)
     seen: dict[tuple[str, str], int] = {}
     first = True
     for lineno, fields in read_rows(path, delimiter):
@@ -364,6 +368,7 @@ def read_link_table(
                 source=source,
             )
         seen[(u, v)] = lineno
+        count.add(lineno, (u not in nodes_seen) + (v not in nodes_seen))
         nodes_seen[u] = None
         nodes_seen[v] = None
         if prob < threshold:
