@@ -7,8 +7,10 @@ exit status. Verb modules import the layers they drive only when the verb runs, 
 ``wospp --help`` answers without loading pandas or the engine.
 
 Exit status: 0 success; 1 internal error, or some runs of a sweep failed (they are
-recorded with status ``failed``); 2 invalid input (config, topology, options), with a
-message naming the file, line and key, never a traceback; 130 interrupted.
+recorded with status ``failed``); 2 invalid input (config, topology, options, an output
+folder that cannot be written), with a message naming the file, line and key, never a
+traceback; 130 interrupted; 141 standard output closed early (``wospp ... | head``),
+quietly.
 
 Also runnable as ``python -m wospp_des``.
 """
@@ -20,6 +22,7 @@ import errno
 import importlib
 import os
 import re
+import select
 import sys
 import traceback
 import warnings
@@ -28,11 +31,16 @@ from collections.abc import Sequence
 from wospp_des.errors import ConfigError
 from wospp_des.version import __version__
 
-__all__ = ["EPILOG", "LINE_LIMIT", "VERBS", "build_parser", "main", "shorten"]
+__all__ = ["EPILOG", "LINE_LIMIT", "STDOUT_CLOSED", "VERBS", "build_parser", "main", "shorten"]
 
 #: Longest word of an error message printed (a value or a line echoed from an input
 #: file is cut there, with an ellipsis).
 LINE_LIMIT = 200
+
+#: Exit status when standard output is a pipe closed early (``wospp ... | head``):
+#: 128 + SIGPIPE, what a program the signal ends reports, so ``set -o pipefail`` sees
+#: the same as for ``yes | head``; nothing is printed.
+STDOUT_CLOSED = 141
 
 #: Modules whose ``register_cli(subparsers)`` adds the verbs, in the order of ``--help``.
 VERBS = (
@@ -62,9 +70,11 @@ exit status:
   0    success
   1    internal error (rerun with --debug for the traceback); some runs of a sweep
        failed (stored with status 'failed'); 'wospp check' found problems
-  2    invalid input: config, topology, option or output format (the message names
-       the file, line, key or option); usage error
+  2    invalid input: config, topology, option, output format or an output folder
+       that cannot be written (the message names the file, line, key or option);
+       usage error
   130  interrupted (rerun the same command to resume a sweep)
+  141  standard output closed early (a pipe into head): the rest is not printed
 """
 
 
@@ -100,6 +110,30 @@ def shorten(message: str, limit: int = LINE_LIMIT) -> str:
     return re.sub(rf"\S{{{limit + 1},}}", lambda m: m.group(0)[: limit - 3] + "...", message)
 
 
+def _stdout_closed() -> bool:
+    """Whether standard output is a pipe whose reader left; if so, silence it.
+
+    Asks the system (``poll``: an error on the write end of a pipe without a reader);
+    a broken pipe elsewhere, standard output still open, returns False. The rest of
+    the output then goes to the null device, so the flush at exit raises no second
+    ``BrokenPipeError``.
+    """
+    try:
+        fd = sys.stdout.fileno()
+    except (OSError, ValueError):  # no file descriptor (a captured stream)
+        return False
+    poll = getattr(select, "poll", None)
+    if poll is not None:
+        poller = poll()
+        poller.register(fd, select.POLLOUT)
+        if not any(events & select.POLLERR for _, events in poller.poll(0)):
+            return False
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, fd)
+    os.close(devnull)
+    return True
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``wospp``.
 
@@ -126,7 +160,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         with warnings.catch_warnings():
             warnings.showwarning = _show_warning
-            return int(handler(args))
+            status = int(handler(args))
+            sys.stdout.flush()  # a reader that closed early shows here, not at exit
+            return status
+    except BrokenPipeError:
+        if not _stdout_closed():
+            raise
+        return STDOUT_CLOSED
     except ConfigError as exc:
         print(shorten(f"wospp: error: {exc}"), file=sys.stderr)
         return 2

@@ -15,6 +15,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from wospp_des.cli.out_paths import check_writable_folder, out_error
 from wospp_des.errors import ConfigError
 
 __all__ = ["register_cli", "report_command"]
@@ -89,11 +90,13 @@ def report_command(args: argparse.Namespace) -> int:
     Raises
     ------
     ConfigError
-        If DIR is not a results directory, the level is invalid, or matplotlib is missing.
+        If DIR is not a results directory, the level is invalid, matplotlib is missing,
+        or OUT is a file, lies under a file or cannot be written.
     """
     from wospp_des.analysis.report import write_report
 
     out = args.out if args.out is not None else args.results_dir / "report"
+    check_writable_folder(out)
     try:
         written = write_report(
             args.results_dir,
@@ -106,6 +109,11 @@ def report_command(args: argparse.Namespace) -> int:
         if exc.name is None or exc.name.split(".")[0] != "matplotlib":
             raise
         raise ConfigError(f"wospp report: {exc}") from exc
+    except OSError as exc:
+        refused = out_error(exc, out)
+        if refused is None:
+            raise
+        raise refused from None
     for path in written:
         if path.suffix in (".md", ".html"):
             sys.stdout.write(f"{path}\n")

@@ -17,6 +17,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from wospp_des.cli.out_paths import check_writable_folder, out_error
 from wospp_des.errors import ConfigError
 from wospp_des.experiment.columns import BOOKKEEPING_COLUMNS, RUN_FACTS
 
@@ -290,6 +291,7 @@ def run_command(args: argparse.Namespace) -> int:
         return 0
     out = args.out if args.out is not None else Path.cwd() / "results" / experiment.name
     check_out_path(out)
+    check_writable_folder(out)
     try:
         report = run_experiment(
             experiment,
@@ -310,10 +312,9 @@ def run_command(args: argparse.Namespace) -> int:
                 file=sys.stderr,
             )
             return 1
-        if exc.errno in (errno.ENAMETOOLONG, errno.EINVAL):
-            raise ConfigError(
-                f"--out: cannot write under {_shown(out)}: {os.strerror(exc.errno)}"
-            ) from None
+        refused = out_error(exc, out)
+        if refused is not None:
+            raise refused from None
         raise
     if report.single is not None:
         print(format_summary(report.single))
