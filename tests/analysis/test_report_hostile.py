@@ -27,8 +27,8 @@ pytest.importorskip("matplotlib")
 
 SECRET = "top-secret-line: root:x:0:0 never to be shared\n"
 
-#: Strings an attacker may put in any field; ``{secret}`` is replaced by a relative and an
-#: absolute path of the secret file.
+#: Strings an attacker may put in any field, as ``str.format`` templates (``{{`` is a
+#: brace): ``{secret}`` is replaced by a relative and an absolute path of the secret file.
 HOSTILE = [
     "[x]({secret})",
     "![a]({secret})",
@@ -40,6 +40,7 @@ HOSTILE = [
     "*em* **bold** _u_ ~~s~~ $x^2$ #h &amp; \\[esc\\]",
     "bidi \u202eevil\u202c and \u2066isolate\u2069 \x00nul\x1b[31m",
     "[summary](summary.csv)",
+    "$\\frac{{$ not math",  # matplotlib would parse it as mathtext, and fail
 ]
 
 ALLOWED_TAGS = {

@@ -284,9 +284,16 @@ def _new_figure(size: tuple[float, float] = (6.4, 4.2)) -> tuple[Any, Any]:
 
 
 def _save(figure: Any, out: str | Path) -> Path:
+    """Write the figure; every text drawn as it is (a ``$`` from the data is no math)."""
+    from matplotlib import rc_context
+    from matplotlib.text import Text
+
     path = Path(out)
     path.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(path, format="png")
+    for text in figure.findobj(Text):
+        text.set_parse_math(False)
+    with rc_context({"text.parse_math": False}):  # tick labels are made as it draws
+        figure.savefig(path, format="png")
     return path
 
 
