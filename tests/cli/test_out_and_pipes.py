@@ -51,6 +51,15 @@ def test_report_out_on_a_file_exits_2_naming_it(tmp_path, capsys, blocker, under
     assert "internal error" not in err and str(blocker) in err and "is a file" in err
 
 
+@pytest.mark.parametrize("verb", ["plot", "export"])
+def test_a_file_written_under_a_file_exits_2_naming_it(capsys, blocker, verb):
+    target = blocker / ("x.png" if verb == "plot" else "x.graphml")
+    status = main(["topology", verb, "line:n=5", "-o", str(target)])
+    err = capsys.readouterr().err
+    assert status == 2
+    assert "internal error" not in err and str(target) in err and "is a file" in err
+
+
 def test_a_writable_folder_passes(tmp_path):
     check_writable_folder(tmp_path / "new" / "deeper")
     check_writable_folder(tmp_path)

@@ -28,6 +28,7 @@ import traceback
 import warnings
 from collections.abc import Sequence
 
+from wospp_des.cli.out_paths import OUT_ERRNOS
 from wospp_des.errors import ConfigError
 from wospp_des.version import __version__
 
@@ -184,6 +185,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             where = f" writing {exc.filename}" if exc.filename else ""
             print(f"wospp: error: disk full{where} ({os.strerror(exc.errno)})", file=sys.stderr)
             return 1
+        if exc.errno in OUT_ERRNOS and exc.filename and not debug:  # a path we cannot use
+            reason = os.strerror(exc.errno) if exc.errno is not None else str(exc)
+            if exc.errno == errno.ENOTDIR:
+                reason += " (a folder on the path is a file)"
+            print(shorten(f"wospp: error: cannot use {exc.filename!r}: {reason}"), file=sys.stderr)
+            return 2
         if debug:
             traceback.print_exc()
         else:
