@@ -93,29 +93,35 @@ def check_limits(config: Mapping[str, Mapping[str, Any]]) -> None:
         naming the dotted key.
     """
     for section, table in config.items():
-        _walk(table, section)
+        _walk(table, (section,))
     _check_memory(config)
 
 
-def _walk(value: Any, dotted: str) -> None:
+def _walk(value: Any, path: tuple[str, ...]) -> None:
+    """Check every key, string and number under ``value`` (its dotted name built on error)."""
     if isinstance(value, Mapping):
         for key, item in value.items():
-            check_text(str(key), f"{dotted}.{key}")
-            _walk(item, f"{dotted}.{key}")
+            if UNSAFE.search(str(key)):
+                check_text(str(key), ".".join((*path, str(key))))
+            _walk(item, (*path, str(key)))
     elif isinstance(value, list | tuple):
         for item in value:
-            _walk(item, dotted)
+            _walk(item, path)
     elif isinstance(value, str):
-        check_text(value, dotted)
-    elif isinstance(value, int | float) and not isinstance(value, bool):
-        if dotted.rsplit(".", 1)[-1] in _EXEMPT:
-            return
-        if not math.isfinite(value) or abs(value) > MAX_MAGNITUDE:
-            raise ConfigError(
-                f"{dotted} must be a finite number of magnitude at most {MAX_MAGNITUDE:g}, "
-                f"got {value!r}",
-                key=dotted,
-            )
+        if UNSAFE.search(value):
+            check_text(value, ".".join(path))
+    elif (
+        isinstance(value, int | float)
+        and not isinstance(value, bool)
+        and (not math.isfinite(value) or abs(value) > MAX_MAGNITUDE)
+        and path[-1] not in _EXEMPT
+    ):
+        dotted = ".".join(path)
+        raise ConfigError(
+            f"{dotted} must be a finite number of magnitude at most {MAX_MAGNITUDE:g}, "
+            f"got {value!r}",
+            key=dotted,
+        )
 
 
 def memory_limit() -> int:
