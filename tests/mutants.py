@@ -59,6 +59,15 @@ STATIC = "tests/primitives/test_static_primitives.py"
 LOCO = "tests/primitives/test_locomotion.py"
 MOBILE = "tests/engine/test_mobility.py"
 SIZE = "tests/primitives/test_size_estimation.py"
+SEEDS = "tests/experiment/test_seed_contract.py"
+GOLDEN = "tests/golden/test_golden.py"
+GOLDEN_QUICK = f"{GOLDEN}::test_golden_tables_are_unchanged[quickstart-simpy]"
+COVERAGE = "tests/analysis/test_interval_coverage.py"
+FLAGS = "tests/primitives/test_outcome_flags.py"
+DEFAULTS = "tests/primitives/test_derived_defaults.py"
+LINKS = "tests/engine/test_link_processes.py"
+GE_TESTS = "tests/engine/test_links.py"
+VSEM = "tests/engine/test_vector_semantics.py"
 
 
 @dataclass(frozen=True)
@@ -338,6 +347,307 @@ MUTANTS: tuple[Mutant, ...] = (
             ),
         ),
         (f"{LOCO}::test_fig15_gas_expansion_grows_and_stays_connected",),
+    ),
+    # -- seeds and sweeps ------------------------------------------------------------
+    Mutant(
+        "seed_replicate_shifted",
+        "run seeds: the replicate index enters the SeedSequence shifted by one",
+        (("experiment/sweep.py", "int(replicate))", "int(replicate) + 1)"),),
+        (SEEDS, GOLDEN_QUICK),
+    ),
+    Mutant(
+        "runs_replicate_shifted",
+        "runs of an experiment: each run gets the seed of the next replicate",
+        (
+            (
+                "experiment/spec.py",
+                "seed=run_seed(self.root_seed, point.values, rep),",
+                "seed=run_seed(self.root_seed, point.values, rep + 1),",
+            ),
+        ),
+        (
+            f"{SEEDS}::test_experiment_runs_get_the_seed_of_their_own_point_and_replicate",
+            GOLDEN_QUICK,
+        ),
+    ),
+    Mutant(
+        "seed_point_hash_words",
+        "run seeds: the point's hash read from its last 16 bytes instead of its first",
+        (
+            (
+                "experiment/sweep.py",
+                "canonical_json(dict(point)))[:16]",
+                "canonical_json(dict(point)))[16:]",
+            ),
+        ),
+        (SEEDS,),
+    ),
+    Mutant(
+        "seed_float_not_canonical",
+        "sweep points: an integral float hashed unlike the integer (10.0 and 10 get other seeds)",
+        (
+            (
+                "experiment/sweep.py",
+                "and value == int(value):",
+                "and value == int(value) and False:",
+            ),
+        ),
+        (f"{SEEDS}::test_integral_floats_in_a_point_hash_as_integers",),
+    ),
+    Mutant(
+        "purpose_keys_shifted",
+        "per-purpose keys spawned from 1001 + i instead of 1000 + i (every draw moves)",
+        (("engine/rng.py", "1000 + i))", "1001 + i))"),),
+        (f"{SEEDS}::test_purpose_keys_follow_the_documented_spawn_keys", GOLDEN_QUICK),
+    ),
+    # -- statistics and intervals -----------------------------------------------------
+    Mutant(
+        "bootstrap_90_at_95",
+        "bootstrap interval: percentiles 5 and 95 (a 90 % interval) at a stated 95 %",
+        (("analysis/outcomes.py", "alpha = (1.0 - level) / 2.0", "alpha = 1.0 - level"),),
+        (f"{COVERAGE}::test_summarize_interval_covers_the_mean_at_its_level",),
+    ),
+    Mutant(
+        "t_interval_one_sided_quantile",
+        "t interval: the one-sided quantile t(level) (a 90 % interval at a stated 95 %)",
+        (
+            (
+                "analysis/summaries.py",
+                "sps.t.ppf(0.5 + level / 2.0, n - 1)",
+                "sps.t.ppf(level, n - 1)",
+            ),
+        ),
+        (f"{COVERAGE}::test_summarize_interval_covers_the_mean_at_its_level",),
+    ),
+    Mutant(
+        "welch_level_ignored",
+        "Welch interval of compare: always at 95 %, whatever level is asked for",
+        (
+            (
+                "analysis/significance.py",
+                "test.confidence_interval(confidence_level=level)",
+                "test.confidence_interval()",
+            ),
+        ),
+        (f"{COVERAGE}::test_welch_interval_covers_the_difference_at_its_level",),
+    ),
+    Mutant(
+        "wilson_one_sided_z",
+        "Wilson interval: z of the one-sided level (a 90 % interval at a stated 95 %)",
+        (
+            (
+                "analysis/outcomes.py",
+                "z = float(sps.norm.ppf(0.5 + level / 2.0))",
+                "z = float(sps.norm.ppf(level))",
+            ),
+        ),
+        (f"{COVERAGE}::test_wilson_interval_exact_coverage_is_its_level",),
+    ),
+    # -- outcomes -------------------------------------------------------------------
+    Mutant(
+        "leader_found_with_several",
+        "leader election: leader_found true whenever a candidate is left, several included",
+        (
+            (
+                "primitives/leader_election.py",
+                "if a.alive and a.mem]\n        found = len(left) == 1",
+                "if a.alive and a.mem]\n        found = len(left) >= 1",
+            ),
+        ),
+        (FLAGS,),
+    ),
+    Mutant(
+        "leader_counts_failed",
+        "leader election: failed agents still count as candidates",
+        (
+            (
+                "primitives/leader_election.py",
+                "left = [a.label for a in sim.agents if a.alive and a.mem]",
+                "left = [a.label for a in sim.agents if a.mem]",
+            ),
+        ),
+        (FLAGS,),
+    ),
+    Mutant(
+        "vector_leader_found_with_several",
+        "leader election, vector form: leader_found true with several candidates left",
+        (
+            (
+                "primitives/leader_election.py",
+                "self.candidate).tolist()]\n        found = len(left) == 1",
+                "self.candidate).tolist()]\n        found = len(left) >= 1",
+            ),
+        ),
+        (FLAGS,),
+    ),
+    Mutant(
+        "synced_strictly_below",
+        "synchronisation: a phase spread equal to the threshold does not count as synced",
+        (
+            (
+                "primitives/synchronization.py",
+                's["value"] <= self.threshold + 1e-12',
+                's["value"] < self.threshold',
+            ),
+        ),
+        (FLAGS,),
+    ),
+    # -- derived defaults -----------------------------------------------------------
+    Mutant(
+        "sync_threshold_without_plus_one",
+        "synchronisation: default threshold 2 pi D / tp_max instead of 2 pi (D + 1) / tp_max",
+        (
+            (
+                "primitives/synchronization.py",
+                "(hop_diameter(sim.graph) + 1)",
+                "hop_diameter(sim.graph)",
+            ),
+        ),
+        (DEFAULTS,),
+    ),
+    Mutant(
+        "locomotion_step_third",
+        "locomotion: default step r / 3 instead of r / 6",
+        (("primitives/locomotion.py", "else self.r / 6.0", "else self.r / 3.0"),),
+        (DEFAULTS,),
+    ),
+    Mutant(
+        "sampling_default_fifth",
+        "default sampling interval tp_max // 5 instead of tp_max // 10",
+        (("engine/result.py", "return max(1, tp_max // 10)", "return max(1, tp_max // 5)"),),
+        (DEFAULTS,),
+    ),
+    Mutant(
+        "leader_speed_from_range",
+        "follow the leader: default speed r / tp_max instead of step / tp_max",
+        (
+            (
+                "primitives/follow_leader.py",
+                "self.step / sim.params.tp_max",
+                "self.r / sim.params.tp_max",
+            ),
+        ),
+        (DEFAULTS,),
+    ),
+    # -- link models and the channel's random processes -------------------------------
+    Mutant(
+        "ge_chain_per_receiver",
+        "Gilbert-Elliott: one chain per receiver instead of one per directed link",
+        (("engine/channel.py", "link = sender * n + r", "link = r"),),
+        (f"{LINKS}::test_gilbert_elliott_chains_are_per_link_not_per_receiver_or_sender",),
+    ),
+    Mutant(
+        "ge_transitions_swapped",
+        "Gilbert-Elliott: stationary share of bad steps from the swapped transition probabilities",
+        (
+            (
+                "engine/channel_spec.py",
+                "return self.p_good_bad / (self.p_good_bad + self.p_bad_good)",
+                "return self.p_bad_good / (self.p_good_bad + self.p_bad_good)",
+            ),
+        ),
+        (LINKS, GE_TESTS),
+    ),
+    Mutant(
+        "ge_starts_good",
+        "Gilbert-Elliott: a link's chain starts in the good state, not the stationary distribution",
+        (("engine/channel.py", "bad = uniform(key, sender, r) < pi_bad", "bad = False"),),
+        (f"{LINKS}::test_gilbert_elliott_loss_is_stationary_from_the_first_ping",),
+    ),
+    Mutant(
+        "ge_k_step_from_other_state",
+        "Gilbert-Elliott: the k-step transition read from the other state",
+        (
+            (
+                "engine/channel_spec.py",
+                "return pb + (1.0 - pb) * lk if bad else pb * (1.0 - lk)",
+                "return pb * (1.0 - lk) if bad else pb + (1.0 - pb) * lk",
+            ),
+        ),
+        (LINKS,),
+    ),
+    Mutant(
+        "loss_per_broadcast",
+        "Bernoulli loss drawn once per broadcast: every link of a sender lost together",
+        (
+            (
+                "engine/channel.py",
+                "(sender, tkey), arr) < ploss).tolist()",
+                "(sender, tkey), arr * 0) < ploss).tolist()",
+            ),
+        ),
+        (f"{LINKS}::test_bernoulli_losses_are_independent_across_links_and_time",),
+    ),
+    Mutant(
+        "delay_per_link",
+        "random delays drawn once per link, not per ping",
+        (
+            (
+                "engine/channel.py",
+                "keyed.uniform_array(keys.delay, (sender, tkey), arr)",
+                "keyed.uniform_array(keys.delay, (sender, 0), arr)",
+            ),
+        ),
+        (f"{LINKS}::test_random_delays_have_their_distribution_per_ping_and_link",),
+    ),
+    Mutant(
+        "noise_per_receiver",
+        "angular noise keyed by receiver and time only: every sender heard then gets one error",
+        (
+            (
+                "engine/channel.py",
+                "keyed.normal(self.keys.noise, receiver, ping[0], keyed.time_key(now))",
+                "keyed.normal(self.keys.noise, receiver, keyed.time_key(now))",
+            ),
+        ),
+        (f"{LINKS}::test_angular_noise_and_sectors_per_receiver_sender_and_time",),
+    ),
+    Mutant(
+        "fault_rates_swapped",
+        "faults: an alive agent's lifetime drawn with join_rate, a failed one's wait with fail_rate",
+        (
+            (
+                "engine/faults.py",
+                "rate = self.faults.fail_rate if agent.alive else self.faults.join_rate",
+                "rate = self.faults.join_rate if agent.alive else self.faults.fail_rate",
+            ),
+        ),
+        (f"{LINKS}::test_fault_lifetimes_are_geometric_with_mean_one_over_the_rate",),
+    ),
+    # -- the vector engine against the model's rules ----------------------------------
+    Mutant(
+        "vector_refractory_short",
+        "vector engine: refractory one step shorter than t_ref after a broadcast",
+        (
+            (
+                "engine/vector/phases.py",
+                "self.busy[b] = t + self.params.t_ref\n        self._count_broadcasts(b)\n        nbrs",
+                "self.busy[b] = t + self.params.t_ref - 1\n        self._count_broadcasts(b)\n        nbrs",
+            ),
+            (
+                "engine/vector/phases.py",
+                "self.busy[b] = t + self.params.t_ref\n        self._count_broadcasts(b)\n\n",
+                "self.busy[b] = t + self.params.t_ref - 1\n        self._count_broadcasts(b)\n\n",
+            ),
+        ),
+        (VSEM,),
+    ),
+    Mutant(
+        "vector_refractory_long",
+        "vector engine: refractory one step longer than t_ref after a broadcast",
+        (
+            (
+                "engine/vector/phases.py",
+                "self.busy[b] = t + self.params.t_ref\n        self._count_broadcasts(b)\n        nbrs",
+                "self.busy[b] = t + self.params.t_ref + 1\n        self._count_broadcasts(b)\n        nbrs",
+            ),
+            (
+                "engine/vector/phases.py",
+                "self.busy[b] = t + self.params.t_ref\n        self._count_broadcasts(b)\n\n",
+                "self.busy[b] = t + self.params.t_ref + 1\n        self._count_broadcasts(b)\n\n",
+            ),
+        ),
+        (VSEM,),
     ),
 )
 

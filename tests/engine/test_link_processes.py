@@ -23,7 +23,6 @@ import numpy as np
 import pytest
 
 from wospp_des.engine import ChannelSpec, Params, Primitive, Simulation
-from wospp_des.engine.channel import GilbertElliott
 from wospp_des.engine.faults import apply_faults
 from wospp_des.topology.generators import line
 
@@ -130,6 +129,10 @@ def runs_of(seq: np.ndarray, value: bool) -> list[int]:
 
 
 GE = {"p_good_bad": 0.05, "p_bad_good": 0.2}
+#: The chain's stationary share of bad steps and its eigenvalue, from the parameters
+#: (not from the package's GilbertElliott, so a wrong formula there cannot agree with itself).
+PI_B = 0.05 / (0.05 + 0.2)
+LAM = 1.0 - 0.05 - 0.2
 
 
 @pytest.fixture(scope="module")
@@ -150,27 +153,22 @@ def test_gilbert_elliott_loss_is_stationary_from_the_first_ping(ge_pings):
     at the first broadcast (over the 400 links, binomial SE 0.02) and the same in the
     first and last 50 broadcasts (per-link shares, SE across links); seed 1: 0.2125,
     0.192 and 0.195."""
-    g = GilbertElliott(**GE)
     first = ge_pings[:, :, 0].ravel()
-    assert abs(first.mean() - g.pi_bad) < 4 * math.sqrt(g.pi_bad * (1 - g.pi_bad) / first.size)
+    assert abs(first.mean() - PI_B) < 4 * math.sqrt(PI_B * (1 - PI_B) / first.size)
     for window in (slice(0, 50), slice(-50, None)):
         share = ge_pings[:, :, window].mean(axis=2).ravel()
         se = share.std(ddof=1) / math.sqrt(share.size)
-        assert abs(share.mean() - g.mean_loss) < 4 * se, (window, share.mean(), se)
+        assert abs(share.mean() - PI_B) < 4 * se, (window, share.mean(), se)
 
 
 def test_gilbert_elliott_bursts_are_geometric_with_the_chains_means(ge_pings):
     """Seen every 2 steps, the chain is the two-step chain: bursts of lost pings are
     geometric with P(end) = 1 - P2(bad -> bad) = 0.35 (mean 2.857), delivered spells with
-    P(end) = P2(good -> bad) = 0.0875 (mean 11.43); seed 1: 2.860 and 11.15 over about 13,800 spells each. Checked:
-    the mean, the share of bursts of length 1 and 2, and that every link's mean is
+    P(end) = P2(good -> bad) = 0.0875 (mean 11.43); seed 1: 2.860 and 11.15 over about 13,800 spells each.
+    Checked: the mean, the share of bursts of length 1 and 2, and that every link's mean is
     the same (their spread is what the geometric variance predicts)."""
-    g = GilbertElliott(**GE)
-    lam2 = (1 - g.p_good_bad - g.p_bad_good) ** 2
-    for value, q in (
-        (True, 1 - (g.pi_bad + (1 - g.pi_bad) * lam2)),
-        (False, g.pi_bad * (1 - lam2)),
-    ):
+    lam2 = LAM**2
+    for value, q in ((True, 1 - (PI_B + (1 - PI_B) * lam2)), (False, PI_B * (1 - lam2))):
         per_link = [runs_of(ge_pings[s, r], value) for s in range(K) for r in range(M)]
         pooled = np.concatenate([np.asarray(x) for x in per_link])
         sd = math.sqrt(1 - q) / q
