@@ -25,6 +25,7 @@ mutants, what kills each and the equivalent mutants left out.
 Usage::
 
     python tests/mutants.py            # all mutants, two at a time
+    python tests/mutants.py --no-baseline   # in CI, right after the whole suite passed
     python tests/mutants.py --list     # names and descriptions
     python tests/mutants.py --only refractory_short -j 1
 """
@@ -734,14 +735,16 @@ def scratch_copy(base: Path, name: str) -> Path:
 
 def check_mutant(mutant: Mutant, base: Path) -> tuple[str, bool, str]:
     """Run one mutant; (line to print, harness error?, pytest output)."""
+    t0 = time.monotonic()
     scratch = scratch_copy(base, mutant.name)
     apply(mutant, scratch / "wospp_des")
     status, out = run_tests(scratch, mutant.tests)
+    took = f"({time.monotonic() - t0:.0f} s)"
     if status == 1:
-        return f"KILLED {mutant.name} by {first_failure(out, scratch)}", False, out
+        return f"KILLED {mutant.name} by {first_failure(out, scratch)} {took}", False, out
     if status == 0:
-        return f"SURVIVED {mutant.name}", False, out
-    return f"ERROR {mutant.name} (pytest status {status})", True, out
+        return f"SURVIVED {mutant.name} {took}", False, out
+    return f"ERROR {mutant.name} (pytest status {status}) {took}", True, out
 
 
 def baseline(base: Path, mutants: list[Mutant]) -> tuple[bool, str]:
