@@ -69,6 +69,7 @@ DEFAULTS = "tests/primitives/test_derived_defaults.py"
 LINKS = "tests/engine/test_link_processes.py"
 GE_TESTS = "tests/engine/test_links.py"
 VSEM = "tests/engine/test_vector_semantics.py"
+TIMERS = "tests/engine/test_timer_draws.py"
 
 
 @dataclass(frozen=True)
@@ -615,6 +616,30 @@ MUTANTS: tuple[Mutant, ...] = (
         ),
         (f"{LINKS}::test_fault_lifetimes_are_geometric_with_mean_one_over_the_rate",),
     ),
+    Mutant(
+        "timer_high_exclusive",
+        "timer draws: uniform in 1..tp_max - 1 (the upper end left out)",
+        (
+            (
+                "engine/agent.py",
+                "return low + int(self.uniform() * (high - low + 1))",
+                "return low + int(self.uniform() * (high - low))",
+            ),
+        ),
+        (f"{TIMERS}::test_timer_draws_are_uniform_on_one_to_tp_max",),
+    ),
+    Mutant(
+        "timer_key_without_agent",
+        "timer draws keyed by the draw counter only: every agent draws the same timers",
+        (
+            (
+                "engine/agent.py",
+                "keyed.uniform(self.sim.keys.timer, self.index, self._draws)",
+                "keyed.uniform(self.sim.keys.timer, self._draws)",
+            ),
+        ),
+        (f"{TIMERS}::test_timer_draws_are_independent_across_agents_and_draws",),
+    ),
     # -- the vector engine against the model's rules ----------------------------------
     Mutant(
         "vector_refractory_short",
@@ -649,6 +674,18 @@ MUTANTS: tuple[Mutant, ...] = (
             ),
         ),
         (VSEM,),
+    ),
+    Mutant(
+        "vector_timer_high_exclusive",
+        "vector engine: timer draws uniform in 1..tp_max - 1",
+        (
+            (
+                "engine/vector/simulation.py",
+                "np.floor(self.uniform(agents) * (high - low + 1))",
+                "np.floor(self.uniform(agents) * (high - low))",
+            ),
+        ),
+        (f"{TIMERS}::test_timer_draws_are_uniform_on_one_to_tp_max",),
     ),
 )
 
