@@ -676,6 +676,18 @@ MUTANTS: tuple[Mutant, ...] = (
         (VSEM,),
     ),
     Mutant(
+        "vector_loss_per_broadcast",
+        "vector engine: one loss draw per broadcast, every receiver of it loses the ping together",
+        (
+            (
+                "engine/vector/phases.py",
+                "keyed.uniform_arrays(self.keys.loss, snd, keyed.time_key(t), recv)",
+                "keyed.uniform_arrays(self.keys.loss, snd, keyed.time_key(t), recv * 0)",
+            ),
+        ),
+        (f"{VSEM}::test_vector_losses_are_independent_pings_at_p_loss",),
+    ),
+    Mutant(
         "vector_timer_high_exclusive",
         "vector engine: timer draws uniform in 1..tp_max - 1",
         (

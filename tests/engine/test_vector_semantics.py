@@ -9,7 +9,8 @@ rule. On small random swarms under size estimation (many waves, many collisions)
   broadcast: a ``hear`` inside that window, a ``busy`` ping outside it, or an
   ``inactive`` that is not ``t_ref`` after the broadcast is an error;
 * every broadcast is one ``t_activate`` after the agent's Initiate or Relay;
-* every ``hear`` is of a neighbour that broadcast one link delay earlier.
+* every ``hear`` is of a neighbour that broadcast one link delay earlier;
+* on a lossy channel, pings are lost independently, each with ``p_loss``.
 """
 
 from __future__ import annotations
@@ -81,3 +82,32 @@ def test_agents_are_deaf_exactly_from_activation_to_t_ref_after_broadcasting(vec
 def test_every_hear_is_of_a_neighbour_that_broadcast_then(vector_runs):
     for g, _t_ref, trace in vector_runs:
         assert_hears_follow_broadcasts(trace, g)
+
+
+def test_vector_losses_are_independent_pings_at_p_loss():
+    """p_loss = 0.3 on the vector engine: every ping of every broadcast has one fate in
+    the trace, lost with probability 0.3 (binomial SE over all pings), and two pings of
+    one broadcast are lost together with probability 0.09 (a loss drawn once per
+    broadcast gives 0.3); SE from the per-broadcast pair counts. Seed 8 (not the one
+    tested): 0.297 over 50,929 pings and 0.0876 +- 0.0015."""
+    g = random_disc_graph(40, 2.0, seed=3)
+    res = run_traced(
+        g, "size_estimation", 600, t_ref=3, tp_max=25, p_loss=0.3, seed=3, engine="vector"
+    )
+    tr = res.trace
+    fates = tr[tr["event"].isin(["lost", "hear", "busy"])]
+    sent = tr[tr["event"] == "broadcast"]
+    degree = dict(g.degree())
+    assert len(fates) == sum(degree[a] for a in sent["agent"])  # one fate per ping (delay 0)
+    lost = (fates["event"] == "lost").to_numpy()
+    p = 0.3
+    assert abs(lost.mean() - p) < 4 * (p * (1 - p) / lost.size) ** 0.5, lost.mean()
+    per = (
+        fates.assign(lost=lost)
+        .groupby(["sender", "time"], observed=True)["lost"]
+        .agg(["sum", "count"])
+    )
+    per = per[per["count"] >= 2]
+    both = (per["sum"] * (per["sum"] - 1) / (per["count"] * (per["count"] - 1))).to_numpy()
+    se = both.std(ddof=1) / both.size**0.5
+    assert abs(both.mean() - p * p) < 4 * se, (both.mean(), se)
