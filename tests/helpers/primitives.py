@@ -13,7 +13,7 @@ from typing import Any
 
 from wospp_des.primitives import Primitive
 
-__all__ = ["Exploding", "OneShot"]
+__all__ = ["Exploding", "OneShot", "OneShotViews"]
 
 
 class OneShot(Primitive):
@@ -32,6 +32,13 @@ class OneShot(Primitive):
     def relay(self, agent: Any, pings: Any) -> None:
         if self.opts["relay_timer"] is not None:
             agent.set_timer(self.opts["relay_timer"])
+
+
+class OneShotViews(OneShot):
+    """:class:`OneShot` that also runs on the vector engine (its blocks on agent views)."""
+
+    name = "one_shot_views"
+    vector_agents = True
 
 
 class Exploding(Primitive):

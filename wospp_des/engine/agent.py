@@ -77,12 +77,16 @@ class Agent:
         "_wake",
         "_wave",
         "alive",
+        "alive_since",
+        "alive_time",
+        "broadcasts",
         "env",
         "index",
         "label",
         "mem",
         "payload",
         "primitive",
+        "refractory_time",
         "sim",
         "timer_at",
     )
@@ -110,6 +114,11 @@ class Agent:
         self._inactive_row = -1
         self.timer_at: float | None = None
         self.alive = True
+        # energy accounting (wospp_des.engine.energy): counts, never read by the loop
+        self.broadcasts = 0
+        self.refractory_time = 0.0  # refractory time begun, less what a failure cut
+        self.alive_time = 0.0  # time alive up to the last failure
+        self.alive_since = 0.0  # when the agent last became alive
         self.payload: Any = None
         self.mem: Any = None
         self._wake = PhaseEvent(self.env)
@@ -249,6 +258,8 @@ class Agent:
             return
         self._busy[self.index] = now + self._t_ref
         self._kernel.n_broadcasts += 1
+        self.broadcasts += 1
+        self.refractory_time += self._t_ref
         rec = self._rec
         if rec is not None:
             rec.event(now, self.index, "broadcast", self._wave)
@@ -341,6 +352,11 @@ class Agent:
 
     def fail(self) -> None:
         """Stop taking part: no sending, no hearing, no timer."""
+        now = self.env.now
+        if self.alive:  # energy accounting: the time alive ends, refractory is cut
+            self.alive_time += now - self.alive_since
+            if not self._active and self._busy[self.index] > now:
+                self.refractory_time -= self._busy[self.index] - now
         self.alive = False
         self._bpending = None
         self._members = None
@@ -359,6 +375,8 @@ class Agent:
 
     def join(self) -> None:
         """Start (or resume) taking part; the primitive's ``setup`` runs again."""
+        if not self.alive:
+            self.alive_since = self.env.now
         self.alive = True
         self._busy[self.index] = self.env.now
         if self._rec is not None:

@@ -19,6 +19,7 @@ from wospp_des.engine.result import parse_horizon
 from wospp_des.errors import ConfigError
 from wospp_des.experiment.build import primitive_class
 from wospp_des.experiment.spec import RunSpec
+from wospp_des.experiment.sweep import PHYSICAL_SECTIONS
 
 __all__ = ["MAX_AGENTS", "MAX_RUNS", "MIN_SPLIT", "group_runs", "runs_alone"]
 
@@ -55,6 +56,8 @@ def _batch_key(spec: RunSpec) -> Hashable | None:
     if config.get("experiment", {}).get("engine", "simpy") != "vector":
         return None
     if config.get("output", {}).get("traces", False) or config.get("faults"):
+        return None
+    if any(config.get(s) for s in PHYSICAL_SECTIONS):  # counted per run
         return None
     cls = _primitive(config.get("primitive", {}).get("name"))
     if cls is None or not vars(cls).get("vector_batch", False):

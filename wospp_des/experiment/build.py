@@ -24,6 +24,7 @@ from wospp_des.engine.primitive import Primitive
 from wospp_des.engine.rng import topology_rng
 from wospp_des.engine.simulation import Simulation, parse_horizon
 from wospp_des.errors import ConfigError
+from wospp_des.experiment.physical import prepare
 from wospp_des.primitives import primitive_class as registered_class
 from wospp_des.topology import build_topology
 
@@ -170,4 +171,5 @@ def build_simulation(
     )
     if config.get("faults"):
         apply_faults(sim, config["faults"])
+    prepare(config, sim)
     return sim, horizon

@@ -36,6 +36,7 @@ from wospp_des.experiment.build import (
     primitive_class,
     split_params,
 )
+from wospp_des.experiment.physical import PHYSICAL_SECTIONS, check_physical
 from wospp_des.experiment.sweep import canonical_json, flatten
 from wospp_des.topology.kinds import GENERATOR_KINDS, build_topology, check_spec
 
@@ -136,6 +137,7 @@ class PointChecker:
                 f"experiment.sample_every must be a number of steps > 0, got {every!r}",
                 key="experiment.sample_every",
             )
+        check_physical(config)
         graph = self.topology(config["topology"])
         params, options = split_params(config["params"])
         channel = ChannelSpec(**config["channel"])
@@ -239,6 +241,11 @@ def columns(config: Mapping[str, Mapping[str, Any]], *, import_code: bool = True
     cols["experiment.sample_every"] = every
     cols["experiment.seed"] = exp.get("seed", 0)
     cols["output.traces"] = bool(config["output"].get("traces", False))
+    if "time_unit" in exp:  # physical sections: columns only when given
+        cols["experiment.time_unit"] = exp["time_unit"]
+    for section in PHYSICAL_SECTIONS:
+        if config.get(section):
+            cols.update(flatten({section: config[section]}))
     if exp.get("engine", "simpy") != "simpy":  # default runs keep their columns
         cols["experiment.engine"] = exp["engine"]
     return cols

@@ -32,6 +32,7 @@ import pyarrow.parquet as pq
 from wospp_des.engine.result import Result
 from wospp_des.experiment.build import build_simulation
 from wospp_des.experiment.parts import ENVIRONMENT_ERRNOS, FILE_MODE, TMP_PREFIX, frame_table
+from wospp_des.experiment.physical import complete
 from wospp_des.experiment.spec import RunSpec
 
 __all__ = ["RunOutput", "TraceWriter", "run_group", "run_one", "run_row", "tabulate"]
@@ -212,7 +213,7 @@ def _run_built(
         if trace_folder is not None and getattr(sim, "recorder", None) is not None:
             writer = TraceWriter(trace_folder, spec.run_id)
             sim.stream_trace(writer)
-        result = sim.run(horizon)
+        result = complete(spec.config, sim, sim.run(horizon))
         staged = writer.close() if writer is not None else None
     except Exception as exc:
         if writer is not None:

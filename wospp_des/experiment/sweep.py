@@ -22,7 +22,12 @@ from typing import Any
 
 import numpy as np
 
+#: Optional sections that exist only when a config gives them: absent, they add no
+#: ``runs`` column and no entry to the config hash (runs without them are unchanged).
+PHYSICAL_SECTIONS = ("energy",)
+
 __all__ = [
+    "PHYSICAL_SECTIONS",
     "canonical_json",
     "column_name",
     "config_hash",
@@ -222,6 +227,9 @@ def config_hash(
     resumes on the other; so is ``allow_import``, a permission rather than a parameter.
     """
     hashed = copy.deepcopy(base)
+    for section in PHYSICAL_SECTIONS:  # absent: hashed as before they existed
+        if not hashed.get(section):
+            hashed.pop(section, None)
     hashed["experiment"].pop("name", None)
     hashed["experiment"].pop("seeds", None)
     hashed["experiment"].pop("engine", None)

@@ -48,6 +48,7 @@ SECTIONS = (
     "topology",
     "channel",
     "faults",
+    "energy",
     "sweep",
     "output",
 )
@@ -60,6 +61,7 @@ EXPERIMENT_KEYS = (
     "sample_every",
     "engine",
     "allow_import",
+    "time_unit",
 )
 #: Keys of ``[experiment]`` a sweep may vary.
 SWEEPABLE_EXPERIMENT_KEYS = ("horizon", "sample_every")

@@ -47,9 +47,15 @@ def _stable_order(r: np.ndarray) -> np.ndarray:
 class Phases(ArrayState):
     """What happens at one instant, on the arrays of a vector simulation."""
 
+    #: Broadcasts per agent, counted only for energy accounting
+    #: (:func:`wospp_des.engine.energy.start_counting`); ``None``: not counted.
+    sent: np.ndarray | None = None
+
     # -- event counts (a batch of runs also counts them per agent) -----------------
     def _count_broadcasts(self, agents: np.ndarray) -> None:
         self.kernel.n_broadcasts += agents.size
+        if self.sent is not None:
+            self.sent[agents] += 1  # the agents of one instant's broadcasts are distinct
 
     def _count_relays(self, agents: np.ndarray) -> None:
         self.kernel.n_relays += agents.size

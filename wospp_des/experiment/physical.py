@@ -1,0 +1,64 @@
+"""The physical sections of a config: ``experiment.time_unit``, ``[energy]`` (and clocks).
+
+:func:`check_physical` checks them on one resolved point (called by the point checker),
+:func:`prepare` readies a built simulation for them and :func:`complete` adds what they
+give to a finished run's result. With the sections absent the three do nothing, so a
+config without them runs exactly as before.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from wospp_des.engine.energy import EnergySpec, add_energy, start_counting
+from wospp_des.engine.result import Result
+from wospp_des.engine.time_unit import parse_time_unit
+from wospp_des.experiment.sweep import PHYSICAL_SECTIONS
+
+__all__ = ["PHYSICAL_SECTIONS", "check_physical", "complete", "prepare", "time_unit_of"]
+
+
+def time_unit_of(config: Mapping[str, Mapping[str, Any]]) -> float | None:
+    """``experiment.time_unit`` of a resolved point in seconds, or ``None`` if unset.
+
+    Raises
+    ------
+    ConfigError
+        The value is not a length like ``"1 ms"``.
+    """
+    value = config["experiment"].get("time_unit")
+    return None if value is None else parse_time_unit(value)
+
+
+def _energy(config: Mapping[str, Mapping[str, Any]]) -> EnergySpec | None:
+    table = config.get("energy")
+    return EnergySpec.from_dict(table, time_unit_of(config)) if table else None
+
+
+def check_physical(config: Mapping[str, Mapping[str, Any]]) -> None:
+    """Check the physical sections of one resolved point.
+
+    Raises
+    ------
+    ConfigError
+        Naming the offending key.
+    """
+    time_unit_of(config)
+    _energy(config)
+
+
+def prepare(config: Mapping[str, Mapping[str, Any]], sim: Any) -> None:
+    """Ready a built simulation for the point's physical sections (before it runs)."""
+    if config.get("energy"):
+        start_counting(sim)
+
+
+def complete(config: Mapping[str, Mapping[str, Any]], sim: Any, result: Result) -> Result:
+    """Add the physical outputs of the point to a finished run's ``result``."""
+    spec = _energy(config)
+    if spec is not None:
+        unit = time_unit_of(config)
+        assert unit is not None  # EnergySpec.from_dict requires it
+        add_energy(result, sim, spec, unit)
+    return result
