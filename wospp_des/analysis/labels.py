@@ -53,6 +53,9 @@ _LABELS: dict[str, str] = {
     "waves_reentrant": "waves that re-entered per run (count)",
     "r_rms": "R_rms (r)",
     "wall_s": "wall time (s)",
+    "energy_j_mean": "mean energy per agent (J)",
+    "energy_j_max": "largest energy of an agent (J)",
+    "energy_j_total": "energy of the swarm (J)",
 }
 
 

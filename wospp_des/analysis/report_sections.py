@@ -23,6 +23,7 @@ from wospp_des.analysis.outcomes import (
     outcome_columns,
     success_rates,
 )
+from wospp_des.analysis.report_energy import write_energy
 from wospp_des.analysis.selection import group_frames
 from wospp_des.analysis.significance import first_significant_difference
 from wospp_des.analysis.summaries import summarize, summarize_series
@@ -480,6 +481,7 @@ SECTIONS = (
     write_resilience,
     write_size_surface,
     write_convergence,
+    write_energy,
 )
 
 
