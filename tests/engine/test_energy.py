@@ -163,3 +163,21 @@ def test_energy_needs_a_time_unit():
 def test_cc2420_profile():
     spec = EnergySpec.from_dict({"profile": "cc2420", "ping_s": 1e-3, "rx_ma": 20}, 1e-3)
     assert (spec.tx_ma, spec.rx_ma) == (17.4, 20.0)
+
+
+def test_refractory_time_follows_the_local_clock():
+    from wospp_des.engine.clock import ClockSpec
+
+    spec = EnergySpec(**{**SPEC.__dict__, "sleep_refractory": True})
+    graph = nx.Graph()
+    graph.add_node("a")
+    sim = Simulation(
+        graph,
+        OneShot,
+        params=PARAMS,
+        options={"start": {"a": 1}},
+        clock=ClockSpec.from_dict({"drift_ppm": 100_000}),  # local time runs 1.1x fast
+    )
+    result = add_energy(sim.run(10), sim, spec, UNIT)
+    # t_ref = 3 local units are 3 / 1.1 global ms, less 0.5 ms on the air
+    assert result.agents.loc[0, "sleep_s"] == pytest.approx(3 / 1.1 * 1e-3 - 0.0005)

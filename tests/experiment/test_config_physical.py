@@ -12,6 +12,7 @@ from wospp_des.engine.time_unit import parse_time_unit
 from wospp_des.errors import ConfigError
 from wospp_des.experiment.batches import group_runs
 from wospp_des.experiment.one_run import run_one
+from wospp_des.experiment.runner import run_experiment
 from wospp_des.experiment.validate import load_config, parse_config
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -128,20 +129,105 @@ def test_no_shipped_config_has_physical_columns():
         assert not [c for c in cols if c.startswith(("energy.", "clock.", "experiment.time_"))]
 
 
-def test_energy_changes_no_result_of_a_shipped_config():
-    text = (EXPERIMENTS / "quickstart.toml").read_text()
-    plain = load_config(EXPERIMENTS / "quickstart.toml")
-    text = text.replace("seed = 0\n", 'seed = 0\ntime_unit = "1 ms"\n', 1)
-    text += '\n[energy]\nprofile = "cc2420"\nping_s = 0.0004\nsleep_refractory = true\n'
-    physical = parse_config(text, path=EXPERIMENTS / "quickstart.toml")
-    a, b = next(plain.runs()), next(physical.runs())
-    assert a.seed == b.seed
-    out_a, out_b = run_one(a), run_one(b)
-    pd.testing.assert_frame_equal(
-        out_a.metrics.drop(columns="run_id"), out_b.metrics.drop(columns="run_id")
+ZERO_SECTIONS = """
+[energy]
+profile = "cc2420"
+ping_s = 0.0004
+sleep_refractory = true
+
+[clock]
+drift_ppm = 0
+walk_ppm = 0
+jitter = 0
+tick = 0
+"""
+
+
+@pytest.mark.parametrize("name", ["quickstart.toml", "resilience.toml"])
+def test_zero_sections_change_no_result_of_a_shipped_config(name):
+    """Energy accounting and an ideal clock leave a shipped config's results as they are."""
+    text = (EXPERIMENTS / name).read_text()
+    text = text.replace('horizon = "20 tp_max"', 'horizon = "3 tp_max"')  # short runs
+    plain = parse_config(text, path=EXPERIMENTS / name)
+    text = text.replace("[experiment]\n", '[experiment]\ntime_unit = "1 ms"\n', 1)
+    physical = parse_config(text + ZERO_SECTIONS, path=EXPERIMENTS / name)
+    specs, seen = [], set()
+    for a, b in zip(plain.runs(), physical.runs(), strict=True):  # one run per primitive
+        kind = (a.columns["primitive"], a.columns["topology.kind"])
+        if kind not in seen:
+            seen.add(kind)
+            specs.append((a, b))
+    for a, b in specs:
+        assert a.seed == b.seed and a.point == b.point
+        out_a, out_b = run_one(a), run_one(b)
+        assert out_a.ok and out_b.ok
+        pd.testing.assert_frame_equal(
+            out_a.metrics.drop(columns="run_id"), out_b.metrics.drop(columns="run_id")
+        )
+        skip = {"run_id", "config_hash", "wall_s"}
+        same = [k for k in out_a.row if k not in skip]
+        assert {k: out_a.row[k] for k in same} == {k: out_b.row[k] for k in same}
+        extra = set(out_b.row) - set(out_a.row)
+        assert {"energy_j_mean", "energy_j_total", "energy.profile", "clock.drift_ppm"} <= extra
+
+
+def test_vector_engine_refuses_clock_by_name(tmp_path, capsys):
+    path = tmp_path / "clock.toml"
+    path.write_text(BASE.format(experiment='engine = "vector"', sections="[clock]\ndrift_ppm = 10"))
+    assert main(["run", str(path), "--dry-run"]) == 2
+    err = capsys.readouterr().err
+    assert "clock" in err and "vector" in err
+
+
+@pytest.mark.parametrize(
+    ("clock", "key"),
+    [
+        ("drift_ppm = 1e6", "clock.drift_ppm"),
+        ("drift_ppm = nan", "clock.drift_ppm"),
+        ("jitter = -1", "clock.jitter"),
+        ("tick = inf", "clock.tick"),
+        ('drift_ppm = {dist = "gauss", sd = 2}', "clock.drift_ppm.dist"),
+        ("drift = 3", "clock.drift"),
+    ],
+)
+def test_bad_clock_exits_2_naming_the_key(tmp_path, capsys, clock, key):
+    path = tmp_path / "clock.toml"
+    path.write_text(BASE.format(experiment="", sections=f"[clock]\n{clock}"))
+    assert main(["run", str(path), "--dry-run"]) == 2
+    assert key in capsys.readouterr().err
+
+
+def test_clock_runs_do_not_depend_on_the_worker_count(tmp_path):
+    text = BASE.format(
+        experiment="",
+        sections='[clock]\ndrift_ppm = {dist = "normal", sd = 20000}\njitter = 0.5\ntick = 0.25\n'
+        '[sweep]\n"clock.jitter" = [0, 0.5]',
     )
-    skip = {"run_id", "config_hash", "wall_s"}
-    same = [k for k in out_a.row if k not in skip]
-    assert {k: out_a.row[k] for k in same} == {k: out_b.row[k] for k in same}
-    extra = set(out_b.row) - set(out_a.row)
-    assert {"energy_j_mean", "energy_j_max", "energy_j_total", "energy.profile"} <= extra
+    tables = []
+    for workers in (1, 2):
+        out = tmp_path / f"w{workers}"
+        run_experiment(parse_config(text), out, workers=workers, progress=False)
+        runs = pd.read_parquet(out / "runs.parquet").drop(columns="wall_s")
+        tables.append(runs.sort_values("run_id").reset_index(drop=True))
+    pd.testing.assert_frame_equal(tables[0], tables[1])
+    assert tables[0]["dphi_max_final"].nunique() > 1
+
+
+def test_clock_is_refused_for_interleaved_layers():
+    text = """
+[experiment]
+horizon = 100
+[primitive]
+name = "interleaved"
+[params]
+layers = [{primitive = "synchronization"}, {primitive = "size_estimation"}]
+[topology]
+kind = "random_disc"
+n = 6
+radius = 1.6
+[clock]
+drift_ppm = 10
+"""
+    with pytest.raises(ConfigError, match="interleaved") as info:
+        parse_config(text)
+    assert info.value.key == "clock"

@@ -236,8 +236,11 @@ class Kernel:
             cur = self.current
             if cur is not None and cur.time == time:
                 return cur
+            delay = time - self.env.now
+            if self.env.now + delay != time:  # float rounding: the bucket of when it runs
+                return self.instant(self.env.now + delay)
             inst = self._instants[time] = Instant(time)
-            PhaseEvent(self.env, time - self.env.now, PRIO_DELIVER, self._deliver_phase)
+            PhaseEvent(self.env, delay, PRIO_DELIVER, self._deliver_phase)
         return inst
 
     def schedule_broadcast(self, time: float, agent: Any) -> None:
@@ -251,8 +254,12 @@ class Kernel:
         """Register that ``agent``'s timer (generation ``gen``) expires at ``time``."""
         lst = self._timers.get(time)
         if lst is None:
+            delay = time - self.env.now
+            if self.env.now + delay != time:  # float rounding: the list of when it runs
+                self.add_timer(self.env.now + delay, agent, gen)
+                return
             lst = self._timers[time] = []
-            PhaseEvent(self.env, time - self.env.now, PRIO_TIMER, self._timer_phase)
+            PhaseEvent(self.env, delay, PRIO_TIMER, self._timer_phase)
         lst.append((agent, gen))
 
     # -- phases -----------------------------------------------------------------

@@ -50,6 +50,7 @@ PURPOSES = (
     "primitive",  # primitive-specific draws: (agent, draw counter)
     "fault",  # agent faults and joins
     "burst",  # Gilbert-Elliott link states and their losses: (sender, receiver, step, tag)
+    "clock",  # local clocks: drift (agent, 0), walk (agent, 1, step), jitter (agent, 2, n)
 )
 
 
@@ -172,6 +173,7 @@ class Keys:
     primitive: int
     fault: int
     burst: int
+    clock: int
 
     def __init__(self, seed: int | np.random.SeedSequence) -> None:
         ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
@@ -183,6 +185,7 @@ class Keys:
         self.primitive = _purpose_key(ss, "primitive")
         self.fault = _purpose_key(ss, "fault")
         self.burst = _purpose_key(ss, "burst")
+        self.clock = _purpose_key(ss, "clock")
 
     def generator(self, purpose: str) -> np.random.Generator:
         """A numpy Generator for bulk draws made once, up front (e.g. building a topology)."""

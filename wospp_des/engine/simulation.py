@@ -21,6 +21,7 @@ import simpy
 from wospp_des.engine import rng as keyed
 from wospp_des.engine.agent import Agent
 from wospp_des.engine.channel import Channel, ChannelSpec
+from wospp_des.engine.clock import ClockAgent, Clocks, ClockSpec
 from wospp_des.engine.kernel import Kernel, Phase
 from wospp_des.engine.params import Params
 from wospp_des.engine.primitive import Primitive
@@ -137,6 +138,9 @@ class Simulation:
         inputs it supports and refuses the others with a
         :class:`~wospp_des.errors.ConfigError` (it returns a
         :class:`~wospp_des.engine.vector.VectorSimulation`).
+    clock
+        Local clocks of the agents (:class:`~wospp_des.engine.clock.ClockSpec`); default
+        none: every agent on the model's ideal clock.
     """
 
     def __new__(cls, *args: Any, engine: str = "simpy", **kwargs: Any) -> Any:
@@ -164,6 +168,7 @@ class Simulation:
         options: dict[str, Any] | None = None,
         env: simpy.Environment | None = None,
         engine: str = "simpy",
+        clock: ClockSpec | None = None,
     ) -> None:
         if graph.number_of_nodes() == 0:
             raise ConfigError("topology: the graph has no nodes", key="topology")
@@ -183,7 +188,10 @@ class Simulation:
         self.channel = self._make_channel(proto)
         self.agents: list[Agent] = []
         self.primitive = proto.bind(self)
-        self.agents = [Agent(self, i, v) for i, v in enumerate(labels)]
+        # local clocks (wospp_des.engine.clock): the agents keep their timers on them
+        self.clocks = Clocks(clock, self.keys.clock, len(labels)) if clock is not None else None
+        agent_class = Agent if self.clocks is None else ClockAgent
+        self.agents = [agent_class(self, i, v) for i, v in enumerate(labels)]
         self.kernel.agents = self.agents
         for agent in self.agents:
             self.primitive.setup(agent)
@@ -351,6 +359,8 @@ class Simulation:
         agents = pd.DataFrame(
             {"agent": [a.label for a in self.agents], **self.primitive.agent_table(self)}
         )
+        if self.clocks is not None:  # each agent's drift at the start
+            agents["drift_ppm"] = self.clocks.start_ppm
         trace = None
         if self.recorder is not None and self.recorder.streaming:
             self.recorder.close(self.horizon)

@@ -24,7 +24,7 @@ from wospp_des.engine.primitive import Primitive
 from wospp_des.engine.rng import topology_rng
 from wospp_des.engine.simulation import Simulation, parse_horizon
 from wospp_des.errors import ConfigError
-from wospp_des.experiment.physical import prepare
+from wospp_des.experiment.physical import check_clock_primitive, clock_spec, prepare
 from wospp_des.primitives import primitive_class as registered_class
 from wospp_des.topology import build_topology
 
@@ -158,6 +158,9 @@ def build_simulation(
             f"faults: the {engine} engine does not model faults (use engine 'simpy')",
             key="faults",
         )
+    clock = clock_spec(config)
+    check_clock_primitive(config, cls)
+    physical: dict[str, Any] = {"clock": clock} if clock is not None else {}
     sim = Simulation(
         graph,
         cls,
@@ -168,6 +171,7 @@ def build_simulation(
         sample_every=experiment.get("sample_every"),
         options=options,
         engine=engine,
+        **physical,
     )
     if config.get("faults"):
         apply_faults(sim, config["faults"])

@@ -1,8 +1,9 @@
-"""The physical sections of a config: ``experiment.time_unit``, ``[energy]`` (and clocks).
+"""The physical sections of a config: ``experiment.time_unit``, ``[energy]``, ``[clock]``.
 
 :func:`check_physical` checks them on one resolved point (called by the point checker),
-:func:`prepare` readies a built simulation for them and :func:`complete` adds what they
-give to a finished run's result. With the sections absent the three do nothing, so a
+:func:`clock_spec` gives the clocks a simulation is built with, :func:`prepare` readies
+a built simulation for them and :func:`complete` adds what they give to a finished
+run's result. With the sections absent the three do nothing, so a
 config without them runs exactly as before.
 """
 
@@ -11,12 +12,22 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+from wospp_des.engine.clock import ClockSpec
 from wospp_des.engine.energy import EnergySpec, add_energy, start_counting
 from wospp_des.engine.result import Result
 from wospp_des.engine.time_unit import parse_time_unit
+from wospp_des.errors import ConfigError
 from wospp_des.experiment.sweep import PHYSICAL_SECTIONS
 
-__all__ = ["PHYSICAL_SECTIONS", "check_physical", "complete", "prepare", "time_unit_of"]
+__all__ = [
+    "PHYSICAL_SECTIONS",
+    "check_clock_primitive",
+    "check_physical",
+    "clock_spec",
+    "complete",
+    "prepare",
+    "time_unit_of",
+]
 
 
 def time_unit_of(config: Mapping[str, Mapping[str, Any]]) -> float | None:
@@ -36,6 +47,44 @@ def _energy(config: Mapping[str, Mapping[str, Any]]) -> EnergySpec | None:
     return EnergySpec.from_dict(table, time_unit_of(config)) if table else None
 
 
+def clock_spec(config: Mapping[str, Mapping[str, Any]]) -> ClockSpec | None:
+    """The point's ``[clock]`` (``None`` without one).
+
+    Raises
+    ------
+    ConfigError
+        A bad value, or the vector engine (it keeps one ideal clock), naming the key.
+    """
+    table = config.get("clock")
+    if not table:
+        return None
+    engine = config["experiment"].get("engine", "simpy")
+    if engine != "simpy":
+        raise ConfigError(
+            f"clock: the {engine} engine does not model local clocks (use engine 'simpy')",
+            key="clock",
+        )
+    return ClockSpec.from_dict(table)
+
+
+def check_clock_primitive(config: Mapping[str, Mapping[str, Any]], cls: type) -> None:
+    """Refuse ``[clock]`` for a primitive that runs simulations of its own (interleaved layers).
+
+    Raises
+    ------
+    ConfigError
+        The point has a ``[clock]`` and ``cls`` is an interleaved composition.
+    """
+    from wospp_des.primitives.composition import Interleaved
+
+    if config.get("clock") and issubclass(cls, Interleaved):
+        raise ConfigError(
+            "clock: local clocks are not modelled for an interleaved composition (its layers "
+            "run simulations of their own)",
+            key="clock",
+        )
+
+
 def check_physical(config: Mapping[str, Mapping[str, Any]]) -> None:
     """Check the physical sections of one resolved point.
 
@@ -46,6 +95,7 @@ def check_physical(config: Mapping[str, Mapping[str, Any]]) -> None:
     """
     time_unit_of(config)
     _energy(config)
+    clock_spec(config)
 
 
 def prepare(config: Mapping[str, Mapping[str, Any]], sim: Any) -> None:

@@ -49,6 +49,7 @@ SECTIONS = (
     "channel",
     "faults",
     "energy",
+    "clock",
     "sweep",
     "output",
 )

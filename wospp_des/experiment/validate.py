@@ -2,7 +2,7 @@
 
 A config (documented field by field in ``experiments/README.md``) has the sections
 ``[experiment]``, ``[primitive]``, ``[params]``, ``[topology]``, ``[channel]``,
-``[faults]``, ``[energy]``, ``[sweep]`` and ``[output]``. :func:`load_config` reads one, checks its
+``[faults]``, ``[energy]``, ``[clock]``, ``[sweep]`` and ``[output]``. :func:`load_config` reads one, checks its
 sections, keys and sweep, checks every point of the sweep one at a time, keeping none
 (:class:`~wospp_des.experiment.checks.PointChecker`), and returns an
 :class:`~wospp_des.experiment.spec.Experiment`, whose ``runs()`` lists the runs to do.
