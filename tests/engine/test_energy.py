@@ -178,6 +178,28 @@ def test_refractory_time_follows_the_local_clock():
         options={"start": {"a": 1}},
         clock=ClockSpec.from_dict({"drift_ppm": 100_000}),  # local time runs 1.1x fast
     )
+    start_counting(sim)
     result = add_energy(sim.run(10), sim, spec, UNIT)
     # t_ref = 3 local units are 3 / 1.1 global ms, less 0.5 ms on the air
     assert result.agents.loc[0, "sleep_s"] == pytest.approx(3 / 1.1 * 1e-3 - 0.0005)
+
+
+def test_refractory_time_keeps_each_broadcasts_t_ref():
+    from wospp_des.engine.energy import simpy_counts
+    from wospp_des.engine.kernel import Phase
+    from wospp_des.primitives import primitive_class
+
+    graph = nx.Graph()
+    graph.add_node(0)
+    sim = Simulation(graph, primitive_class("synchronization"), params=PARAMS, seed=2, trace=True)
+    start_counting(sim)
+    later = Params(t_ref=7, t_activate=1, tp_max=20)
+    sim.call_at(50, lambda: sim.set_params(later), Phase.BEFORE)
+    result = sim.run(200)
+    sent = result.trace.loc[result.trace.event == "broadcast", "time"].to_numpy()
+    before, after = int((sent < 50).sum()), int((sent >= 50).sum())
+    assert before >= 1 and after >= 5
+    # each broadcast is refractory for the t_ref of its time; the last one is cut at 200
+    assert sim.agents[0].refractory_time == 3 * before + 7 * after
+    cut = max(0.0, sent[-1] + 7 - 200)
+    assert simpy_counts(sim).refractory[0] == 3 * before + 7 * after - cut

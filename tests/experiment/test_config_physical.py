@@ -213,10 +213,18 @@ def test_clock_runs_do_not_depend_on_the_worker_count(tmp_path):
     assert tables[0]["dphi_max_final"].nunique() > 1
 
 
-def test_clock_is_refused_for_interleaved_layers():
+@pytest.mark.parametrize(
+    ("section", "extra"),
+    [
+        ("clock", "[clock]\ndrift_ppm = 10"),
+        ("energy", '[energy]\nprofile = "cc2420"\nping_s = 1e-4'),
+    ],
+)
+def test_physical_sections_are_refused_for_interleaved_layers(section, extra):
     text = """
 [experiment]
 horizon = 100
+time_unit = "1 ms"
 [primitive]
 name = "interleaved"
 [params]
@@ -225,9 +233,7 @@ layers = [{primitive = "synchronization"}, {primitive = "size_estimation"}]
 kind = "random_disc"
 n = 6
 radius = 1.6
-[clock]
-drift_ppm = 10
 """
     with pytest.raises(ConfigError, match="interleaved") as info:
-        parse_config(text)
-    assert info.value.key == "clock"
+        parse_config(text + extra)
+    assert info.value.key == section

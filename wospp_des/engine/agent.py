@@ -61,6 +61,7 @@ class Agent:
 
     __slots__ = (
         "_active",
+        "_bc_done",
         "_bpending",
         "_busy",
         "_channel",
@@ -72,6 +73,7 @@ class Agent:
         "_members",
         "_raw",
         "_rec",
+        "_ref_done",
         "_t_act",
         "_t_ref",
         "_wake",
@@ -86,7 +88,6 @@ class Agent:
         "mem",
         "payload",
         "primitive",
-        "refractory_time",
         "sim",
         "timer_at",
     )
@@ -114,9 +115,11 @@ class Agent:
         self._inactive_row = -1
         self.timer_at: float | None = None
         self.alive = True
-        # energy accounting (wospp_des.engine.energy): counts, never read by the loop
+        # energy accounting (wospp_des.engine.energy): counts, never read by the loop;
+        # broadcasts are counted by the agents of a run that accounts for energy
         self.broadcasts = 0
-        self.refractory_time = 0.0  # refractory time begun, less what a failure cut
+        self._ref_done = 0.0  # refractory of the broadcasts up to _bc_done, and cuts
+        self._bc_done = 0  # broadcasts before the last switch of t_ref
         self.alive_time = 0.0  # time alive up to the last failure
         self.alive_since = 0.0  # when the agent last became alive
         self.payload: Any = None
@@ -159,6 +162,8 @@ class Agent:
         Called by :meth:`~wospp_des.engine.simulation.Simulation.set_params`; an
         activation already under way keeps its broadcast time and refractory end.
         """
+        self._ref_done = self.refractory_time  # broadcasts so far keep their t_ref
+        self._bc_done = self.broadcasts
         self._t_act = t_activate
         self._t_ref = t_ref
 
@@ -258,8 +263,6 @@ class Agent:
             return
         self._busy[self.index] = now + self._t_ref
         self._kernel.n_broadcasts += 1
-        self.broadcasts += 1
-        self.refractory_time += self._t_ref
         rec = self._rec
         if rec is not None:
             rec.event(now, self.index, "broadcast", self._wave)
@@ -268,6 +271,14 @@ class Agent:
         self._members = None  # from now on only the wave's pings hold its member set
         # a pending broadcast always has its wave (set when the agent became active)
         self._channel.transmit(self.index, now, self._wave, self.payload, members)  # type: ignore[arg-type]
+
+    @property
+    def refractory_time(self) -> float:
+        """Refractory time begun by the agent's broadcasts, less what failures cut (steps).
+
+        Energy accounting (:mod:`wospp_des.engine.energy`) reads it after a run.
+        """
+        return self._ref_done + (self.broadcasts - self._bc_done) * self._t_ref
 
     # -- public API for code blocks --------------------------------------------------
     @property
@@ -356,7 +367,7 @@ class Agent:
         if self.alive:  # energy accounting: the time alive ends, refractory is cut
             self.alive_time += now - self.alive_since
             if not self._active and self._busy[self.index] > now:
-                self.refractory_time -= self._busy[self.index] - now
+                self._ref_done -= self._busy[self.index] - now
         self.alive = False
         self._bpending = None
         self._members = None

@@ -377,12 +377,14 @@ class ClockAgent(Agent):
 
     def broadcast_due(self, now: float) -> None:
         """As :meth:`Agent.broadcast_due`, refractory until the planned end."""
-        sent = self.broadcasts
+        kernel = self._kernel
+        sent = kernel.n_broadcasts
         super().broadcast_due(now)
-        if self.broadcasts == sent:
+        if kernel.n_broadcasts == sent:
             return
+        self.broadcasts += 1  # counted for energy accounting, as CountingAgent does
         end = self._ref_end
-        self.refractory_time += (end - now) - self._t_ref
+        self._ref_done += (end - now) - self._t_ref  # the local t_ref in global time
         self._busy[self.index] = end
         rec = self._rec
         if rec is not None:

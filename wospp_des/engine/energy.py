@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from wospp_des.engine.agent import Agent
 from wospp_des.engine.primitive import did_you_mean
 from wospp_des.engine.result import Result
 from wospp_des.engine.time_unit import require_time_unit
@@ -42,6 +43,7 @@ __all__ = [
     "ENERGY_KEYS",
     "PROFILES",
     "SUMMARY_COLUMNS",
+    "CountingAgent",
     "EnergyCounts",
     "EnergySpec",
     "account",
@@ -185,14 +187,56 @@ def account(spec: EnergySpec, counts: EnergyCounts, time_unit_s: float) -> dict[
     return {"energy_j": energy, "tx_s": tx, "listen_s": listen, "sleep_s": sleep}
 
 
+class CountingAgent(Agent):
+    """An :class:`~wospp_des.engine.agent.Agent` that counts its broadcasts.
+
+    :func:`start_counting` turns a SimPy simulation's agents into these (the class adds
+    no state, so the change is in place); runs without energy accounting keep the plain
+    agent and pay nothing per broadcast.
+    """
+
+    __slots__ = ()
+
+    def broadcast_due(self, now: float) -> None:
+        """As :meth:`Agent.broadcast_due`, counting a broadcast that is sent."""
+        kernel = self._kernel
+        sent = kernel.n_broadcasts
+        Agent.broadcast_due(self, now)
+        self.broadcasts += kernel.n_broadcasts - sent
+
+
 def start_counting(sim: Any) -> None:
-    """Make a vector simulation count broadcasts per agent (the SimPy engine always does)."""
+    """Make a simulation count broadcasts per agent (before it runs).
+
+    A vector simulation gets a count array; a SimPy simulation's plain agents become
+    :class:`CountingAgent` (agents on local clocks count anyway).
+
+    Raises
+    ------
+    RuntimeError
+        If the simulation has started.
+    """
     if getattr(sim, "engine", "simpy") == "vector":
         sim.sent = np.zeros(sim.n, dtype=np.int64)
+        return
+    if sim.started:
+        raise RuntimeError("start_counting() must come before the run starts")
+    for agent in sim.agents:
+        if type(agent) is Agent:
+            agent.__class__ = CountingAgent
+    sim.counts_broadcasts = True
 
 
 def simpy_counts(sim: Any) -> EnergyCounts:
-    """The counts of a finished SimPy simulation (at its horizon)."""
+    """The counts of a finished SimPy simulation (at its horizon).
+
+    Raises
+    ------
+    RuntimeError
+        If the simulation did not count (:func:`start_counting` before the run).
+    """
+    if not getattr(sim, "counts_broadcasts", False):
+        raise RuntimeError("simpy_counts() needs start_counting(sim) before the run")
     horizon = sim.horizon
     busy = sim.busy_until
     agents = sim.agents

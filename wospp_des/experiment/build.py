@@ -24,7 +24,7 @@ from wospp_des.engine.primitive import Primitive
 from wospp_des.engine.rng import topology_rng
 from wospp_des.engine.simulation import Simulation, parse_horizon
 from wospp_des.errors import ConfigError
-from wospp_des.experiment.physical import check_clock_primitive, clock_spec, prepare
+from wospp_des.experiment.physical import check_physical_primitive, clock_spec, prepare
 from wospp_des.primitives import primitive_class as registered_class
 from wospp_des.topology import build_topology
 
@@ -159,7 +159,7 @@ def build_simulation(
             key="faults",
         )
     clock = clock_spec(config)
-    check_clock_primitive(config, cls)
+    check_physical_primitive(config, cls)
     physical: dict[str, Any] = {"clock": clock} if clock is not None else {}
     sim = Simulation(
         graph,

@@ -38,8 +38,8 @@ from wospp_des.experiment.build import (
 )
 from wospp_des.experiment.physical import (
     PHYSICAL_SECTIONS,
-    check_clock_primitive,
     check_physical,
+    check_physical_primitive,
 )
 from wospp_des.experiment.sweep import canonical_json, flatten
 from wospp_des.topology.kinds import GENERATOR_KINDS, build_topology, check_spec
@@ -151,7 +151,7 @@ class PointChecker:
             if config.get("faults"):
                 Faults.from_dict(config["faults"])
             return
-        check_clock_primitive(config, cls)
+        check_physical_primitive(config, cls)
         proto: Primitive = cls(**options)
         proto.check_params(params)
         if graph is not None:

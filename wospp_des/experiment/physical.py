@@ -21,8 +21,8 @@ from wospp_des.experiment.sweep import PHYSICAL_SECTIONS
 
 __all__ = [
     "PHYSICAL_SECTIONS",
-    "check_clock_primitive",
     "check_physical",
+    "check_physical_primitive",
     "clock_spec",
     "complete",
     "prepare",
@@ -67,22 +67,29 @@ def clock_spec(config: Mapping[str, Mapping[str, Any]]) -> ClockSpec | None:
     return ClockSpec.from_dict(table)
 
 
-def check_clock_primitive(config: Mapping[str, Mapping[str, Any]], cls: type) -> None:
-    """Refuse ``[clock]`` for a primitive that runs simulations of its own (interleaved layers).
+def check_physical_primitive(config: Mapping[str, Mapping[str, Any]], cls: type) -> None:
+    """Refuse a physical section for a primitive that runs simulations of its own.
+
+    An interleaved composition's layers are simulations of their own, whose agents do
+    the signalling: neither their clocks nor their energy are modelled.
 
     Raises
     ------
     ConfigError
-        The point has a ``[clock]`` and ``cls`` is an interleaved composition.
+        The point has ``[clock]`` or ``[energy]`` and ``cls`` is an interleaved
+        composition (naming the section).
     """
     from wospp_des.primitives.composition import Interleaved
 
-    if config.get("clock") and issubclass(cls, Interleaved):
-        raise ConfigError(
-            "clock: local clocks are not modelled for an interleaved composition (its layers "
-            "run simulations of their own)",
-            key="clock",
-        )
+    if not issubclass(cls, Interleaved):
+        return
+    for section, what in (("clock", "local clocks"), ("energy", "energy")):
+        if config.get(section):
+            raise ConfigError(
+                f"{section}: {what} are not modelled for an interleaved composition (its "
+                "layers run simulations of their own)",
+                key=section,
+            )
 
 
 def check_physical(config: Mapping[str, Mapping[str, Any]]) -> None:
