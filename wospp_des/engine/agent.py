@@ -61,6 +61,7 @@ class Agent:
 
     __slots__ = (
         "_active",
+        "_bc_done",
         "_bpending",
         "_busy",
         "_channel",
@@ -72,11 +73,15 @@ class Agent:
         "_members",
         "_raw",
         "_rec",
+        "_ref_done",
         "_t_act",
         "_t_ref",
         "_wake",
         "_wave",
         "alive",
+        "alive_since",
+        "alive_time",
+        "broadcasts",
         "env",
         "index",
         "label",
@@ -110,6 +115,13 @@ class Agent:
         self._inactive_row = -1
         self.timer_at: float | None = None
         self.alive = True
+        # energy accounting (wospp_des.engine.energy): counts, never read by the loop;
+        # broadcasts are counted by the agents of a run that accounts for energy
+        self.broadcasts = 0
+        self._ref_done = 0.0  # refractory of the broadcasts up to _bc_done, and cuts
+        self._bc_done = 0  # broadcasts before the last switch of t_ref
+        self.alive_time = 0.0  # time alive up to the last failure
+        self.alive_since = 0.0  # when the agent last became alive
         self.payload: Any = None
         self.mem: Any = None
         self._wake = PhaseEvent(self.env)
@@ -150,6 +162,8 @@ class Agent:
         Called by :meth:`~wospp_des.engine.simulation.Simulation.set_params`; an
         activation already under way keeps its broadcast time and refractory end.
         """
+        self._ref_done = self.refractory_time  # broadcasts so far keep their t_ref
+        self._bc_done = self.broadcasts
         self._t_act = t_activate
         self._t_ref = t_ref
 
@@ -258,6 +272,14 @@ class Agent:
         # a pending broadcast always has its wave (set when the agent became active)
         self._channel.transmit(self.index, now, self._wave, self.payload, members)  # type: ignore[arg-type]
 
+    @property
+    def refractory_time(self) -> float:
+        """Refractory time begun by the agent's broadcasts, less what failures cut (steps).
+
+        Energy accounting (:mod:`wospp_des.engine.energy`) reads it after a run.
+        """
+        return self._ref_done + (self.broadcasts - self._bc_done) * self._t_ref
+
     # -- public API for code blocks --------------------------------------------------
     @property
     def now(self) -> float:
@@ -341,6 +363,11 @@ class Agent:
 
     def fail(self) -> None:
         """Stop taking part: no sending, no hearing, no timer."""
+        now = self.env.now
+        if self.alive:  # energy accounting: the time alive ends, refractory is cut
+            self.alive_time += now - self.alive_since
+            if not self._active and self._busy[self.index] > now:
+                self._ref_done -= self._busy[self.index] - now
         self.alive = False
         self._bpending = None
         self._members = None
@@ -359,6 +386,8 @@ class Agent:
 
     def join(self) -> None:
         """Start (or resume) taking part; the primitive's ``setup`` runs again."""
+        if not self.alive:
+            self.alive_since = self.env.now
         self.alive = True
         self._busy[self.index] = self.env.now
         if self._rec is not None:

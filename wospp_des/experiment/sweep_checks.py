@@ -49,6 +49,8 @@ SECTIONS = (
     "topology",
     "channel",
     "faults",
+    "energy",
+    "clock",
     "sweep",
     "output",
 )
@@ -61,6 +63,7 @@ EXPERIMENT_KEYS = (
     "sample_every",
     "engine",
     "allow_import",
+    "time_unit",
 )
 #: Keys of ``[experiment]`` a sweep may vary.
 SWEEPABLE_EXPERIMENT_KEYS = ("horizon", "sample_every")
