@@ -9,12 +9,18 @@ ways (nothing undeclared is emitted; every declared metric is emitted by some va
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from wospp_des.api import simulate, topology_rng
+from wospp_des.engine.channel import ChannelSpec
+from wospp_des.engine.params import Params
 from wospp_des.engine.primitive import RUN_FACT_METRICS, Metric, Option
+from wospp_des.engine.simulation import Simulation
+from wospp_des.errors import ConfigError
 from wospp_des.experiment.columns import RUN_FACTS
 from wospp_des.primitives import get
 from wospp_des.primitives.reference import REGENERATE, catalogue, reference_markdown
@@ -124,3 +130,49 @@ def test_checked_in_reference_page_is_current():
     assert current == reference_markdown(), (
         f"docs/reference/primitives.md is stale; regenerate it with `{REGENERATE}`"
     )
+
+
+def _kind(value) -> str:
+    """The declared type a summary value has (``nan`` for a missing one)."""
+    if isinstance(value, bool | np.bool_):
+        return "bool"
+    if isinstance(value, int | np.integer):
+        return "int"
+    if isinstance(value, float | np.floating):
+        return "nan" if math.isnan(value) else "float"
+    return "nan" if value is None else type(value).__name__
+
+
+@pytest.mark.parametrize("name", sorted(CATALOGUE))
+def test_summary_values_have_their_declared_type_whatever_the_clock(name):
+    # an integer delay and horizon keep every event time an int, a fractional delay makes
+    # them floats: a column's type must not follow (time_to_one_leader and horizon did)
+    graph = random_disc(10, 1.3, rng=topology_rng(3))
+    seen: dict[str, set[str]] = {}
+    for options in VARIANTS[name]:
+        for delay, horizon in ((0, 200), (1, "10 tp_max"), (0.5, 200.0)):
+            for engine in ("simpy", "vector"):
+                prim = get(name, **options)
+                try:
+                    sim = Simulation(
+                        graph,
+                        prim,
+                        params=Params(t_ref=3, tp_max=20),
+                        channel=ChannelSpec(delay=delay),
+                        seed=5,
+                        engine=engine,
+                    )
+                except ConfigError:  # the vector engine refuses the moving primitives
+                    assert engine == "vector"
+                    continue
+                declared = {m.name: m.type for m in prim.declared_metrics() if m.summary}
+                declared.update((m.name, m.type) for m in RUN_FACT_METRICS)
+                for key, value in sim.run(horizon).summary.items():
+                    seen.setdefault(key, set()).add(_kind(value))
+                    want = declared[key]
+                    kind = _kind(value)
+                    if want == "node id":
+                        assert kind in ("int", "str", "nan"), (key, value)
+                    else:
+                        assert kind in (want, "nan"), (name, engine, delay, key, value, want)
+    assert {"horizon", *RUN_FACTS} <= set(seen), name

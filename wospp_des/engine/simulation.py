@@ -345,7 +345,7 @@ class Simulation:
         summary.update(
             n_agents=len(self.agents),
             n_edges=self.graph.number_of_edges(),
-            horizon=self.horizon,
+            horizon=float(self.horizon),  # one type whatever the horizon was given as
             **self.primitive.counters(self),
         )
         agents = pd.DataFrame(

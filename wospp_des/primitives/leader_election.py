@@ -68,7 +68,8 @@ class LeaderElection(Primitive):
 
     def _count(self, change: int, now: float) -> None:
         self.candidates += change
-        self.one_since = now if self.candidates == 1 else math.nan
+        # a float whatever the clock's type (integer times with integer delays)
+        self.one_since = float(now) if self.candidates == 1 else math.nan
 
     def setup(self, agent: Agent) -> None:
         """Every agent starts as a candidate with a random timer."""

@@ -431,7 +431,7 @@ class VectorSimulation(Phases, TraceRows):
         summary.update(
             n_agents=self.n,
             n_edges=self.graph.number_of_edges(),
-            horizon=self.horizon,
+            horizon=float(self.horizon),  # one type whatever the horizon was given as
             **self.primitive.counters(self),
         )
         agents = pd.DataFrame({"agent": self.labels, **table})
