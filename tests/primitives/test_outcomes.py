@@ -158,6 +158,29 @@ def test_overview_leaves_out_all_nan_columns(tmp_path):
     assert "leader_found 0/3" in text
 
 
+def test_overview_of_a_sweep_over_primitives_shows_each_ones_metrics(tmp_path):
+    # a column is chosen per primitive: taking the first three numeric columns of the
+    # whole table gave the later primitives' lines nothing
+    cfg = tmp_path / "mixed.toml"
+    cfg.write_text(
+        CONFIG.replace("seeds = 3", "seeds = 2")
+        .replace("t_ref = 1", "t_ref = 8")
+        .replace(
+            '"params.t_ref" = [1, 8]',
+            '"primitive.name" = ["leader_election", "size_estimation", "synchronization"]',
+        )
+    )
+    out = tmp_path / "out"
+    assert main(["run", str(cfg), "--out", str(out), "--workers", "1", "--no-progress"]) == 0
+    lines = {line.split(" (n=")[0].strip(): line for line in format_overview(out).splitlines()}
+    assert "candidates_final" in lines["primitive=leader_election"]
+    size = lines["primitive=size_estimation"]
+    assert "n_est_mean" in size and "candidates_final" not in size
+    assert "dphi_max_final" in lines["primitive=synchronization"]
+    # every primitive's line has its own metrics and no other primitive's
+    assert "n_est_mean" not in lines["primitive=leader_election"]
+
+
 @pytest.mark.parametrize(
     ("t_ref", "verdict"),
     [("7", "fails"), ("8", "holds on lossless links"), ("106", "holds for any loss")],

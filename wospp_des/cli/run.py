@@ -173,8 +173,9 @@ def format_overview(out: Path, max_metrics: int = 3) -> str:
 
     Reads the finished ``runs`` table of ``out``; failed runs are left out. Boolean
     outcome columns (``leader_found``, ``synced``) are shown as the share of runs where
-    they hold; of the numeric columns, the first ``max_metrics`` that are neither node
-    ids (``leader``) nor missing in every run get mean ± sd over the runs that have a
+    they hold; of the numeric columns, the first ``max_metrics`` of each primitive (of
+    a sweep over primitives, every one's own) that are neither node ids (``leader``) nor
+    missing in every run of that primitive get mean ± sd over the runs that have a
     value (a ``time_to_*`` is missing where its condition does not hold at the
     horizon), with the count of those runs when some lack one. Runs of primitives a
     column does not apply to (:func:`wospp_des.analysis.outcomes.applicable_mask`) are
@@ -202,12 +203,13 @@ def format_overview(out: Path, max_metrics: int = 3) -> str:
         and runs[c].notna().any()
     ]
     outcomes = [c for c in candidates if is_outcome_column(runs[c])]
-    metrics = [
+    numeric = [
         c for c in candidates if c not in outcomes and pd.api.types.is_numeric_dtype(runs[c])
-    ][:max_metrics]
-    if not metrics and not outcomes:
+    ]
+    chosen = _metrics_per_primitive(runs, numeric, max_metrics)
+    if not any(chosen.values()) and not outcomes:
         return ""
-    applies = {c: applicable_mask(runs, c) for c in [*outcomes, *metrics]}
+    applies = {c: applicable_mask(runs, c) for c in [*outcomes, *numeric]}
     grouped = runs.groupby(keys, sort=True, dropna=False) if keys else [((), runs)]
     lines = []
     for point, df in grouped:
@@ -218,7 +220,9 @@ def format_overview(out: Path, max_metrics: int = 3) -> str:
             hits, n = success_counts(df[m])
             if n:
                 cells.append(f"{m} {hits}/{n} ({100.0 * hits / n:.0f}%)")
-        for m in metrics:
+        here = set(df["primitive"]) if "primitive" in df.columns else {None}
+        shown = [m for name, ms in chosen.items() if name in here for m in ms]
+        for m in dict.fromkeys(shown):
             applicable = df[applies[m].loc[df.index]]
             if applicable.empty:
                 continue
@@ -233,6 +237,21 @@ def format_overview(out: Path, max_metrics: int = 3) -> str:
         lines.append(f"  {label} (n={len(df)}): " + "; ".join(cells))
     head = "success rate and mean ± sd over seeds:" if outcomes else "mean ± sd over seeds:"
     return head + "\n" + "\n".join(lines)
+
+
+def _metrics_per_primitive(runs: Any, numeric: list[str], most: int) -> dict[Any, list[str]]:
+    """The first ``most`` numeric columns with a value in each primitive's runs.
+
+    Keyed by primitive name (``None`` for a table without a ``primitive`` column), so a
+    sweep over primitives shows each one's own metrics, and a column missing in every run
+    of a primitive is not shown for it.
+    """
+    if "primitive" not in runs.columns:
+        return {None: [c for c in numeric if runs[c].notna().any()][:most]}
+    chosen = {}
+    for name, rows in runs.groupby("primitive", sort=True):
+        chosen[name] = [c for c in numeric if rows[c].notna().any()][:most]
+    return chosen
 
 
 def reentry_warning(values: Any) -> str:
