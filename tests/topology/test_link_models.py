@@ -227,7 +227,7 @@ def test_disconnected_error_suggests_the_connecting_range(tmp_path):
 
 
 def _assert_same_graph(g: nx.Graph, h: nx.Graph) -> None:
-    """Same nodes (in order), edges, positions and edge attributes; prr = 1 - p_loss."""
+    """Same nodes (in order), edges, positions and edge attributes, none added."""
     assert h.is_directed() == g.is_directed()
     assert list(h.nodes) == list(g.nodes)
     assert sorted(h.edges) == sorted(g.edges)
@@ -242,9 +242,7 @@ def _assert_same_graph(g: nx.Graph, h: nx.Graph) -> None:
         got = h.edges[u, v]
         for key, value in data.items():
             assert got[key] == value, (u, v, key)
-        if "p_loss" in data and "prr" not in data:
-            assert got["prr"] == 1.0 - data["p_loss"]
-        assert set(got) <= set(data) | {"prr"}
+        assert set(got) == set(data), (u, v)
     assert h.graph.get("range") == g.graph.get("range")
 
 
@@ -285,6 +283,28 @@ def test_export_keeps_delays_and_reads_back_in_a_config(tmp_path):
         {"kind": "graphml", "path": "d.graphml"}, rng=np.random.default_rng(0), base_dir=tmp_path
     )
     _assert_same_graph(g, h)
+
+
+def test_export_writes_values_as_read(tmp_path):
+    # prr 0.906 gives p_loss 1 - 0.906 = 0.09399999999999997 in the graph; the file says
+    # 0.906 (read back, the same p_loss to the bit), whole delays stay integers, and a
+    # position file without z gets no z
+    from wospp_des.cli.main import main
+
+    (tmp_path / "links.csv").write_text("source,target,prr,delay\n0,1,0.906,1\n1,2,0.5,2\n")
+    (tmp_path / "pos.csv").write_text("id,x,y\n0,0,0\n1,5,0.1\n2,10,0\n")
+    spec = {"kind": "link_table", "path": str(tmp_path / "links.csv"), "on_disconnected": "keep"}
+    g = build_topology(spec, rng=np.random.default_rng(0))
+    assert g.edges[0, 1]["p_loss"] == 1.0 - 0.906 != 0.094
+    for source, name in ((spec["path"], "l.graphml"), (f"{tmp_path / 'pos.csv'}:r=6", "p.graphml")):
+        assert main(["topology", "export", source, "-o", str(tmp_path / name)]) == 0
+    text = (tmp_path / "l.graphml").read_text()
+    assert ">0.906<" in text and "0.0939" not in text and "p_loss" not in text
+    assert 'attr.name="delay" attr.type="long"' in text and ">1<" in text
+    back = {"kind": "graphml", "path": str(tmp_path / "l.graphml"), "on_disconnected": "keep"}
+    _assert_same_graph(g, build_topology(back))
+    positions = (tmp_path / "p.graphml").read_text()
+    assert 'attr.name="z"' not in positions and 'attr.name="x"' in positions
 
 
 def test_export_a_config_topology(tmp_path):

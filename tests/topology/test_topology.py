@@ -317,6 +317,30 @@ def test_parse_source():
         parse_source("grid:rows")
 
 
+def test_a_file_source_takes_keys_after_a_colon(tmp_path, capsys):
+    from wospp_des.cli.main import main
+
+    path = tmp_path / "positions.csv"
+    path.write_text("id,x,y\n0,0,0\n1,5,0\n2,10,0\n")
+    spec = parse_source(f"{path}:r=9,link_model=unit_disc")
+    assert spec == {
+        "kind": "positions_csv",
+        "path": str(path),
+        "r": 9,
+        "link_model": "unit_disc",
+        "on_disconnected": "keep",
+    }
+    assert main(["topology", "info", f"{path}:r=9"]) == 0
+    assert "edges:       2 undirected" in capsys.readouterr().out
+    # without r the hint gives the command line's form, not only the config's
+    assert main(["topology", "info", str(path)]) == 2
+    assert "FILE:r=5.0 on the command line" in capsys.readouterr().err
+    with pytest.raises(TopologyError, match="file not found"):
+        parse_source(f"{tmp_path / 'missing.csv'}:r=9")
+    with pytest.raises(TopologyError, match="before the colon"):
+        parse_source(f"{path}:path=other.csv")
+
+
 # ------------------------------------------------------------------------ inspection
 
 

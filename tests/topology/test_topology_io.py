@@ -39,7 +39,7 @@ def check_sample(g: nx.Graph) -> None:
     assert g.edges[0, 1]["p_loss"] == pytest.approx(0.1)
     assert g.edges[0, 1]["delay"] == 2.0
     assert g.edges[1, 2]["p_loss"] == pytest.approx(0.25)  # prr -> p_loss
-    assert "prr" not in g.edges[1, 2]
+    assert g.edges[1, 2]["prr"] == 0.75  # kept as read (an export writes it back)
     assert "p_loss" not in g.edges[3, 0]
 
 

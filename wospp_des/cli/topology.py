@@ -31,9 +31,9 @@ __all__ = [
 ]
 
 _SOURCE_HELP = (
-    "topology file (.graphml, .gml, .csv, .edgelist/.txt), shipped dataset name "
-    "(e.g. intel_lab), or generator spec like random_disc:n=50,radius=3.34,seed=1 "
-    "(kinds and keys: wospp topology --help)"
+    "topology file (.graphml, .gml, .csv, .edgelist/.txt; keys after a colon: "
+    "positions.csv:r=9), shipped dataset name (e.g. intel_lab), or generator spec like "
+    "random_disc:n=50,radius=3.34,seed=1 (kinds and keys: wospp topology --help)"
 )
 
 
@@ -247,7 +247,7 @@ def kinds_help() -> str:
             *rows(list(GENERATOR_KINDS)),
             "files (SOURCE FILE picks the kind from the extension: .graphml/.xml graphml,",
             ".gml gml, .csv/.tsv positions_csv with x, y columns, link_table with a",
-            "probability column, else edgelist; give keys as kind:path=FILE,key=value):",
+            "probability column, else edgelist; give keys as FILE:key=value or kind:path=FILE,key=value):",
             *rows(list(FILE_KINDS)),
             "shipped datasets (SOURCE is the name, or name:key=value,...):",
             *rows(datasets),
@@ -337,7 +337,7 @@ def register_cli(subparsers: argparse._SubParsersAction) -> argparse.ArgumentPar
     plot.set_defaults(func=cmd_plot)
     export = verbs.add_parser(
         "export",
-        help="write the topology as GraphML (node x, y; edge prr, p_loss, delay)",
+        help="write the topology as GraphML (node x, y; edge prr or p_loss, delay)",
         description="Write SOURCE, or the [topology] of a config (.toml: its first run), "
         "as GraphML that `wospp topology info FILE` and configs (kind = 'graphml') read back.",
     )

@@ -1,9 +1,12 @@
 """Write a topology to GraphML so that others can rerun exactly it.
 
 The file keeps what the engine reads: node positions as ``x`` and ``y`` (numbers, in
-the topology's own unit), and per edge the reception probability ``prr``, ``p_loss``
-(``= 1 - prr``) and ``delay``, each where the topology has it (a lossless unit-disc
-link stays without ``p_loss``, so the channel treats it exactly as before). A DiGraph
+the topology's own unit), and per edge the reception probability ``prr`` or ``p_loss``
+and ``delay``, each where the topology has it (a lossless unit-disc link stays without
+``p_loss``, so the channel treats it exactly as before). Values are written as they
+were read, none computed: a ``p_loss`` that is ``1 - prr`` is left to the reader to
+compute again from ``prr`` (to the same bits), and delays that are all whole numbers
+are written as integers. A DiGraph
 stays directed, one-way links included. Other scalar node and edge attributes and the
 scalar graph attributes (``range``, ``name``, ``link_model``, ...) are kept; attributes
 that GraphML cannot hold (lists, tables) are left out. :func:`read_graphml` reads the
@@ -63,11 +66,18 @@ def export_graphml(g: nx.Graph, path: str | os.PathLike[str]) -> nx.Graph:
                 ) from None
             attrs["x"], attrs["y"] = x, y
         out.add_node(node, **attrs)
-    for u, v, data in g.edges(data=True):
-        attrs = _scalars(data)
+    edges = [(u, v, _scalars(data)) for u, v, data in g.edges(data=True)]
+    delays = [a["delay"] for _, _, a in edges if "delay" in a]
+    whole = all(isinstance(d, int | float) and float(d).is_integer() for d in delays)
+    for u, v, attrs in edges:
         if "p_loss" in attrs:
             attrs["p_loss"] = float(attrs["p_loss"])
-            attrs.setdefault("prr", 1.0 - attrs["p_loss"])
+            if "prr" in attrs and 1.0 - float(attrs["prr"]) == attrs["p_loss"]:
+                # p_loss was computed from prr: the prr alone reads back to it exactly,
+                # and the computed value would show its rounding (0.09399999999999997)
+                del attrs["p_loss"]
+        if "delay" in attrs and whole:
+            attrs["delay"] = int(attrs["delay"])
         out.add_edge(u, v, **attrs)
     nx.write_graphml(out, path)
     return out

@@ -311,7 +311,7 @@ def _resolve(value: object, key: str, base_dir: Path | None) -> Path:
 def build_topology(
     spec: Mapping[str, typing.Any],
     *,
-    rng: np.random.Generator,
+    rng: np.random.Generator | None = None,
     base_dir: Path | None = None,
 ) -> nx.Graph:
     """Build the topology described by a config's ``[topology]`` table.
@@ -329,8 +329,8 @@ def build_topology(
             {"kind": "intel_lab", "threshold": 0.3}
 
     rng
-        Randomness for generators (ignored by files and datasets, and replaced by
-        ``numpy.random.default_rng(spec["seed"])`` when the spec has a ``seed``).
+        Randomness for generators and log-normal links (``numpy.random.default_rng(
+        spec["seed"])`` when the spec has a ``seed``); files and datasets need none.
     base_dir
         Folder that relative paths are resolved against (usually the config's folder);
         the working directory when None.
@@ -363,16 +363,28 @@ def build_topology(
             params[key] = _resolve(params[key], key, base_dir)
     func = KINDS[kind]
     if "rng" in inspect.signature(func).parameters:
-        params["rng"] = rng
+        params["rng"] = _needed(rng, f"kind {kind!r}")
     g = func(**params)
     source = str(params["path"]) if "path" in params else f"topology (kind {kind!r})"
     if "link_model" in spec or link_params:
-        g = apply_link_model(g, link_model, link_params, rng)
+        random = _needed(rng, "link_model 'log_normal'") if link_model == "log_normal" else rng
+        g = apply_link_model(g, link_model, link_params, random)  # type: ignore[arg-type]
         if link_model == "log_normal":
             g.graph["range"] = float(params.get("r", link_params["d50"]))
     g = validate_graph(g, on_disconnected=spec.get("on_disconnected", "fail"), source=source)
     g.graph["kind"] = kind
     return g
+
+
+def _needed(rng: np.random.Generator | None, what: str) -> np.random.Generator:
+    """``rng``, or the error that a random topology was asked for without one."""
+    if rng is None:
+        raise TopologyError(
+            f"topology {what} draws at random: give build_topology an rng "
+            "(e.g. wospp_des.api.topology_rng(seed)) or the spec a 'seed'",
+            key="topology",
+        )
+    return rng
 
 
 def _parse_value(text: str) -> object:
@@ -421,7 +433,8 @@ def parse_source(source: str, *, base_dir: Path | None = None) -> dict[str, obje
         (positions if it has x, y columns, a link table if it has a probability column,
         else an edge list), anything else an edge list); a shipped dataset or generator
         name; or ``kind:key=value,key=value`` such as
-        ``random_disc:n=50,radius=3.34,seed=1`` or ``intel_lab:threshold=0.3``.
+        ``random_disc:n=50,radius=3.34,seed=1`` or ``intel_lab:threshold=0.3``; or
+        ``FILE:key=value,...``, a file with keys of its kind (``positions.csv:r=9``).
     base_dir
         Folder relative file paths are resolved against.
 
@@ -437,22 +450,41 @@ def parse_source(source: str, *, base_dir: Path | None = None) -> dict[str, obje
     """
     kind, sep, rest = source.partition(":")
     if kind in KINDS and (sep or kind not in FILE_KINDS):
-        spec: dict[str, object] = {"kind": kind}
-        for item in filter(None, (s.strip() for s in rest.split(","))):
-            key, eq, value = item.partition("=")
-            if not eq or not key.strip():
-                raise TopologyError(f"{source}: expected key=value, got {item!r}")
-            spec[key.strip()] = _parse_value(value)
+        spec: dict[str, object] = {"kind": kind, **_key_values(source, rest)}
     else:
-        path = Path(source).expanduser()
-        if not path.is_absolute() and base_dir is not None:
-            path = Path(base_dir) / path
+        path = _file(source, base_dir)
+        keys: dict[str, object] = {}
+        head, sep, tail = source.rpartition(":")
+        if not path.is_file() and sep and "=" in tail:
+            path, keys = _file(head, base_dir), _key_values(source, tail)
+            if "path" in keys:
+                raise TopologyError(f"{source}: the file is the part before the colon, not a key")
+            if path.suffix and not path.is_file():
+                raise TopologyError(f"{source}: file not found: {head!r}")
         if not path.is_file():
             hint = _suggest(kind, list(KINDS))
             raise TopologyError(
                 f"{source!r} is not a file, a dataset name or a generator spec "
-                f"(kind:key=value,...){hint}"
+                f"(kind:key=value,... or FILE:key=value,...){hint}"
             )
-        spec = {"kind": _guess_file_kind(path), "path": str(path)}
+        spec = {"kind": _guess_file_kind(path), "path": str(path), **keys}
     spec.setdefault("on_disconnected", "keep")
+    return spec
+
+
+def _file(source: str, base_dir: Path | None) -> Path:
+    path = Path(source).expanduser()
+    if not path.is_absolute() and base_dir is not None:
+        path = Path(base_dir) / path
+    return path
+
+
+def _key_values(source: str, text: str) -> dict[str, object]:
+    """The ``key=value,key=value`` after a SOURCE's colon, values parsed."""
+    spec: dict[str, object] = {}
+    for item in filter(None, (s.strip() for s in text.split(","))):
+        key, eq, value = item.partition("=")
+        if not eq or not key.strip():
+            raise TopologyError(f"{source}: expected key=value, got {item!r}")
+        spec[key.strip()] = _parse_value(value)
     return spec

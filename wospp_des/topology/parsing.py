@@ -148,7 +148,7 @@ def pick_column(header: Sequence[str], names: Sequence[str]) -> int | None:
 
 
 def edge_attrs(attrs: Mapping[str, object], where: str, source: str) -> dict[str, object]:
-    """Normalise edge attributes: reception probability -> p_loss, numeric delay.
+    """Normalise edge attributes: reception probability -> p_loss (and ``prr``), numeric delay.
 
     An edge with both ``p_loss`` and a reception probability (as written by ``wospp
     topology export``) keeps both when they agree (``prr = 1 - p_loss``).
@@ -182,6 +182,7 @@ def edge_attrs(attrs: Mapping[str, object], where: str, source: str) -> dict[str
                 source=source,
             )
         out["p_loss"] = 1.0 - value
+        out["prr"] = value  # as read, so an export writes it without rounding noise
     if "p_loss" in out:
         value = as_number(out["p_loss"])
         if value is None or not 0.0 <= value <= 1.0:

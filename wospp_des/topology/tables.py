@@ -75,7 +75,7 @@ def read_positions(
     ids : list
         Node ids in file order (ints when all look like integers).
     coords : numpy.ndarray
-        Shape ``(N, 3)``: x, y, z (z = 0 when the file has none).
+        Shape ``(N, 3)``: x, y, z (z NaN when the file has no z column).
     dropped : list
         Ids skipped for lack of coordinates.
 
@@ -139,7 +139,7 @@ def read_positions(
                 what = "is empty" if not text else f"is not a number: {text!r}"
                 raise TopologyError(f"line {lineno}: node {node!r}: {name} {what}", source=source)
         ids.append(node)
-        coords.append((values[0], values[1], values[2] if iz is not None else 0.0))  # type: ignore[arg-type]
+        coords.append((values[0], values[1], values[2] if iz is not None else math.nan))  # type: ignore[arg-type]
     if not ids:
         raise TopologyError("no node positions in the file (empty?)", source=source)
     mapping = int_ids(ids + dropped)
@@ -201,7 +201,8 @@ def read_positions_csv(
     if r is None:
         raise TopologyError(
             "topology.r is required: a position file has positions only, so give the range "
-            "in the file's units (e.g. r = 5.0 for 5 m), or link_model = 'log_normal' with d50",
+            "in the file's units (for 5 m: r = 5.0 in a config's [topology], FILE:r=5.0 on "
+            "the command line), or link_model = 'log_normal' with d50",
             source=source,
         )
     if isinstance(r, bool) or not isinstance(r, int | float) or not r > 0 or not math.isfinite(r):
@@ -219,13 +220,15 @@ def geometric_with_ids(
 ) -> nx.Graph:
     """Unit-disc graph of range ``r`` over the nodes ``ids`` at ``coords`` (rows x, y, z).
 
-    Nodes get ``pos = (x, y)`` and ``z``; ``use_z`` measures distances in 3-D.
+    Nodes get ``pos = (x, y)`` and, where ``coords`` has z values (not NaN), ``z``;
+    ``use_z`` measures distances in 3-D (in 2-D without z values).
     """
-    pts = coords if use_z else coords[:, :2]
+    has_z = coords.shape[1] > 2 and not np.isnan(coords[:, 2]).any()
+    pts = coords if use_z and has_z else coords[:, :2]
     pairs = geometric_pairs(pts, r)
     g = nx.Graph(range=r)
     for node, (x, y, z) in zip(ids, coords.tolist(), strict=True):
-        g.add_node(node, pos=(x, y), z=z)
+        g.add_node(node, pos=(x, y), **({"z": z} if has_z else {}))
     g.add_edges_from((ids[i], ids[j]) for i, j in pairs.tolist())
     return g
 
@@ -402,7 +405,8 @@ def read_link_table(
         mu, mv = mapping[u], mapping[v]
         if mu in gone or mv in gone:
             continue
-        g.add_edge(mu, mv, p_loss=1.0 - prob, **attrs)
+        read = {} if is_loss else {"prr": prob}  # the probability as read, for an export
+        g.add_edge(mu, mv, p_loss=1.0 - prob, **read, **attrs)
     g.graph["name"] = Path(source).stem
     g.graph["source"] = source
     g.graph["threshold"] = float(threshold)
