@@ -22,6 +22,7 @@ __all__ = ["group_label", "plot_against", "plot_heatmap", "plot_series"]
 
 _DPI = 100
 _MANY_LINES = 10
+_LONG_LABEL = 40  # legend labels longer than this go below the axes
 
 
 def group_label(keys: Sequence[str], values: Sequence[Any]) -> str:
@@ -38,15 +39,17 @@ def group_label(keys: Sequence[str], values: Sequence[Any]) -> str:
     Returns
     -------
     str
-        ``"key=value"`` pairs joined by commas; ``"all runs"`` when there are no keys.
+        ``"key=value"`` pairs joined by commas, leaving out keys without a value at this
+        point (NaN: a key of a swept table that this point's table does not set, such as
+        the Gilbert-Elliott parameters of a Bernoulli channel); ``"all runs"`` when there
+        are no keys.
     """
     if not keys:
         return "all runs"
     short = [key.rsplit(".", 1)[-1] for key in keys]
     names = short if len(set(short)) == len(short) else list(keys)
-    return ", ".join(
-        f"{name}={_format_value(value)}" for name, value in zip(names, values, strict=True)
-    )
+    pairs = [(name, value) for name, value in zip(names, values, strict=True) if not _nan(value)]
+    return ", ".join(f"{name}={_format_value(value)}" for name, value in pairs) or "all runs"
 
 
 def plot_series(
@@ -303,14 +306,23 @@ def _colours(count: int) -> list[Any]:
 def _legend(axes: Any, count: int) -> None:
     if count == 0:
         return
-    if count == 1 and axes.get_legend_handles_labels()[1] == ["all runs"]:
+    labels = axes.get_legend_handles_labels()[1]
+    if count == 1 and labels == ["all runs"]:
         return
-    if count <= 6:
+    if max(map(len, labels), default=0) > _LONG_LABEL:  # below the axes, one per row
+        width, height = axes.figure.get_size_inches()
+        axes.figure.set_size_inches(width, height + 0.25 * min(count, 12))
+        axes.figure.legend(fontsize=7, loc="outside lower center")
+    elif count <= 6:
         axes.legend(fontsize=8)
     else:  # outside the axes, to the right, so lines stay visible; widen to make room
         width, height = axes.figure.get_size_inches()
         axes.figure.set_size_inches(width * 1.4, height)
         axes.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
+
+
+def _nan(value: Any) -> bool:
+    return isinstance(value, float | np.floating) and bool(np.isnan(value))
 
 
 def _format_value(value: Any) -> str:

@@ -36,9 +36,11 @@ __all__ = [
     "band_text",
     "excluded_text",
     "fixed_text",
+    "has_curve",
     "is_time",
     "missing_text",
     "n_text",
+    "no_curve_text",
     "outcome_axis",
     "range_text",
     "thin",
@@ -52,6 +54,12 @@ SIZE_KEY = "topology.n"
 TIMER_KEY = "params.tp_max"
 #: Derived column: percentage deviation of ``n_est_mean`` from the true size.
 DEVIATION = "n_est_deviation_pct"
+#: Run facts that describe the setup, and the prefix of the swept keys they follow from.
+SETUP_FACTS = {
+    "n_agents": ("topology.",),
+    "n_edges": ("topology.",),
+    "horizon": ("experiment.horizon", "params.tp_max"),
+}
 
 
 @dataclass
@@ -69,8 +77,29 @@ class ReportContext:
 
     @property
     def varying(self) -> list[str]:
-        """Swept keys that take two or more values among the analysed runs."""
-        return [key for key in self.results.sweep_keys if self.runs[key].nunique() > 1]
+        """Swept keys that take two or more values among the analysed runs.
+
+        A key that some points do not set (NaN there: a Gilbert-Elliott parameter in a
+        sweep over whole channel tables) varies too, so figures label points by it.
+        """
+        return [key for key in self.results.sweep_keys if self.runs[key].nunique(dropna=False) > 1]
+
+    def drawn(self, metrics: Sequence[str]) -> list[str]:
+        """The metrics worth a figure: not constant over the analysed runs, and not a
+        fact of the setup (``n_agents``, ``n_edges``, ``horizon``) unless a key it
+        follows from is swept.
+        """
+        varying = self.varying
+        shown = []
+        for metric in metrics:
+            values = self.applicable(metric)[metric]
+            if values.nunique() < 2:
+                continue
+            follows = SETUP_FACTS.get(metric)
+            if follows is not None and not any(k.startswith(follows) for k in varying):
+                continue
+            shown.append(metric)
+        return shown
 
     @property
     def ci_text(self) -> str:
@@ -148,6 +177,28 @@ def excluded_text(report: ReportContext, runs: pd.DataFrame, column: str) -> str
     return (
         f"{excluded} {unit} of primitives that do not report {column} are left out "
         "(not applicable). "
+    )
+
+
+def has_curve(summary: pd.DataFrame, x: str, hue: list[str]) -> bool:
+    """Whether some line of ``hue`` has a mean at two or more values of ``x``.
+
+    When none has (the swept points differ in several keys at once, as the entries of
+    a swept table do), a figure against ``x`` would only scatter single points.
+    """
+    known = summary[summary["mean"].notna()]
+    if not hue:
+        return bool(known[x].nunique() > 1)
+    return bool((known.groupby(hue, dropna=False)[x].nunique() > 1).any())
+
+
+def no_curve_text(keys: Sequence[str], x: str) -> str:
+    """Why a section has no figure: no line has two values of ``x``."""
+    together = f" ({', '.join(keys)})" if keys else ""
+    return (
+        f"No figure: no line has values at two settings of {x}; the swept points differ "
+        f"in several keys at once{together}, as the entries of a swept table do. The "
+        "summary table gives every point."
     )
 
 

@@ -52,8 +52,10 @@ from wospp_des.analysis.report_context import (
     band_text,
     excluded_text,
     fixed_text,
+    has_curve,
     missing_text,
     n_text,
+    no_curve_text,
     outcome_axis,
     thin,
     wide_summary,
@@ -164,7 +166,8 @@ def write_series(report: ReportContext) -> None:
         report.written += [png, csv]
         caption = (
             f"{axis_label(name)} against time (steps); lines: mean over runs "
-            f"({n_text(summary)}), bands: {band_text(report, name, series_metrics)}. {note}"
+            + (f"of each point of {', '.join(keys)} " if keys else "")
+            + f"({n_text(summary)}), bands: {band_text(report, name, series_metrics)}. {note}"
             f"Fixed: {fixed_text(report)}."
         )
         # The summary is sorted by the keys, then time: the last row of each point.
@@ -190,7 +193,7 @@ def write_resilience(report: ReportContext) -> None:
         return
     if not pd.api.types.is_numeric_dtype(report.runs[LOSS_KEY]):
         return
-    metrics = summary_metric_columns(report.runs, exclude=GROUND_TRUTH_COLUMNS)
+    metrics = report.drawn(summary_metric_columns(report.runs, exclude=GROUND_TRUTH_COLUMNS))
     if not metrics:
         return
     hue = [key for key in report.varying if key != LOSS_KEY]
@@ -221,6 +224,8 @@ def write_resilience(report: ReportContext) -> None:
             report.applicable(metric), metric, x=LOSS_KEY, baseline=baseline, by=hue
         )
         differences.append(first.assign(metric=metric))
+    if not differences:
+        report.lines += [no_curve_text(hue, "p_loss"), ""]
     if differences:
         table = pd.concat(differences, ignore_index=True)
         table = table[
@@ -354,14 +359,14 @@ def write_outcomes(report: ReportContext) -> None:
     ]
     for column in columns:
         runs = report.applicable(column)
-        keys = [key for key in report.varying if runs[key].nunique() > 1]
+        keys = [key for key in report.varying if runs[key].nunique(dropna=False) > 1]
         table = success_rates(runs, column, keys, level=report.level)
         csv = report.out_dir / f"outcome_{slug(column)}.csv"
         table.to_csv(csv, index=False)
         report.lines += [f"### {column}", ""]
         x = outcome_axis(runs, keys)
-        if x is not None:
-            hue = [key for key in keys if key != x]
+        hue = [key for key in keys if key != x]
+        if x is not None and has_curve(table.rename(columns={"rate": "mean"}), x, hue):
             shown, note = thin(table, hue, report.max_lines)
             curve = shown.rename(columns={"rate": "mean"})
             png = figures.plot_against(
@@ -408,7 +413,9 @@ def write_outcomes(report: ReportContext) -> None:
 
 def write_convergence(report: ReportContext) -> None:
     """Convergence times (``time_to_*``) against each other swept parameter."""
-    metrics = [m for m in summary_metric_columns(report.runs) if m.startswith("time_to_")]
+    metrics = report.drawn(
+        [m for m in summary_metric_columns(report.runs) if m.startswith("time_to_")]
+    )
     xs = [key for key in report.varying if key != LOSS_KEY]
     if not metrics or not xs:
         return
@@ -422,9 +429,10 @@ def write_convergence(report: ReportContext) -> None:
         "captions count them.",
         "",
     ]
+    plotted = False
     for metric in metrics:
         for x in xs:
-            _write_curve(
+            plotted |= _write_curve(
                 report,
                 metric,
                 x,
@@ -433,6 +441,8 @@ def write_convergence(report: ReportContext) -> None:
                 x_text=axis_label(x),
                 x_alt=x,
             )
+    if not plotted:
+        report.lines += [no_curve_text(report.varying, "any swept key"), ""]
 
 
 def _write_curve(
@@ -448,11 +458,12 @@ def _write_curve(
     """Add the figure of a metric's mean against ``x`` (a line per ``hue``) and its caption.
 
     The figure is ``<stem>.png``; ``x_text`` names ``x`` in the caption, ``x_alt`` in the
-    image's alt text. Returns False, adding nothing, when the metric has no value.
+    image's alt text. Returns False, adding nothing, when no line has a value at two
+    values of ``x`` (:func:`has_curve`).
     """
     runs = report.applicable(metric)
     summary = summarize(runs, metric, [*hue, x], level=report.level, interval="auto")
-    if summary["mean"].notna().sum() == 0:
+    if not has_curve(summary, x, hue):
         return False
     shown, note = thin(summary, hue, report.max_lines)
     png = figures.plot_against(shown, report.out_dir / f"{stem}.png", x=x, metric=metric, by=hue)

@@ -214,7 +214,14 @@ def format_overview(out: Path, max_metrics: int = 3) -> str:
     lines = []
     for point, df in grouped:
         point = point if isinstance(point, tuple) else (point,)
-        label = ", ".join(f"{k}={_cell(v)}" for k, v in zip(keys, point, strict=True)) or "all"
+        label = (
+            ", ".join(
+                f"{k}={_cell(v)}"
+                for k, v in zip(keys, point, strict=True)
+                if not (isinstance(v, float) and math.isnan(v))  # a key this point lacks
+            )
+            or "all"
+        )
         cells = []
         for m in outcomes:
             hits, n = success_counts(df[m])

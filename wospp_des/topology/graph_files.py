@@ -201,8 +201,8 @@ def _with_range(g: nx.Graph, r: float | None, source: str) -> nx.Graph:
         if placed and g.number_of_edges() == 0:
             raise TopologyError(
                 "the file has node positions but no edges: give topology.r, the range in "
-                "the file's units (e.g. r = 5.0 for 5 m), or link_model = 'log_normal' "
-                "with d50",
+                "the file's units (for 5 m: r = 5.0 in a config's [topology], FILE:r=5.0 "
+                "on the command line), or link_model = 'log_normal' with d50",
                 source=source,
             )
         return g

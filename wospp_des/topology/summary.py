@@ -19,6 +19,7 @@ __all__ = [
     "format_description",
     "format_reentry",
     "plot_topology",
+    "position_unit",
     "reentry_bound",
 ]
 
@@ -283,13 +284,28 @@ def format_description(info: Mapping[str, Any]) -> str:
     return "\n".join(line for line in lines if line is not None)
 
 
+def position_unit(g: nx.Graph) -> str:
+    """The unit of a topology's positions, for axis labels.
+
+    ``G.graph["units"]`` where a deployment says it (``"m"``); a file read without one
+    is in its own units; a generated swarm is in units of the perception range r.
+    """
+    units = g.graph.get("units")
+    if units:
+        return str(units)
+    if g.graph.get("source"):
+        return "the file's units"
+    return "r, the perception range"
+
+
 def plot_topology(g: nx.Graph, path: str | os.PathLike[str], *, title: str | None = None) -> Any:
     """Draw a topology to an image file (needs matplotlib, the ``plot`` extra).
 
     Nodes are drawn at their ``pos`` (a spring layout, seed 0, when some node has
     none); edges are shaded by reception probability ``1 - p_loss`` (grey when no edge
     sets ``p_loss``), with arrows on a DiGraph; there, one-way links (no reverse edge)
-    are drawn as red arrows, so asymmetry shows at a glance.
+    are drawn as red arrows, so asymmetry shows at a glance. The axes are labelled with
+    the positions' unit (:func:`position_unit`).
 
     Parameters
     ----------
@@ -384,9 +400,9 @@ def plot_topology(g: nx.Graph, path: str | os.PathLike[str], *, title: str | Non
     kind = "directed" if g.is_directed() else "undirected"
     label = title if title is not None else str(g.graph.get("name", "topology"))
     ax.set_title(f"{label}\n{len(nodes)} nodes, {len(edges)} {kind} edges{layout_note}")
-    units = g.graph.get("units")
-    if units and not layout_note:
-        ax.set_xlabel(f"x ({units})")
-        ax.set_ylabel(f"y ({units})")
+    if not layout_note:
+        unit = position_unit(g)
+        ax.set_xlabel(f"x ({unit})")
+        ax.set_ylabel(f"y ({unit})")
     fig.savefig(path, dpi=150)
     return fig
