@@ -23,11 +23,12 @@ from typing import TYPE_CHECKING, Any
 from wospp_des.errors import ConfigError, TopologyError
 
 if TYPE_CHECKING:
-    from wospp_des.api import run_config, simulate
+    from wospp_des.api import Simulation, run_config, simulate
     from wospp_des.engine.channel import ChannelSpec, DelayDistribution, Ping
     from wospp_des.engine.params import Params
     from wospp_des.engine.primitive import Primitive
-    from wospp_des.engine.simulation import Result, Simulation
+    from wospp_des.engine.result import ReentryWarning
+    from wospp_des.engine.simulation import Result
     from wospp_des.primitives import register
     from wospp_des.topology import random_disc
     from wospp_des.version import __version__
@@ -41,8 +42,10 @@ _LAZY = {
     "Ping": "wospp_des.engine.channel",
     "Params": "wospp_des.engine.params",
     "Primitive": "wospp_des.engine.primitive",
+    "ReentryWarning": "wospp_des.engine.result",
     "Result": "wospp_des.engine.simulation",
-    "Simulation": "wospp_des.engine.simulation",
+    # takes a primitive's name as well (the experiment layer resolves it)
+    "Simulation": "wospp_des.api",
     "register": "wospp_des.primitives",
     "random_disc": "wospp_des.topology",
     "__version__": "wospp_des.version",  # reading the installed metadata takes a while
@@ -55,6 +58,7 @@ __all__ = [
     "Params",
     "Ping",
     "Primitive",
+    "ReentryWarning",
     "Result",
     "Simulation",
     "TopologyError",

@@ -1,13 +1,17 @@
 """The shortest ways in.
 
-:func:`simulate`: a random-disc swarm (or any graph), a primitive, a seed, a horizon ->
-a :class:`~wospp_des.engine.simulation.Result`. :func:`run_config`: an experiment
-config (a TOML file or a dict shaped like one) -> its results directory, loaded as
-:class:`~wospp_des.analysis.load.Results`, as ``wospp run`` would make it.
+:func:`simulate`: a random-disc swarm (or any graph or topology spec), a primitive, a
+seed, a horizon -> a :class:`~wospp_des.engine.simulation.Result`. :func:`Simulation`:
+the engine's simulation with the primitive given by name as well, as a config names it.
+:func:`run_config`: an experiment config (a TOML file or a dict shaped like one) -> its
+results directory, loaded as :class:`~wospp_des.analysis.load.Results`, as ``wospp
+run`` would make it. Names are looked up by the experiment layer's resolver
+(:func:`wospp_des.experiment.build.primitive_class`), the one ``wospp run`` uses.
 """
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -16,21 +20,62 @@ import networkx as nx
 
 from wospp_des.engine.channel import ChannelSpec
 from wospp_des.engine.params import Params
+from wospp_des.engine.primitive import Primitive
+from wospp_des.engine.result import ReentryWarning
 from wospp_des.engine.rng import topology_rng
-from wospp_des.engine.simulation import Result, Simulation
-from wospp_des.primitives import Primitive, get
+from wospp_des.engine.simulation import Result
+from wospp_des.engine.simulation import Simulation as EngineSimulation
+from wospp_des.experiment.build import primitive_class
+from wospp_des.topology import build_topology
 from wospp_des.topology.generators import random_disc
 
 if TYPE_CHECKING:
     from wospp_des.analysis.load import Results
 
-__all__ = ["run_config", "simulate", "topology_rng"]
+__all__ = ["Simulation", "run_config", "simulate", "topology_rng"]
+
+
+def _resolved(primitive: str | Primitive | type[Primitive]) -> Primitive | type[Primitive]:
+    """A primitive class for a name (registered or ``"module:Class"``), else as given."""
+    return primitive_class(primitive) if isinstance(primitive, str) else primitive
+
+
+def Simulation(
+    graph: nx.Graph,
+    primitive: str | Primitive | type[Primitive],
+    **kwargs: Any,
+) -> EngineSimulation:
+    """The engine's :class:`~wospp_des.engine.simulation.Simulation`, the primitive by name too.
+
+    ``wospp_des.Simulation(graph, "leader_election", params=..., options={...})`` is
+    ``wospp_des.engine.simulation.Simulation(graph, LeaderElection, ...)``: a name is
+    looked up as a config's ``primitive.name`` is (a registered name, or
+    ``"package.module:ClassName"``, imported); a class or an instance is passed on.
+    Every other argument is the engine class's (``params``, ``channel``, ``seed``,
+    ``trace``, ``options``, ``engine``, ...); what comes back is its object (with
+    ``engine="vector"`` a :class:`~wospp_des.engine.vector.VectorSimulation`).
+
+    Raises
+    ------
+    ConfigError
+        An unknown name (with a suggestion), or any invalid argument.
+
+    Examples
+    --------
+    >>> from wospp_des import Params
+    >>> from wospp_des.topology import ring
+    >>> sim = Simulation(ring(8), "leader_election", params=Params(t_ref=8, tp_max=20))
+    >>> sim.run(200).summary["leader_found"]
+    True
+    """
+    return EngineSimulation(graph, _resolved(primitive), **kwargs)
 
 
 def simulate(
     primitive: str | Primitive | type[Primitive],
     *,
     graph: nx.Graph | None = None,
+    topology: Mapping[str, Any] | None = None,
     n: int = 50,
     radius: float = 3.34,
     t_ref: float = 5,
@@ -39,18 +84,40 @@ def simulate(
     expiry: str = "defer",
     p_loss: float = 0.0,
     delay: Any = 0,
+    loss_model: str = "bernoulli",
+    gilbert_elliott: Any = None,
     seed: int = 0,
     horizon: float | str = "20 tp_max",
     trace: bool = False,
     sample_every: float | None = None,
+    engine: str = "simpy",
     **options: Any,
 ) -> Result:
     """Run one primitive once and return its :class:`~wospp_des.engine.simulation.Result`.
 
-    Without ``graph``, the swarm is the paper's: ``n`` agents uniform in a disc of
-    radius ``radius`` (perception range 1), resampled until connected, placed with a
-    generator derived from ``seed``. Extra keyword arguments are the primitive's
-    options.
+    Without ``graph`` or ``topology``, the swarm is the paper's: ``n`` agents uniform in
+    a disc of radius ``radius`` (perception range 1), resampled until connected, placed
+    with a generator derived from ``seed``. Extra keyword arguments are the primitive's
+    options. A run in which a wave re-entered warns (:class:`ReentryWarning`).
+
+    Parameters
+    ----------
+    primitive
+        A registered name (``"leader_election"``), ``"package.module:ClassName"``, a
+        :class:`Primitive` class or an instance.
+    graph
+        Any networkx graph (edge ``p_loss`` and ``delay`` override the channel per link).
+    topology
+        Instead of ``graph``: a config's ``[topology]`` table, built with
+        ``topology_rng(seed)`` as ``wospp run`` builds it, e.g. ``{"kind": "intel_lab"}``
+        or ``{"kind": "positions_csv", "path": "nodes.csv", "r": 9, "link_model":
+        "log_normal", "d50": 8}`` (link models: ``docs/links.md``).
+    p_loss, delay, loss_model, gilbert_elliott
+        The channel, as a config's ``[channel]``: independent loss, link delay (a number
+        or a distribution table), and bursty loss (``loss_model = "gilbert_elliott"``
+        with the chain's ``{"p_good_bad", "p_bad_good", "loss_good", "loss_bad"}``).
+    engine
+        ``"simpy"`` or ``"vector"`` (:class:`~wospp_des.engine.simulation.Simulation`).
 
     Examples
     --------
@@ -59,16 +126,25 @@ def simulate(
     >>> res.summary["candidates_final"]
     1
     """
-    if graph is None:
+    if graph is not None and topology is not None:
+        raise TypeError("simulate() takes a graph or a topology spec, not both")
+    if topology is not None:
+        graph = build_topology(topology, rng=topology_rng(seed))
+    elif graph is None:
         graph = random_disc(n, radius, rng=topology_rng(seed))
-    return Simulation(
+    channel = ChannelSpec(
+        p_loss=p_loss, delay=delay, loss_model=loss_model, gilbert_elliott=gilbert_elliott
+    )
+    return EngineSimulation(
         graph,
-        get(primitive, **options),
+        _resolved(primitive),
         params=Params(t_ref=t_ref, tp_max=tp_max, t_activate=t_activate, expiry=expiry),
-        channel=ChannelSpec(p_loss=p_loss, delay=delay),
+        channel=channel,
         seed=seed,
         trace=trace,
         sample_every=sample_every,
+        options=options,
+        engine=engine,
     ).run(horizon)
 
 
@@ -112,6 +188,7 @@ def run_config(
     Results
         The whole directory (:func:`wospp_des.analysis.load_results`): ``runs`` (one row
         per run, failed ones included, status in ``status``), ``metrics``, ``traces``.
+        When a wave re-entered in some run, a :class:`ReentryWarning` says in how many.
 
     Raises
     ------
@@ -143,4 +220,16 @@ def run_config(
         retry_failed=retry_failed,
         progress=progress,
     )
-    return load_results(folder)
+    results = load_results(folder)
+    runs = results.runs
+    if "reentries" in runs.columns:
+        hit = int((runs.loc[runs["status"] == "ok", "reentries"] > 0).sum())
+        if hit:
+            warnings.warn(
+                f"a wave re-entered in {hit} of {int((runs['status'] == 'ok').sum())} run(s) "
+                "(agents became active again for a wave they had already relayed, which "
+                "breaks most primitives); see the 'reentries' column and docs/waves.md",
+                ReentryWarning,
+                stacklevel=2,
+            )
+    return results

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import re
+import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -21,6 +22,7 @@ from wospp_des.engine.trace import wave_table
 from wospp_des.errors import ConfigError
 
 __all__ = [
+    "ReentryWarning",
     "Result",
     "parse_horizon",
     "primitive_instance",
@@ -88,6 +90,16 @@ def primitive_instance(
     )
 
 
+class ReentryWarning(UserWarning):
+    """A wave re-entered during a run: agents became active again for a wave they had
+    relayed (``docs/waves.md``), which breaks most primitives' results.
+
+    Issued when a :class:`Result` with ``reentries > 0`` is made, so that a run from
+    Python says so as ``wospp run`` does; silence it with
+    ``warnings.simplefilter("ignore", ReentryWarning)``.
+    """
+
+
 @dataclass
 class Result:
     """What a run gives back.
@@ -120,6 +132,18 @@ class Result:
     positions: pd.DataFrame | None = None
     n_agents: int = field(default=0)
     wall_s: float = field(default=0.0)
+
+    def __post_init__(self) -> None:
+        count = self.summary.get("reentries")
+        if isinstance(count, int | float) and count > 0:
+            warnings.warn(
+                f"a wave re-entered {count:g} time(s) in this run ({self.summary.get('waves_reentrant', 0):g} "
+                "wave(s)): agents became active again for a wave they had already relayed, "
+                "so it may keep circulating, which breaks most primitives; see "
+                "summary['reentries'], Result.waves() and docs/waves.md, section 'Re-entry'",
+                ReentryWarning,
+                stacklevel=5,  # __post_init__, __init__, the engine's finish, run: the caller
+            )
 
     @property
     def series(self) -> pd.DataFrame:

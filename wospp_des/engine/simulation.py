@@ -113,8 +113,8 @@ class Simulation:
         and ``delay`` override the channel per link.
     primitive
         A :class:`Primitive` subclass (built with ``options``) or an instance. The
-        engine resolves no names: look one up with
-        :func:`wospp_des.primitives.get` (or use :func:`wospp_des.simulate`).
+        engine resolves no names: ``wospp_des.Simulation`` (:func:`wospp_des.api.Simulation`)
+        takes a name as well and looks it up.
     params
         Timing parameters (default :class:`Params()`).
     channel

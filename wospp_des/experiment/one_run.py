@@ -20,7 +20,8 @@ import os
 import tempfile
 import time
 import traceback
-from collections.abc import Sequence
+import warnings
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -29,7 +30,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from wospp_des.engine.result import Result
+from wospp_des.engine.result import ReentryWarning, Result
 from wospp_des.experiment.build import build_simulation
 from wospp_des.experiment.parts import ENVIRONMENT_ERRNOS, FILE_MODE, TMP_PREFIX, frame_table
 from wospp_des.experiment.spec import RunSpec
@@ -190,6 +191,16 @@ def run_one(spec: RunSpec, trace_folder: str | None = None) -> RunOutput:
     return _run_built(spec, sim, horizon, trace_folder, t0)
 
 
+@contextlib.contextmanager
+def _quiet_reentries() -> Iterator[None]:
+    """No :class:`ReentryWarning` per run: a sweep's ``reentries`` column says it, and
+    ``wospp run`` and :func:`wospp_des.run_config` warn once for the whole sweep.
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ReentryWarning)
+        yield
+
+
 def _build(spec: RunSpec) -> tuple[Any, float]:
     """The run's simulation (built, not run) and its horizon."""
     base_dir = Path(spec.base_dir) if spec.base_dir is not None else None
@@ -212,7 +223,8 @@ def _run_built(
         if trace_folder is not None and getattr(sim, "recorder", None) is not None:
             writer = TraceWriter(trace_folder, spec.run_id)
             sim.stream_trace(writer)
-        result = sim.run(horizon)
+        with _quiet_reentries():
+            result = sim.run(horizon)
         staged = writer.close() if writer is not None else None
     except Exception as exc:
         if writer is not None:
@@ -292,7 +304,8 @@ def run_group(specs: Sequence[RunSpec], trace_folder: str | None = None) -> list
 
         sims = [sim for _, sim, _, _ in built]
         try:
-            results = run_batch(sims, [horizon for _, _, horizon, _ in built])
+            with _quiet_reentries():
+                results = run_batch(sims, [horizon for _, _, horizon, _ in built])
             if len(results) != len(sims):
                 raise RuntimeError(f"{len(results)} results for {len(sims)} runs")
         except Exception:
