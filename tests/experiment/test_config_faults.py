@@ -61,3 +61,16 @@ def test_pictures_apply_the_faults_once(tmp_path):
     assert len(sim.agents) == 40
     assert sum(agent.alive for agent in sim.agents) == 20
     assert result.summary["n_true"] == 20
+
+
+def test_swept_faults_are_parameter_columns_of_the_runs(tmp_path):
+    # the data dictionary promises every leaf of a point's config as a column: two
+    # fractions of failing agents must not give two runs that look alike
+    path = _write(tmp_path, "fail_at = {time = 50, fraction = 0.5}")
+    path.write_text(path.read_text() + '\n[sweep]\n"faults.fail_at.fraction" = [0.25, 0.75]\n')
+    rows = [run_one(spec).row for spec in load_config(path).runs()]
+    assert [r["faults.fail_at.fraction"] for r in rows] == [0.25, 0.75]
+    assert all(r["faults.fail_at.time"] == 50 for r in rows)
+    assert [r["n_true"] for r in rows] == [15, 5]
+    plain = load_config(_write(tmp_path, "")).runs()
+    assert not any(k.startswith("faults") for spec in plain for k in spec.columns)

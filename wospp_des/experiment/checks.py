@@ -235,6 +235,8 @@ def columns(config: Mapping[str, Mapping[str, Any]], *, import_code: bool = True
     cols.update(flatten({"topology": config["topology"]}))
     defaults = {k: v for k, v in CHANNEL_KEYS.items() if k not in CHANNEL_KEYS_IF_SET}
     cols.update(flatten({"channel": {**defaults, **config["channel"]}}))
+    if config.get("faults"):  # configs without faults keep their columns
+        cols.update(flatten({"faults": config["faults"]}))
     cols["experiment.horizon"] = exp["horizon"]
     cols["experiment.sample_every"] = every
     cols["experiment.seed"] = exp.get("seed", 0)
