@@ -73,6 +73,7 @@ def ge(**kw) -> ChannelSpec:
     return ChannelSpec(loss_model="gilbert_elliott", gilbert_elliott=kw)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("kw", "p_loss"),
     [
@@ -153,6 +154,7 @@ def _run(spec: ChannelSpec, shuffle: int | None, seed: int = 8):
     return sim.run(900)
 
 
+@pytest.mark.slow
 def test_gilbert_elliott_is_deterministic_and_independent_of_event_order():
     """Same seed, same run; shuffled simultaneous events, same summary, metrics, trace."""
     spec = ChannelSpec(

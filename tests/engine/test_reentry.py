@@ -190,6 +190,7 @@ def _memory_after(horizon: float) -> tuple[int, int]:
     return current, res.summary["initiations"] + res.summary["relays"]
 
 
+@pytest.mark.slow
 def test_member_sets_of_dead_waves_are_freed():
     """Memory does not grow with the number of waves: dead waves' member sets are freed.
 

@@ -73,6 +73,7 @@ def _sim(case: dict, seed: int) -> Simulation:
     return sim
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("chunk_rows", [13, 250])
 @pytest.mark.parametrize("name", list(CASES))
 def test_streamed_chunks_equal_the_kept_trace(name, chunk_rows):

@@ -41,6 +41,7 @@ def test_the_batched_primitives_are_the_expected_ones():
     assert {PRIMITIVES[k][0] for k in BATCHED} == {SizeEstimation, Synchronization}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", BATCHED)
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(

@@ -65,6 +65,7 @@ def _without_delay(g: nx.Graph) -> nx.Graph:
     return g
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("bits", [1, -1])
 @pytest.mark.parametrize("name", sorted(KINDS))
 @settings(
@@ -276,6 +277,7 @@ def test_a_lossy_swarm_takes_the_compiled_path(monkeypatch):
     assert_same_result(off, on)
 
 
+@pytest.mark.slow
 def test_without_a_writable_cache_folder_the_loops_still_compile(monkeypatch):
     """A read-only install (no folder numba may cache in) compiles in each process."""
     import importlib

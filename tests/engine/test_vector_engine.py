@@ -175,6 +175,7 @@ DIRECTIONAL = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(DIRECTIONAL))
 @settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(

@@ -215,6 +215,7 @@ def test_with_several_workers_the_longest_groups_come_first():
 # --- the same tables -----------------------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("workers", [1, 2])
 def test_grouped_runs_give_the_tables_of_runs_alone_and_of_the_simpy_engine(
     tmp_path, workers, batch_calls

@@ -142,6 +142,7 @@ def test_results_directory_follows_the_contract(tmp_path):
     assert pq.read_table(out / "runs.parquet").num_rows == 4
 
 
+@pytest.mark.slow
 def test_workers_one_and_two_give_identical_results(tmp_path):
     exp = load_config(small_config(tmp_path, seeds=3, losses="[0.0, 0.2, 0.5]"))
     run_experiment(exp, tmp_path / "w1", workers=1, progress=False)
@@ -159,6 +160,7 @@ def test_dask_local_cluster_gives_identical_results(tmp_path):
     assert_same_results(tmp_path / "w1", tmp_path / "dask")
 
 
+@pytest.mark.slow
 def test_failed_runs_are_recorded_and_the_sweep_goes_on(tmp_path):
     path = tmp_path / "failing.toml"
     path.write_text(FAILING, encoding="utf-8")

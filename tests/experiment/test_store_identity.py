@@ -43,6 +43,7 @@ def test_the_manifest_records_the_hash_of_every_input_file(tmp_path):
     assert manifest["inputs"] == {"net/g.edgelist": digest}
 
 
+@pytest.mark.slow
 def test_a_changed_topology_file_is_refused(tmp_path):
     out = tmp_path / "out"
     first = graph_config(tmp_path, 2)
@@ -74,6 +75,7 @@ def test_an_unchanged_topology_file_resumes(tmp_path):
     assert (report.done, report.skipped) == (2, 4)
 
 
+@pytest.mark.slow
 def test_a_second_writer_is_refused_while_the_first_holds_the_lock(tmp_path):
     config = write_small(tmp_path)
     out = tmp_path / "out"
@@ -112,6 +114,7 @@ def test_a_second_writer_is_refused_while_the_first_holds_the_lock(tmp_path):
     assert_same_results(out, tmp_path / "whole")
 
 
+@pytest.mark.slow
 def test_two_sweeps_at_once_one_runs_the_other_is_refused(tmp_path):
     config = write_small(tmp_path, seeds=6)
     out = tmp_path / "out"
@@ -139,6 +142,7 @@ def test_two_sweeps_at_once_one_runs_the_other_is_refused(tmp_path):
     assert_same_results(out, tmp_path / "whole")
 
 
+@pytest.mark.slow
 def test_a_planted_symlink_at_a_temporary_name_is_not_followed(tmp_path):
     config = write_small(tmp_path)
     out = tmp_path / "out"
@@ -177,6 +181,7 @@ def test_temporary_files_get_unpredictable_names(tmp_path, monkeypatch):
     assert len(set(seen)) == len(seen)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("entry", ["runs.parquet", "metrics.parquet", "manifest.json"])
 def test_a_symlinked_entry_is_refused(tmp_path, entry):
     config = write_small(tmp_path)

@@ -65,6 +65,7 @@ def assert_clean_exit(proc, code: int = 0) -> None:
     assert "Traceback" not in proc.stderr
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("table", "damage"),
     [("runs", truncate), ("metrics", truncate), ("runs", garble), ("traces", truncate)],
@@ -115,6 +116,7 @@ def test_load_results_and_the_overview_skip_a_bad_part_with_a_warning(reference,
         assert "mean ± sd" in format_overview(out)
 
 
+@pytest.mark.slow
 def test_report_verb_skips_a_bad_part(reference, tmp_path):
     pytest.importorskip("matplotlib")
     _, out = damaged_copy(reference, tmp_path)
@@ -126,6 +128,7 @@ def test_report_verb_skips_a_bad_part(reference, tmp_path):
     assert (tmp_path / "report" / "report.md").is_file()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("damage", ["delete", "garble"])
 def test_a_lost_manifest_is_rebuilt_from_the_parts(reference, tmp_path, damage):
     _, out = damaged_copy(reference, tmp_path)
@@ -162,6 +165,7 @@ def test_another_configs_parts_without_manifest_name_its_hash(reference, tmp_pat
     assert "--force to delete those results" in proc.stderr
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("damage", ["delete", "garble"])
 def test_a_lost_schema_part_is_rebuilt_from_the_parts(reference, tmp_path, damage):
     config, out = damaged_copy(reference, tmp_path)
@@ -178,6 +182,7 @@ def test_a_lost_schema_part_is_rebuilt_from_the_parts(reference, tmp_path, damag
     assert_same_results(out, reference[1], tables=("runs", "metrics", "traces"))
 
 
+@pytest.mark.slow
 def test_check_finds_each_problem_and_repair_lets_a_rerun_redo_the_runs(reference, tmp_path):
     config, out = damaged_copy(reference, tmp_path)
     assert wospp("check", str(out)).returncode == 0

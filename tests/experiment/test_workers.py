@@ -53,6 +53,7 @@ def mortal_config(tmp_path: Path, once: str, engine: str = "simpy") -> Path:
     return path
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("engine", ["simpy", "vector"])
 def test_a_run_whose_worker_dies_once_is_retried_and_the_sweep_goes_on(tmp_path, engine):
     marker = tmp_path / "died-once"
@@ -69,6 +70,7 @@ def test_a_run_whose_worker_dies_once_is_retried_and_the_sweep_goes_on(tmp_path,
     assert_same_results(tmp_path / "out", tmp_path / "whole")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("engine", ["simpy", "vector"])
 def test_a_run_whose_worker_dies_twice_is_recorded_failed_with_the_cause(tmp_path, engine):
     config = mortal_config(tmp_path, "", engine)  # vector: a group dies, then each run alone
@@ -159,6 +161,7 @@ def test_killing_a_pool_worker_from_outside_neither_hangs_nor_loses_runs(tmp_pat
     assert_same_results(out, tmp_path / "whole", tables=("runs", "metrics", "traces"))
 
 
+@pytest.mark.slow
 def test_in_process_runs_leave_no_simulation_behind(tmp_path, monkeypatch):
     import wospp_des.experiment.executors as executors
     from wospp_des.engine.simulation import Simulation
@@ -186,6 +189,7 @@ def test_in_process_runs_leave_no_simulation_behind(tmp_path, monkeypatch):
     assert simulations() == 0
 
 
+@pytest.mark.slow
 def test_parts_staged_by_pool_workers_equal_the_in_process_ones(tmp_path):
     exp = load_config(write_small(tmp_path, seeds=2, traces=True))
     run_experiment(exp, tmp_path / "w1", workers=1, progress=False)
