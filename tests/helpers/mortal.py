@@ -3,7 +3,9 @@
 Configs name it as ``primitive.name = "helpers.mortal:Mortal"``. With
 ``die = true`` the first initiation of a run sends SIGKILL to its own process; with
 ``once`` set to a file path it does so only if that file does not exist yet (creating
-it), so the run dies on its first attempt and lives on the second. ``MortalBatch`` is
+it), so the run dies on its first attempt and lives on the second. ``how`` says what
+"die" means: ``"kill"`` (SIGKILL), ``"stop"`` (SIGSTOP: the process stays alive, every
+thread stopped) or ``"hang"`` (sleep for an hour: the process beats, the run never ends). ``MortalBatch`` is
 size estimation that does the same when its agents are set up, and whose runs batch on
 the vector engine (a group of runs is one task there).
 """
@@ -12,6 +14,7 @@ from __future__ import annotations
 
 import os
 import signal
+import time
 from pathlib import Path
 from typing import Any
 
@@ -30,14 +33,17 @@ def _maybe_die(opts: dict[str, Any]) -> None:
             os.close(os.open(once, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
     except FileExistsError:
         return
-    os.kill(os.getpid(), signal.SIGKILL)
+    how = opts.get("how", "kill")
+    if how == "hang":
+        time.sleep(3600)
+    os.kill(os.getpid(), signal.SIGSTOP if how == "stop" else signal.SIGKILL)
 
 
 class Mortal(Primitive):
     """Counts initiations; kills its own process at the first one if ``die``."""
 
     name = "mortal"
-    options = {"die": False, "once": ""}
+    options = {"die": False, "once": "", "how": "kill"}
     vector_agents = True  # its blocks run on the vector engine's agent views as they are
 
     def setup(self, agent: Any) -> None:
@@ -60,7 +66,7 @@ class MortalBatch(SizeEstimation):
     """Size estimation that kills its own process when its agents are set up, if ``die``."""
 
     name = "mortal_batch"
-    options = {**SizeEstimation.options, "die": False, "once": ""}
+    options = {**SizeEstimation.options, "die": False, "once": "", "how": "kill"}
     vector_batch = True
     vector_batch_tp_max = True
 

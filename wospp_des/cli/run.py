@@ -85,6 +85,16 @@ def register_cli(subparsers: argparse._SubParsersAction) -> argparse.ArgumentPar
         default=None,
         help="engine of every run (overrides experiment.engine; default: simpy)",
     )
+    p.add_argument(
+        "--worker-timeout",
+        metavar="SECONDS",
+        type=float,
+        default=60.0,
+        help=(
+            "kill and replace a pool worker silent (stopped, deadlocked) this long, and "
+            "retry its runs (default: 60)"
+        ),
+    )
     p.add_argument("--dry-run", action="store_true", help="validate and list the runs, run nothing")
     p.add_argument(
         "--allow-import",
@@ -300,6 +310,7 @@ def run_command(args: argparse.Namespace) -> int:
             force=args.force,
             retry_failed=args.retry_failed,
             progress=not args.no_progress,
+            worker_timeout=getattr(args, "worker_timeout", 60.0),
         )
     except OSError as exc:
         if exc.errno in (errno.ENOSPC, errno.EDQUOT):

@@ -15,12 +15,12 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import gc
+import itertools
 import multiprocessing
 import os
 import pickle
 import signal
 import tempfile
-import threading
 import time
 from collections import deque
 from collections.abc import Iterator, Mapping, Sequence
@@ -34,8 +34,9 @@ from wospp_des.errors import ConfigError
 from wospp_des.experiment.one_run import RunOutput, run_group, run_row
 from wospp_des.experiment.parts import TMP_PREFIX, frame_table, stage_part
 from wospp_des.experiment.spec import RunSpec
+from wospp_des.experiment.watchdog import Heartbeats, Kill, start_worker, task_running
 
-__all__ = ["GC_SHARE", "Group", "run_dask", "run_local"]
+__all__ = ["GC_SHARE", "POLL_EVERY", "Group", "run_dask", "run_local", "run_timeout"]
 
 
 #: A group of runs done as one task.
@@ -44,9 +45,13 @@ Group = tuple[RunSpec, ...]
 #: Largest pickled result a pool task sends through the pool's result pipe (a pipe's
 #: buffer holds 64 KiB on Linux); a larger one goes through a staged file.
 PIPE_BYTES = 32 * 1024
+#: Seconds the driver of a pool waits for a result before it looks at the heartbeats.
+POLL_EVERY = 0.25
 
 
-def _staged_group(specs: Group, folders: Mapping[str, str]) -> list[RunOutput] | str:
+def _staged_group(
+    specs: Group, folders: Mapping[str, str], number: int = 0
+) -> list[RunOutput] | str:
     """Pool task: do a group of runs, write their metrics and trace parts, return the rows.
 
     The parts are staged under hidden names in the table folders (``folders``: table ->
@@ -55,7 +60,8 @@ def _staged_group(specs: Group, folders: Mapping[str, str]) -> list[RunOutput] |
     more than :data:`PIPE_BYTES` (a large group of wide rows), they are staged as a file
     too and only its path travels (see :func:`_pooled` for why; :func:`_received`).
     """
-    outputs = [_staged(out, folders) for out in run_group(specs, folders.get("traces"))]
+    with task_running(number):
+        outputs = [_staged(out, folders) for out in run_group(specs, folders.get("traces"))]
     data = pickle.dumps(outputs, protocol=pickle.HIGHEST_PROTOCOL)
     if len(data) <= PIPE_BYTES:
         return outputs
@@ -93,29 +99,17 @@ def _staged(out: RunOutput, folders: Mapping[str, str]) -> RunOutput:
     return RunOutput(out.run_id, out.row, metrics, trace)
 
 
-def _exit_with_parent(parent: int) -> None:
-    """Pool initializer: end this worker once the driver is gone (killed, not shut down).
-
-    A killed driver never tells its pool to stop; without this its idle workers would
-    linger. A daemon thread checks once a second whether the worker was re-parented.
-    """
-
-    def watch() -> None:
-        while True:
-            time.sleep(1.0)
-            if os.getppid() != parent:
-                os._exit(1)
-
-    threading.Thread(target=watch, name="wospp-parent-watch", daemon=True).start()
-
-
-def _new_pool(workers: int) -> cf.ProcessPoolExecutor:
-    return cf.ProcessPoolExecutor(
+def _new_pool(workers: int) -> tuple[cf.ProcessPoolExecutor, Heartbeats]:
+    """A pool of ``workers`` spawned processes that beat (:mod:`~wospp_des.experiment.watchdog`)."""
+    context = multiprocessing.get_context("spawn")
+    beats = Heartbeats(workers, context)
+    pool = cf.ProcessPoolExecutor(
         max_workers=workers,
-        mp_context=multiprocessing.get_context("spawn"),
-        initializer=_exit_with_parent,
-        initargs=(os.getpid(),),
+        mp_context=context,
+        initializer=start_worker,
+        initargs=(os.getpid(), beats),
     )
+    return pool, beats
 
 
 def _death_cause(processes: Mapping[int, Any]) -> str:
@@ -132,10 +126,49 @@ def _death_cause(processes: Mapping[int, Any]) -> str:
     return f"worker process died: {f'signal {-code}' if code < 0 else f'exit status {code}'}"
 
 
+def _kill_all(processes: Mapping[int, Any], wait: float) -> None:
+    """Join ``processes`` for up to ``wait`` seconds in all, then SIGKILL those still alive.
+
+    A stopped process ignores the SIGTERM a broken pool sends its workers and would
+    block the pool's shutdown for ever.
+    """
+    deadline = time.monotonic() + wait
+    for process in processes.values():
+        process.join(max(0.0, deadline - time.monotonic()))
+        if process.exitcode is None:
+            process.kill()
+            process.join(5.0)
+
+
+def run_timeout(group: Group) -> float | None:
+    """The wall-clock limit of a task: the sum of its runs' ``experiment.run_timeout``.
+
+    None when a run of the group has none.
+    """
+    total = 0.0
+    for spec in group:
+        limit = spec.config["experiment"].get("run_timeout")
+        if limit is None:
+            return None
+        total += float(limit)
+    return total
+
+
+def _timed_out(spec: RunSpec, limit: float, seconds: float) -> RunOutput:
+    """The output of a run stopped at its wall-clock limit: status ``timeout``."""
+    row = run_row(spec)
+    row.update(
+        status="timeout",
+        error=f"stopped after {seconds:.3g} s: longer than experiment.run_timeout = {limit:g} s",
+        wall_s=seconds,
+    )
+    return RunOutput(spec.run_id, row, None, None)
+
+
 def _pooled(
-    groups: Sequence[Group], workers: int, folders: Mapping[str, str]
+    groups: Sequence[Group], workers: int, folders: Mapping[str, str], worker_timeout: float
 ) -> Iterator[RunOutput]:
-    """Outputs of a process pool as they finish; survives workers that die.
+    """Outputs of a process pool as they finish; survives workers that die or stop.
 
     A task is a group of runs (:func:`_staged_group`); at most ``2 * workers`` tasks are
     in flight. When a worker dies (killed, out of memory, a crash in native code) the
@@ -145,6 +178,15 @@ def _pooled(
     is surely the run's own; a run whose worker died twice is recorded ``failed`` with
     the cause (``worker process died: signal 9``). The other runs go on.
 
+    The driver waits for results a fraction of a second at a time and, in between, asks
+    the workers' heartbeats (:mod:`~wospp_des.experiment.watchdog`) whom to kill: a
+    worker silent for ``worker_timeout`` seconds (stopped, deadlocked, swapping) is
+    killed and its task counts as a death, retried as above; a task that runs past its
+    wall-clock limit (:func:`run_timeout`) has its worker killed too, and its run is
+    recorded with status ``timeout`` and not retried (a group's runs are retried alone,
+    each with its own limit). The tasks the pool broke under because of such a kill are
+    not to blame: they are redone without counting a death.
+
     Workers write their metrics and trace parts themselves (:func:`_staged_group`) and
     send back only the ``runs`` rows. Large results pickled through the pool's shared
     result pipe could hang the driver: a worker killed in the middle of sending one
@@ -153,40 +195,52 @@ def _pooled(
     :data:`PIPE_BYTES` pickled (a larger group's rows go through a staged file), fit in
     the pipe's buffer and go in one write, so a worker is all but never killed in the
     middle of one; the pool then sees the dead worker and breaks instead of hanging.
-    (A timeout on collecting results was the alternative; it cannot tell a long run
-    from a stuck pool, and the stuck pool's reader thread would still block the exit.)
     """
     todo = deque(groups)
-    suspects: deque[RunSpec] = deque()
+    suspects: deque[Group] = deque()
     deaths: dict[str, int] = {}
     window = 2 * workers
-    pool = _new_pool(workers)
-    pending: dict[cf.Future, tuple[Group, float]] = {}
+    pool, beats = _new_pool(workers)
+    pending: dict[cf.Future, tuple[Group, float, int]] = {}
+    limits: dict[int, float] = {}
+    blamed: dict[int, Kill] = {}  # task number -> why the watchdog killed its worker
     processes: dict[int, Any] = {}
+    numbers = itertools.count(1)
 
     def submit(group: Group) -> None:
         # The pool may have broken since the last wait (a worker died while the caller
         # stored an output): the task then fails as the tasks in flight do, and is retried.
+        number = next(numbers)
+        limit = run_timeout(group)
+        if limit is not None:
+            limits[number] = limit
         try:
-            fut = pool.submit(_staged_group, group, folders)
+            fut = pool.submit(_staged_group, group, folders, number)
         except BrokenProcessPool as exc:
             fut = cf.Future()
             fut.set_exception(exc)
-        pending[fut] = (group, time.perf_counter())
+        pending[fut] = (group, time.perf_counter(), number)
         processes.update(getattr(pool, "_processes", None) or {})
 
     try:
         while todo or suspects or pending:
             if suspects:
                 if not pending:
-                    submit((suspects.popleft(),))
+                    submit(suspects.popleft())
             else:
                 while todo and len(pending) < window:
                     submit(todo.popleft())
-            done, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
-            broken: list[tuple[Group, float]] = []
+            done, _ = cf.wait(pending, timeout=POLL_EVERY, return_when=cf.FIRST_COMPLETED)
+            if not done:
+                for overdue in beats.overdue(worker_timeout, limits):
+                    if overdue.pid in {p.pid for p in processes.values()}:
+                        blamed[overdue.task] = overdue
+                        os.kill(overdue.pid, signal.SIGKILL)
+                continue
+            broken: list[tuple[Group, float, int]] = []
             for fut in done:
                 entry = pending.pop(fut)
+                limits.pop(entry[2], None)
                 try:
                     outputs = _received(fut.result())
                 except BrokenProcessPool:
@@ -204,34 +258,63 @@ def _pooled(
                 else:
                     yield from outputs
             pending.clear()
+            _kill_all(processes, 0.0 if blamed else 5.0)
             pool.shutdown(wait=True, cancel_futures=True)
             cause = _death_cause(processes)
             processes.clear()
-            pool = _new_pool(workers)
-            for group, started in broken:
-                for spec in group:
-                    deaths[spec.run_id] = deaths.get(spec.run_id, 0) + 1
-                    if deaths[spec.run_id] < 2:
-                        suspects.append(spec)
-                        continue
-                    row = run_row(spec)
-                    row.update(status="failed", error=cause, wall_s=time.perf_counter() - started)
-                    yield RunOutput(spec.run_id, row, None, None)
+            pool, beats = _new_pool(workers)
+            for group, started, number in broken:
+                kill = blamed.get(number)
+                if blamed and kill is None:  # the pool broke under it: not its fault
+                    todo.appendleft(group)
+                elif kill is not None and kill.reason == "timeout":
+                    if len(group) == 1:
+                        yield _timed_out(group[0], run_timeout(group) or 0.0, kill.seconds)
+                    else:
+                        suspects.extend((spec,) for spec in group)
+                else:
+                    why = cause
+                    if kill is not None:
+                        why = f"worker process stopped responding for {kill.seconds:.3g} s (killed)"
+                    yield from _deaths(group, deaths, suspects, why, started)
+            blamed.clear()
     finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+        # closed early (the driver stopped): no waiting; else the workers exit on their own
+        pool.shutdown(wait=False, cancel_futures=True)
+        _kill_all(processes, 0.0 if pending else worker_timeout)
+
+
+def _deaths(
+    group: Group, deaths: dict[str, int], suspects: deque[Group], cause: str, started: float
+) -> Iterator[RunOutput]:
+    """Count a death for each run of ``group``: retry it alone once, then record it failed."""
+    for spec in group:
+        deaths[spec.run_id] = deaths.get(spec.run_id, 0) + 1
+        if deaths[spec.run_id] < 2:
+            suspects.append((spec,))
+            continue
+        row = run_row(spec)
+        row.update(status="failed", error=cause, wall_s=time.perf_counter() - started)
+        yield RunOutput(spec.run_id, row, None, None)
 
 
 def run_local(
-    groups: Sequence[Group], workers: int, folders: Mapping[str, str]
+    groups: Sequence[Group],
+    workers: int,
+    folders: Mapping[str, str],
+    worker_timeout: float = 60.0,
 ) -> Iterator[RunOutput]:
     """Outputs of the runs of ``groups`` done on this machine: in this process, or a pool.
 
     Each group is one task (:func:`~wospp_des.experiment.one_run.run_group`) for one of
-    ``workers`` processes, or in this process for one worker. ``folders`` (table ->
-    folder) is where pool workers stage their parts.
+    ``workers`` processes, or in this process for one worker -- unless a run has a
+    wall-clock limit (``experiment.run_timeout``): only a pool's watchdog can stop a
+    run, so such runs always go to a pool (of one worker, then). ``folders`` (table ->
+    folder) is where pool workers stage their parts; a pool worker silent for
+    ``worker_timeout`` seconds is killed and replaced (:func:`_pooled`).
     """
-    if workers > 1:
-        yield from _pooled(groups, workers, folders)
+    if workers > 1 or any(run_timeout(g) is not None for g in groups):
+        yield from _pooled(groups, workers, folders, worker_timeout)
         return
     collect = _Collector()
     try:

@@ -14,6 +14,7 @@ same outputs.
 from __future__ import annotations
 
 import hashlib
+import math
 import os
 import sys
 from collections.abc import Callable
@@ -33,6 +34,7 @@ from wospp_des.experiment.store import ResultStore
 
 __all__ = [
     "EXECUTORS",
+    "WORKER_TIMEOUT",
     "RunOutput",
     "SweepReport",
     "default_workers",
@@ -43,6 +45,8 @@ __all__ = [
 
 #: Executors :func:`run_experiment` knows.
 EXECUTORS = ("local", "dask")
+#: Default seconds a pool worker may stay silent before it is killed (``--worker-timeout``).
+WORKER_TIMEOUT = 60.0
 
 
 @dataclass
@@ -137,6 +141,7 @@ def run_experiment(
     progress: bool = True,
     on_output: Callable[[RunOutput], None] | None = None,
     batch: bool = True,
+    worker_timeout: float = WORKER_TIMEOUT,
 ) -> SweepReport:
     """Run the runs of ``experiment`` that ``out`` does not hold yet; store each one.
 
@@ -165,6 +170,10 @@ def run_experiment(
         Do vector-engine runs that differ only in topology and seed in groups, each as
         one batch (:func:`~wospp_des.experiment.batches.group_runs`); the results are
         the same either way. False does every run alone (for tests and benchmarks).
+    worker_timeout
+        Seconds a pool worker may stay silent (stopped, deadlocked) before it is killed
+        and its runs retried as a dead worker's
+        (:mod:`~wospp_des.experiment.watchdog`; local executor only).
 
     Returns
     -------
@@ -174,7 +183,8 @@ def run_experiment(
     Raises
     ------
     ConfigError
-        Bad executor, workers or scheduler, or ``out`` holds another config's results.
+        Bad executor, workers, scheduler or worker timeout, or ``out`` holds another
+        config's results.
     """
     if executor not in EXECUTORS:
         raise ConfigError(f"--executor must be one of {', '.join(EXECUTORS)}, got {executor!r}")
@@ -184,6 +194,15 @@ def run_experiment(
         workers = default_workers()
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ConfigError(f"--workers must be an integer >= 1, got {workers!r}")
+    if (
+        isinstance(worker_timeout, bool)
+        or not isinstance(worker_timeout, int | float)
+        or not math.isfinite(worker_timeout)
+        or worker_timeout < 1
+    ):
+        raise ConfigError(
+            f"--worker-timeout must be a number of seconds >= 1, got {worker_timeout!r}"
+        )
     types = column_types(p.columns for p in experiment.points)
     ordered = {k: types[k] for k in experiment.sweep_keys if k in types}
     ordered.update({k: v for k, v in types.items() if k not in ordered})
@@ -213,6 +232,7 @@ def run_experiment(
             progress,
             on_output,
             batch,
+            float(worker_timeout),
         )
 
 
@@ -250,6 +270,7 @@ def _sweep(
     progress: bool,
     on_output: Callable[[RunOutput], None] | None,
     batch: bool,
+    worker_timeout: float,
 ) -> SweepReport:
     """The body of :func:`run_experiment`, with the results directory open and locked."""
     done_ids = store.completed(retry_failed=retry_failed)
@@ -267,7 +288,7 @@ def _sweep(
             folders = {"metrics": str(store.metrics.folder)}
             if store.traces is not None:
                 folders["traces"] = str(store.traces.folder)
-            outputs = run_local(groups, n, folders)
+            outputs = run_local(groups, n, folders, worker_timeout)
         bar = _progress(report.total, report.skipped, experiment.name, progress)
         try:
             for output in outputs:

@@ -219,13 +219,16 @@ def config_hash(
     Swept keys themselves are included (adding a new sweep key changes the hash;
     adding values or points with the same keys does not), their base values are not.
     The engine is left out: both engines give the same runs, so a sweep started on one
-    resumes on the other; so is ``allow_import``, a permission rather than a parameter.
+    resumes on the other; so are ``allow_import``, a permission rather than a parameter,
+    and ``run_timeout``, a limit on the work (raise it and ``--retry-failed`` the runs
+    stopped by it).
     """
     hashed = copy.deepcopy(base)
     hashed["experiment"].pop("name", None)
     hashed["experiment"].pop("seeds", None)
     hashed["experiment"].pop("engine", None)
     hashed["experiment"].pop("allow_import", None)  # permission, not a parameter
+    hashed["experiment"].pop("run_timeout", None)  # a limit on the work, not a parameter
     swept = sorted(set(grid) | {k for e in entries for k in e})
     for key in swept:
         node: Any = hashed

@@ -60,6 +60,7 @@ EXPERIMENT_KEYS = (
     "sample_every",
     "engine",
     "allow_import",
+    "run_timeout",
 )
 #: Keys of ``[experiment]`` a sweep may vary.
 SWEEPABLE_EXPERIMENT_KEYS = ("horizon", "sample_every")

@@ -207,6 +207,16 @@ class _Validator(SweepChecks):
         if not isinstance(allow, bool):
             raise self.at("experiment", "allow_import", f"must be true or false, got {allow!r}")
         self.allow_import = self.allow_import or allow
+        limit = exp.get("run_timeout")
+        if limit is not None and not (
+            isinstance(limit, int | float)
+            and not isinstance(limit, bool)
+            and math.isfinite(limit)
+            and limit > 0
+        ):
+            raise self.at(
+                "experiment", "run_timeout", f"must be a number of seconds > 0, got {limit!r}"
+            )
         replicates = self.check_seeds(exp)
         root_seed = exp.get("seed", 0)
         if not is_int(root_seed) or root_seed < 0:
