@@ -171,3 +171,14 @@ def test_a_bad_worker_timeout_is_refused(tmp_path, value):
     exp = load_config(stalling_config(tmp_path, "hang"))
     with pytest.raises(ConfigError, match="--worker-timeout must be a number of seconds >= 1"):
         run_experiment(exp, tmp_path / "out", worker_timeout=value, progress=False)
+
+
+def test_a_dask_run_past_its_run_timeout_is_recorded_timeout(tmp_path):
+    pytest.importorskip("distributed")
+    # a Python loop that never ends: stopped inside the task, between two bytecodes
+    exp = load_config(stalling_config(tmp_path, "spin", seeds=1, run_timeout=2))
+    report = run_experiment(exp, tmp_path / "out", workers=2, executor="dask", progress=False)
+    assert (report.done, report.failed) == (2, 1)
+    runs = read(tmp_path / "out", "runs").set_index("params.die")
+    assert runs.loc[True, "status"] == "timeout" and runs.loc[False, "status"] == "ok"
+    assert "experiment.run_timeout = 2 s" in runs.loc[True, "error"]

@@ -5,7 +5,8 @@ Configs name it as ``primitive.name = "helpers.mortal:Mortal"``. With
 ``once`` set to a file path it does so only if that file does not exist yet (creating
 it), so the run dies on its first attempt and lives on the second. ``how`` says what
 "die" means: ``"kill"`` (SIGKILL), ``"stop"`` (SIGSTOP: the process stays alive, every
-thread stopped) or ``"hang"`` (sleep for an hour: the process beats, the run never ends). ``MortalBatch`` is
+thread stopped) ``"hang"`` (sleep for an hour: the process beats, the run never ends) or ``"spin"``
+(loop for ever in Python). ``MortalBatch`` is
 size estimation that does the same when its agents are set up, and whose runs batch on
 the vector engine (a group of runs is one task there).
 """
@@ -36,6 +37,8 @@ def _maybe_die(opts: dict[str, Any]) -> None:
     how = opts.get("how", "kill")
     if how == "hang":
         time.sleep(3600)
+    while how == "spin":  # a Python loop that never ends
+        pass
     os.kill(os.getpid(), signal.SIGSTOP if how == "stop" else signal.SIGKILL)
 
 

@@ -34,7 +34,7 @@ from wospp_des.errors import ConfigError
 from wospp_des.experiment.one_run import RunOutput, run_group, run_row
 from wospp_des.experiment.parts import TMP_PREFIX, frame_table, stage_part
 from wospp_des.experiment.spec import RunSpec
-from wospp_des.experiment.watchdog import Heartbeats, Kill, start_worker, task_running
+from wospp_des.experiment.watchdog import Heartbeats, Kill, limited, start_worker, task_running
 
 __all__ = ["GC_SHARE", "POLL_EVERY", "Group", "run_dask", "run_local", "run_timeout"]
 
@@ -356,10 +356,35 @@ class _Collector:
             self.cost = self.last - start
 
 
-def run_dask(groups: Sequence[Group], workers: int, scheduler: str | None) -> Iterator[RunOutput]:
+def _dask_group(group: Group) -> list[RunOutput]:
+    """Dask task: a group of runs, kept to its wall-clock limit inside the task.
+
+    The limit (:func:`run_timeout`) is kept by :func:`~wospp_des.experiment.watchdog.limited`
+    (the driver cannot kill a Dask worker's process): a run past it gets status
+    ``timeout``; a group past it is redone run by run, each with its own limit.
+    """
+    limit = run_timeout(group)
+    if limit is None:
+        return run_group(group)
+    t0 = time.perf_counter()
+    outputs = limited(lambda: run_group(group), limit)
+    if outputs is not None:
+        return outputs
+    if len(group) == 1:
+        return [_timed_out(group[0], limit, time.perf_counter() - t0)]
+    return [out for spec in group for out in _dask_group((spec,))]
+
+
+def run_dask(
+    groups: Sequence[Group], workers: int, scheduler: str | None, worker_timeout: float = 60.0
+) -> Iterator[RunOutput]:
     """Outputs of the runs of ``groups`` done on a Dask cluster: ``scheduler``'s, or a local one.
 
-    Each group is one task (:func:`~wospp_des.experiment.one_run.run_group`).
+    Each group is one task (:func:`_dask_group`), kept to its runs' wall-clock limit
+    inside the task: a run stuck in compiled code or a blocking call is stopped only
+    once it returns (see :mod:`~wospp_des.experiment.watchdog`). A silent worker is the
+    scheduler's to find (``distributed.scheduler.worker-ttl``): a local cluster gets
+    ``worker_timeout`` seconds, a remote one keeps its own setting.
     """
     try:
         import distributed
@@ -369,9 +394,12 @@ def run_dask(groups: Sequence[Group], workers: int, scheduler: str | None) -> It
         ) from None
     cluster = None
     if scheduler is None:
-        cluster = distributed.LocalCluster(
-            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
-        )
+        import dask
+
+        with dask.config.set({"distributed.scheduler.worker-ttl": f"{worker_timeout}s"}):
+            cluster = distributed.LocalCluster(
+                n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
+            )
         client = distributed.Client(cluster)
     else:
         try:
@@ -385,7 +413,7 @@ def run_dask(groups: Sequence[Group], workers: int, scheduler: str | None) -> It
 
         def submit(group: Group) -> None:
             key = f"wospp-run-{group[0].run_id}"
-            queue.add(client.submit(run_group, group, key=key, pure=False))
+            queue.add(client.submit(_dask_group, group, key=key, pure=False))
 
         for group in todo:
             submit(group)

@@ -173,7 +173,8 @@ def run_experiment(
     worker_timeout
         Seconds a pool worker may stay silent (stopped, deadlocked) before it is killed
         and its runs retried as a dead worker's
-        (:mod:`~wospp_des.experiment.watchdog`; local executor only).
+        (:mod:`~wospp_des.experiment.watchdog`); on a local Dask cluster, the
+        scheduler's ``worker-ttl``.
 
     Returns
     -------
@@ -283,7 +284,7 @@ def _sweep(
         # not the driver (one worker, in-process, is only for a single run or workers=1)
         groups = group_runs(specs, n) if batch else runs_alone(specs)
         if executor == "dask":
-            outputs = run_dask(groups, n, scheduler)
+            outputs = run_dask(groups, n, scheduler, worker_timeout)
         else:
             folders = {"metrics": str(store.metrics.folder)}
             if store.traces is not None:

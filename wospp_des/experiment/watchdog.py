@@ -20,6 +20,13 @@ interrupts. A kill works whatever the run is doing, and the process it leaves be
 -- half-built caches, a half-written part -- goes with it: its staged files are hidden
 temporaries, removed when the results directory is next opened.
 
+On a Dask cluster the driver has no hold on the workers' processes, so there the limit
+is kept inside the task instead (:func:`limited`): a timer raises :class:`RunTimeout`
+into the thread that runs it. That stops a run of the SimPy engine or a primitive's
+Python loop between two bytecodes, but not a call into compiled code or a blocking
+system call before it returns; and a silent Dask worker is the scheduler's business
+(its own heartbeats, ``distributed.scheduler.worker-ttl``).
+
 A thread beats, so a process whose interpreter is held for longer than the worker
 timeout by one call into compiled code is taken for a stopped one; the timeout (60 s
 by default) is far above the longest such call of the engine.
@@ -28,14 +35,17 @@ by default) is far above the longest such call of the engine.
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import os
 import threading
 import time
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeVar
 
-__all__ = ["Heartbeats", "Kill", "start_worker", "task_running"]
+T = TypeVar("T")
+
+__all__ = ["Heartbeats", "Kill", "RunTimeout", "limited", "start_worker", "task_running"]
 
 #: Longest time between two beats of a worker, in seconds.
 BEAT_EVERY = 0.5
@@ -164,3 +174,50 @@ def task_running(number: int) -> Iterator[None]:
         yield
     finally:
         beats.tasks[slot] = 0
+
+
+class RunTimeout(BaseException):
+    """Raised into a task's thread when it passes its wall-clock limit (:func:`limited`).
+
+    A :class:`BaseException`, so that the ``except Exception`` of a run, which turns its
+    errors into ``failed`` rows, lets it through.
+    """
+
+
+def _raise_in(thread: int, exc: type[BaseException] | None) -> None:
+    """Have ``thread`` raise ``exc`` at its next bytecode (None: forget a pending one)."""
+    ctypes.pythonapi.PyThreadState_SetAsyncExc(
+        ctypes.c_ulong(thread), ctypes.py_object(exc) if exc is not None else None
+    )
+
+
+def limited(work: Callable[[], T], seconds: float) -> T | None:
+    """``work()``, or None if it ran longer than ``seconds`` (stopped by :class:`RunTimeout`).
+
+    A timer thread raises :class:`RunTimeout` into this thread once the time is up; it
+    takes effect at the next bytecode this thread runs (see the module's docstring).
+    """
+    thread = threading.get_ident()
+    lock = threading.Lock()
+    running = [True]
+
+    def fire() -> None:
+        with lock:
+            if running[0]:
+                _raise_in(thread, RunTimeout)
+
+    timer = threading.Timer(seconds, fire)
+    timer.daemon = True
+    result: T | None = None
+    try:
+        timer.start()
+        try:
+            result = work()
+        finally:
+            with lock:
+                running[0] = False
+            timer.cancel()
+    except RunTimeout:
+        result = None
+    _raise_in(thread, None)
+    return result
