@@ -242,3 +242,35 @@ def test_reading_a_folder_part_by_part_reads_what_the_dataset_reads(reference):
 def read_sorted(df: pd.DataFrame) -> pd.DataFrame:
     keys = [c for c in ("run_id", "time", "metric") if c in df.columns]
     return df.sort_values(keys).reset_index(drop=True)
+
+
+def test_a_sweep_finishing_during_a_check_gives_no_false_problems(reference, tmp_path, monkeypatch):
+    import os
+
+    import wospp_des.experiment.integrity as integrity
+    from wospp_des.experiment.lock import lock_results
+
+    _, out = damaged_copy(reference, tmp_path)
+    # a sweep in the middle of storing one run: its metrics and trace parts are there,
+    # its runs part (written last) not yet
+    last = parts(out, "runs")[-1]
+    held = last.read_bytes()
+    last.unlink()
+    lock = lock_results(out)
+    scan = integrity.scan_table
+
+    def scan_then_finish(folder, table):
+        found = scan(folder, table)
+        if table == "runs" and not last.exists():  # the sweep finishes between two scans
+            last.write_bytes(held)
+            os.close(lock)
+        return found
+
+    monkeypatch.setattr(integrity, "scan_table", scan_then_finish)
+    try:
+        assert check_results(out) == []
+    finally:
+        if not last.exists():
+            os.close(lock)
+    monkeypatch.setattr(integrity, "scan_table", scan)
+    assert check_results(out) == []  # and it is clean now

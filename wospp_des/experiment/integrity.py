@@ -211,8 +211,9 @@ def check_results(root: str | Path, *, locked: bool = False) -> list[Problem]:
     and that no entry is a symlink and no temporary file is left over.
 
     While another process holds the directory's lock (a sweep is writing), temporary
-    files and parts without their run are expected and not reported; ``locked`` says
-    that the caller holds the lock itself.
+    files and parts without their run are expected and not reported; the lock is read
+    before the parts are and again after, so a sweep finishing during the check gives
+    no false problems. ``locked`` says that the caller holds the lock itself.
 
     Raises
     ------
@@ -239,8 +240,12 @@ def check_results(root: str | Path, *, locked: bool = False) -> list[Problem]:
     except ConfigError as exc:
         problems.append(Problem(root / MANIFEST, f"unreadable ({exc})", "move"))
         problems.append(Problem(root / MANIFEST, "missing", "manifest"))
-    scans = {t: scan_table(root / f"{t}.parquet", t) for t in TABLES}
+    # Who holds the lock is read before the scan and again after it: a sweep that
+    # finishes (or starts) while the parts are read leaves parts without their run in
+    # the scan, which are not problems when a sweep was writing at either moment.
     writing = not locked and lock_holder(root) is not None
+    scans = {t: scan_table(root / f"{t}.parquet", t) for t in TABLES}
+    writing = writing or (not locked and lock_holder(root) is not None)
     for t, scan in scans.items():
         folder = root / f"{t}.parquet"
         if not folder.exists():
