@@ -189,3 +189,89 @@ def test_a_symlinked_entry_is_refused(tmp_path, entry):
     assert_clean_exit(proc, 2)
     assert entry in proc.stderr and "symlink" in proc.stderr
     assert list(elsewhere.iterdir()) == []
+
+
+def edit_graph(tmp_path: Path) -> None:
+    """Drop the edges of node 0 from the graph file beside the config."""
+    graph = tmp_path / "net" / "g.edgelist"
+    lines = graph.read_text().splitlines()
+    graph.write_text("\n".join(line for line in lines if not line.startswith("0 ")) + "\n")
+
+
+@pytest.mark.parametrize("damage", ["delete", "garble"])
+def test_a_changed_topology_file_is_found_without_the_manifest(tmp_path, damage):
+    out = tmp_path / "out"
+    config = graph_config(tmp_path, 2)
+    run_experiment(load_config(config), out, workers=1, progress=False)
+    assert_clean_exit(wospp("check", str(out)))
+    manifest = out / "manifest.json"
+    if damage == "delete":
+        manifest.unlink()
+    else:
+        manifest.write_text("{not json")
+    edit_graph(tmp_path)
+    before = sorted(os.listdir(out / "runs.parquet"))
+    proc = wospp("check", str(out))
+    assert_clean_exit(proc, 1)
+    assert "input file net/g.edgelist changed since these results were made" in proc.stdout
+    assert f"in {load_config(config).n_runs} runs part(s)" in proc.stdout
+    grown = graph_config(tmp_path, 3)
+    proc = wospp("run", str(grown), "--out", str(out), "--workers", "1", "--no-progress")
+    assert_clean_exit(proc, 2)
+    assert "input file net/g.edgelist changed" in proc.stderr and "--force" in proc.stderr
+    assert sorted(os.listdir(out / "runs.parquet")) == before  # nothing was run
+    # --force starts again on the new graph: the results of a fresh sweep, clean
+    assert_clean_exit(
+        wospp("run", str(grown), "--out", str(out), "--workers", "1", "--no-progress", "--force")
+    )
+    assert_same_results(out, run_fresh(grown, tmp_path / "fresh"))
+    assert_clean_exit(wospp("check", str(out)))
+
+
+def run_fresh(config: Path, out: Path) -> Path:
+    run_experiment(load_config(config), out, workers=1, progress=False)
+    return out
+
+
+def test_runs_of_two_versions_of_a_graph_are_a_problem_for_check(tmp_path):
+    import shutil
+
+    first = graph_config(tmp_path, 2)
+    old = run_fresh(first, tmp_path / "old")
+    edit_graph(tmp_path)
+    new = run_fresh(graph_config(tmp_path, 3), tmp_path / "new")
+    # the third run of the new graph copied beside the two of the old one
+    extra = sorted(set(os.listdir(new / "runs.parquet")) - set(os.listdir(old / "runs.parquet")))
+    points = len(load_config(first).points)
+    assert len(extra) == points
+    for table in ("runs", "metrics"):
+        for name in extra:
+            shutil.copy(new / f"{table}.parquet" / name, old / f"{table}.parquet" / name)
+    (old / "manifest.json").unlink()
+    proc = wospp("check", str(old))
+    assert_clean_exit(proc, 1)
+    assert "runs made from 2 versions of input file net/g.edgelist" in proc.stdout
+    assert f" in {2 * points}, " in proc.stdout or f" in {2 * points} runs" in proc.stdout
+    assert f" in {points}, " in proc.stdout or f" in {points} runs" in proc.stdout
+
+
+def test_parts_that_record_no_inputs_stay_readable_and_unchecked(tmp_path):
+    import pyarrow.parquet as pq
+
+    from wospp_des.experiment.parts import INPUTS_KEY
+
+    out = tmp_path / "out"
+    config = graph_config(tmp_path, 2)
+    run_fresh(config, out)
+    recorded = 0
+    for part in (out / "runs.parquet").glob("part-*.parquet"):
+        table = pq.read_table(part)
+        recorded += INPUTS_KEY in (table.schema.metadata or {})
+        pq.write_table(table.replace_schema_metadata(None), part)  # as older versions wrote
+    assert recorded == load_config(config).n_runs
+    (out / "manifest.json").unlink()
+    edit_graph(tmp_path)
+    # nothing records the old graph: the check and the resume cannot tell
+    assert_clean_exit(wospp("check", str(out)), 1)  # the manifest is missing, nothing else
+    report = run_experiment(load_config(graph_config(tmp_path, 3)), out, workers=1, progress=False)
+    assert (report.done, report.skipped) == (len(load_config(config).points), recorded)

@@ -7,10 +7,19 @@ sweep does this when it opens the directory
 (:meth:`wospp_des.experiment.store.ResultStore.open`); :func:`check_results` and
 :func:`repair_results` do it for ``wospp check``. The manifest is read here
 (:func:`read_manifest`), since a check starts from it.
+
+The input files a results directory was made from are checked from the parts too, not
+only from the manifest: each ``runs`` part records the hashes of its run's input files
+(:data:`~wospp_des.experiment.parts.INPUTS_KEY`), which :func:`scan_table` gathers and
+:func:`input_changes` compares with the files -- so a lost or rebuilt manifest does not
+let results of a changed graph file mix with the old ones. Parts written before parts
+recorded their inputs record nothing and are not checked this way (the manifest's
+``inputs`` still are).
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import sys
@@ -27,6 +36,7 @@ from wospp_des.errors import ConfigError
 from wospp_des.experiment.lock import LOCK_FILE, lock_holder, lock_results
 from wospp_des.experiment.parts import (
     BOOKKEEPING_TYPES,
+    INPUTS_KEY,
     METRICS_TYPES,
     SCHEMA_PART,
     TABLES,
@@ -44,6 +54,7 @@ __all__ = [
     "Problem",
     "TableScan",
     "check_results",
+    "input_changes",
     "move_aside",
     "print_warning",
     "read_manifest",
@@ -93,12 +104,89 @@ class TableScan:
         For ``runs``: run id -> ``(status, config_hash)`` of its readable part.
     schema_ok
         False when the schema part exists but cannot be read.
+    inputs
+        For ``runs``: input path as written in the config -> sha256 -> how many runs
+        parts record that hash for it.
+    input_files
+        For ``runs``: input path as written -> the file it named (as recorded).
     """
 
     good: dict[str, pa.Schema] = field(default_factory=dict)
     bad: list[tuple[Path, str]] = field(default_factory=list)
     rows: dict[str, tuple[Any, Any]] = field(default_factory=dict)
     schema_ok: bool = True
+    inputs: dict[str, dict[str, int]] = field(default_factory=dict)
+    input_files: dict[str, str] = field(default_factory=dict)
+
+    def record_inputs(self, metadata: Mapping[bytes, bytes] | None) -> None:
+        """Count the input hashes a runs part records (nothing if it records none)."""
+        raw = (metadata or {}).get(INPUTS_KEY)
+        if raw is None:
+            return
+        try:
+            inputs = json.loads(raw)
+        except ValueError:
+            return
+        if not isinstance(inputs, dict):
+            return
+        for written, record in inputs.items():
+            if isinstance(record, dict) and isinstance(record.get("sha256"), str):
+                counts = self.inputs.setdefault(str(written), {})
+                counts[record["sha256"]] = counts.get(record["sha256"], 0) + 1
+                if isinstance(record.get("file"), str):
+                    self.input_files.setdefault(str(written), record["file"])
+
+
+def input_changes(scan: TableScan, current: Mapping[str, str]) -> list[tuple[str, str]]:
+    """The input files the runs parts of ``scan`` contradict: (path as written, why).
+
+    Parameters
+    ----------
+    scan
+        The scan of a ``runs`` folder (:func:`scan_table`).
+    current
+        Path as written -> sha256 of the file now (paths absent are not compared).
+
+    Returns
+    -------
+    list of (str, str)
+        A file whose runs were made from several versions of it, or from another
+        version than the one there now, and a sentence saying so.
+    """
+    found = []
+    for written, counts in sorted(scan.inputs.items()):
+        if len(counts) > 1:
+            versions = ", ".join(f"{h[:12]}... in {n}" for h, n in sorted(counts.items()))
+            found.append(
+                (
+                    written,
+                    f"runs made from {len(counts)} versions of input file {written} "
+                    f"(sha256 {versions} runs part(s))",
+                )
+            )
+            continue
+        ((then, n),) = counts.items()
+        now = current.get(written)
+        if now is not None and now != then:
+            found.append(
+                (
+                    written,
+                    f"input file {written} changed since these results were made "
+                    f"(sha256 {then[:12]}... in {n} runs part(s), now {now[:12]}...)",
+                )
+            )
+    return found
+
+
+def _hash_files(files: Mapping[str, str]) -> dict[str, str]:
+    """Path as written -> sha256 of the file it names now (files that are gone left out)."""
+    hashes = {}
+    for written, name in files.items():
+        try:
+            hashes[written] = hashlib.sha256(Path(name).read_bytes()).hexdigest()
+        except OSError:
+            continue
+    return hashes
 
 
 def _check_part(table: str, path: Path, scan: TableScan) -> None:
@@ -122,6 +210,7 @@ def _check_part(table: str, path: Path, scan: TableScan) -> None:
                     [c for c in ("status", "config_hash") if c in data.column_names]
                 ).to_pylist()[0]
                 scan.rows[name] = (row.get("status"), row.get("config_hash"))
+                scan.record_inputs(data.schema.metadata)
             elif ids is None or (data.num_rows and ids != {name}):
                 scan.bad.append((path, f"holds rows of another run than {name}"))
                 return
@@ -207,8 +296,9 @@ def check_results(root: str | Path, *, locked: bool = False) -> list[Problem]:
 
     Checks the manifest, each table's schema part, that every part is readable and
     holds only its own run, that every ``ok`` run has its metrics (and trace) part and
-    every metrics or trace part its run, that the runs belong to the manifest's config,
-    and that no entry is a symlink and no temporary file is left over.
+    every metrics or trace part its run, that the runs belong to the manifest's config
+    and were made from the input files there now (:func:`input_changes`), and that no
+    entry is a symlink and no temporary file is left over.
 
     While another process holds the directory's lock (a sweep is writing), temporary
     files and parts without their run are expected and not reported; the lock is read
@@ -278,6 +368,15 @@ def check_results(root: str | Path, *, locked: bool = False) -> list[Problem]:
                 root / "runs.parquet",
                 f"runs of several configs ({', '.join(sorted(map(str, hashes)))}); "
                 "cannot rebuild the manifest",
+                None,
+            )
+        )
+    runs_scan = scans["runs"]
+    for _, why in input_changes(runs_scan, _hash_files(runs_scan.input_files)):
+        problems.append(
+            Problem(
+                root / "runs.parquet",
+                f"{why}: rerun the config into another --out, or with --force",
                 None,
             )
         )

@@ -13,6 +13,11 @@ run part) holding the union of the columns of all parts, each with the widest ty
 part that needs it, whenever a new column or a wider type appears. Failed runs therefore
 need no placeholder columns, and a column's type never depends on which run finished
 first.
+
+A ``runs`` part also records, in its file's key-value metadata under
+:data:`INPUTS_KEY`, the input files its run was made from (the topology files:
+the path as written in the config -> its sha256 and the file it named), so that
+a changed input is found from the parts alone (:mod:`wospp_des.experiment.integrity`).
 """
 
 from __future__ import annotations
@@ -36,6 +41,7 @@ __all__ = [
     "BOOKKEEPING_TYPES",
     "ENVIRONMENT_ERRNOS",
     "FILE_MODE",
+    "INPUTS_KEY",
     "METRICS_TYPES",
     "SCHEMA_PART",
     "TABLES",
@@ -93,6 +99,8 @@ ENVIRONMENT_ERRNOS = frozenset(
 _ORDER = (pa.null(), pa.bool_(), pa.int64(), pa.float64(), pa.string())
 #: Prefix of the hidden temporary files a write goes through before its rename.
 TMP_PREFIX = ".tmp-"
+#: Key of a ``runs`` part's file metadata that records its run's input files (JSON).
+INPUTS_KEY = b"wospp.inputs"
 
 
 # -- types -------------------------------------------------------------------------------
@@ -312,10 +320,15 @@ class PartTable:
             self._write_schema()
         return pa.schema([pa.field(f.name, self.types[f.name]) for f in schema])
 
-    def write(self, name: str, table: pa.Table) -> None:
-        """Write ``table`` as the part of ``name``, widening the schema part first if needed."""
+    def write(
+        self, name: str, table: pa.Table, metadata: Mapping[bytes, bytes] | None = None
+    ) -> None:
+        """Write ``table`` as the part of ``name``, widening the schema part first if needed.
+
+        ``metadata`` becomes the file's key-value metadata (e.g. :data:`INPUTS_KEY`).
+        """
         target = self._target(table.schema)
-        table = table.cast(target).replace_schema_metadata(None)
+        table = table.cast(target).replace_schema_metadata(dict(metadata) if metadata else None)
         _write_parquet(self.part_path(name), table)
 
     def adopt(self, name: str, staged: str | Path) -> None:

@@ -39,6 +39,7 @@ __all__ = [
     "SweepReport",
     "default_workers",
     "input_files",
+    "input_records",
     "run_experiment",
     "run_one",
 ]
@@ -86,12 +87,22 @@ def input_files(experiment: Experiment) -> dict[str, str]:
     """The files ``experiment`` reads, as written in the config, and their sha256.
 
     They are part of a results directory's identity without being part of
-    ``config_hash``: the manifest records them (``inputs``) and a resumed sweep refuses
-    a directory whose inputs changed (:meth:`ResultStore.open`). Relative paths are
+    ``config_hash``: the manifest records them (``inputs``), each run's ``runs`` part
+    records those of its run (:func:`input_records`), and a resumed sweep refuses a
+    directory whose inputs changed (:meth:`ResultStore.open`). Relative paths are
     resolved against the config's folder, as the topology builder does; a file that
     does not exist is left out (validation has already said so where it matters).
     """
-    found: dict[str, str] = {}
+    return {written: record["sha256"] for written, record in input_records(experiment).items()}
+
+
+def input_records(experiment: Experiment) -> dict[str, dict[str, str]]:
+    """The files ``experiment`` reads: path as written -> ``sha256`` and ``file`` (resolved).
+
+    See :func:`input_files`; ``file`` lets ``wospp check`` find the file without the
+    config.
+    """
+    found: dict[str, dict[str, str]] = {}
     base = experiment.base_dir
     for point in experiment.points:
         topology = point.config.get("topology") or {}
@@ -103,7 +114,20 @@ def input_files(experiment: Experiment) -> dict[str, str]:
             if not path.is_absolute() and base is not None:
                 path = base / path
             if path.is_file():
-                found[value] = hashlib.sha256(path.read_bytes()).hexdigest()
+                digest = hashlib.sha256(path.read_bytes()).hexdigest()
+                found[value] = {"sha256": digest, "file": str(path.resolve())}
+    return found
+
+
+def _run_inputs(
+    row: dict[str, Any], records: dict[str, dict[str, str]]
+) -> dict[str, dict[str, str]]:
+    """The input files of the run of ``row`` (its ``topology.path`` and ``.positions``)."""
+    found = {}
+    for key in INPUT_KEYS:
+        value = row.get(f"topology.{key}")
+        if isinstance(value, str) and value in records:
+            found[value] = records[value]
     return found
 
 
@@ -210,9 +234,9 @@ def run_experiment(
     for key in BOOKKEEPING_TYPES:
         ordered.pop(key, None)
     manifest = experiment.manifest()
-    inputs = input_files(experiment)
-    if inputs:
-        manifest["inputs"] = inputs
+    records = input_records(experiment)
+    if records:
+        manifest["inputs"] = {written: record["sha256"] for written, record in records.items()}
     store = ResultStore.open(
         out,
         manifest=manifest,
@@ -234,10 +258,13 @@ def run_experiment(
             on_output,
             batch,
             float(worker_timeout),
+            records,
         )
 
 
-def _store(store: ResultStore, output: RunOutput) -> bool:
+def _store(
+    store: ResultStore, output: RunOutput, records: dict[str, dict[str, str]] | None = None
+) -> bool:
     """Store one run; a failure of that run's own data records it as failed instead.
 
     A full disk, a read-only or vanished folder (:data:`ENVIRONMENT_ERRNOS`) stops the
@@ -245,9 +272,11 @@ def _store(store: ResultStore, output: RunOutput) -> bool:
     written atomically). Any other write error (a part too large for the file system,
     a value Arrow cannot store) concerns that run alone: it is stored with status
     ``failed`` and the error, and the sweep goes on. Returns whether it was stored whole.
+    The runs part records the run's input files (``records``: :func:`input_records`).
     """
+    inputs = _run_inputs(output.row, records) if records else None
     try:
-        store.write(output.run_id, output.row, output.metrics, output.trace)
+        store.write(output.run_id, output.row, output.metrics, output.trace, inputs)
         return True
     except OSError as exc:
         if exc.errno in ENVIRONMENT_ERRNOS:
@@ -256,7 +285,7 @@ def _store(store: ResultStore, output: RunOutput) -> bool:
     except (pa.ArrowException, ValueError, TypeError) as exc:
         error = f"cannot store its results: {type(exc).__name__}: {exc}"
     row = {**output.row, "status": "failed", "error": error[:1000]}
-    store.write(output.run_id, row, None, None)
+    store.write(output.run_id, row, None, None, inputs)
     return False
 
 
@@ -272,6 +301,7 @@ def _sweep(
     on_output: Callable[[RunOutput], None] | None,
     batch: bool,
     worker_timeout: float,
+    records: dict[str, dict[str, str]],
 ) -> SweepReport:
     """The body of :func:`run_experiment`, with the results directory open and locked."""
     done_ids = store.completed(retry_failed=retry_failed)
@@ -293,7 +323,7 @@ def _sweep(
         bar = _progress(report.total, report.skipped, experiment.name, progress)
         try:
             for output in outputs:
-                ok = _store(store, output)
+                ok = _store(store, output, records)
                 report.done += 1
                 if not (output.ok and ok):
                     report.failed += 1

@@ -43,6 +43,7 @@ from wospp_des.experiment.integrity import (
     Problem,
     TableScan,
     check_results,
+    input_changes,
     move_aside,
     print_warning,
     read_manifest,
@@ -52,6 +53,7 @@ from wospp_des.experiment.integrity import (
 from wospp_des.experiment.lock import LOCK_FILE, lock_holder, lock_results
 from wospp_des.experiment.parts import (
     BOOKKEEPING_TYPES,
+    INPUTS_KEY,
     METRICS_TYPES,
     SCHEMA_PART,
     TABLES,
@@ -162,7 +164,10 @@ class ResultStore:
         Takes the directory's lock (:func:`lock_results`), checks every part already
         there (:func:`scan_table`) and moves unreadable ones to ``root/corrupt/``
         (their runs are then redone), and rebuilds a lost manifest or schema part from
-        the parts when they all belong to this config.
+        the parts when they all belong to this config. Input files are compared with
+        the hashes the manifest records and with those the runs parts record
+        (:func:`~wospp_des.experiment.integrity.input_changes`): a manifest that was lost
+        or is corrupt does not hide a changed file.
 
         Parameters
         ----------
@@ -229,6 +234,7 @@ class ResultStore:
         runs_scan = scan_table(root / "runs.parquet", "runs")
         new_hash = manifest["config_hash"]
         inputs = dict(manifest.get("inputs") or {})
+        current = dict(inputs)
         conflict = None
         if existing is not None and existing.get("config_hash") != new_hash:
             conflict = (
@@ -258,6 +264,10 @@ class ResultStore:
                     f"(sha256 {str(old_inputs[changed[0]])[:12]}... now {inputs[changed[0]][:12]}...)"
                 )
             inputs = {**old_inputs, **inputs}
+        if conflict is None:
+            # from the parts themselves, whatever happened to the manifest
+            changes = input_changes(runs_scan, current)
+            conflict = changes[0][1] if changes else None
         if conflict is not None:
             if not force:
                 raise ConfigError(
@@ -322,17 +332,21 @@ class ResultStore:
         row: Mapping[str, Any],
         metrics: pd.DataFrame | str | None,
         trace: pd.DataFrame | str | None,
+        inputs: Mapping[str, Mapping[str, str]] | None = None,
     ) -> None:
         """Store one finished run: trace and metrics parts first, the runs part last.
 
         ``metrics`` and ``trace`` are frames, or paths of parts staged by a worker
-        (:func:`stage_part`).
+        (:func:`stage_part`). ``inputs`` (the input files of the run: path as written ->
+        ``sha256`` and ``file``) is recorded in the runs part's metadata
+        (:data:`~wospp_des.experiment.parts.INPUTS_KEY`).
         """
         if trace is not None and self.traces is not None:
             _put(self.traces, run_id, trace)
         if metrics is not None:
             _put(self.metrics, run_id, metrics)
-        self.runs.write(run_id, row_table(row))
+        metadata = {INPUTS_KEY: json.dumps(inputs, sort_keys=True).encode()} if inputs else None
+        self.runs.write(run_id, row_table(row), metadata)
 
     def read_run(self, run_id: str) -> dict[str, Any]:
         """The ``runs`` row of one run as a dict."""
