@@ -132,7 +132,10 @@ class Results:
 
 
 def load_results(
-    path: str | Path, *, tables: Sequence[str] = ("runs", "metrics", "traces")
+    path: str | Path,
+    *,
+    tables: Sequence[str] = ("runs", "metrics", "traces"),
+    runs_table: Any = None,
 ) -> Results:
     """Load a results directory into a :class:`Results`.
 
@@ -146,6 +149,10 @@ def load_results(
     tables
         The tables to read (``runs`` always is); the others are left empty (``traces``
         None), e.g. ``("runs",)`` for a quick overview of a sweep with large traces.
+    runs_table
+        The ``runs`` table as :func:`pyarrow.parquet.read_table` reads it, when the
+        caller has it already (a sweep that just wrote it,
+        :meth:`~wospp_des.experiment.store.ResultStore.runs_table`): not read again.
 
     Returns
     -------
@@ -163,8 +170,12 @@ def load_results(
     folder = Path(path)
     if not folder.is_dir():
         raise ConfigError("not a results directory (no such folder)", source=str(folder))
-    runs = _read_table(folder, "runs", required=True, columns=RUNS_COLUMNS)
-    assert runs is not None
+    if runs_table is not None:
+        read: pd.DataFrame | None = _decategorize(runs_table.to_pandas())
+    else:
+        read = _read_table(folder, "runs", required=True, columns=RUNS_COLUMNS)
+    assert read is not None
+    runs = read
     runs = tidy_runs(runs)
     if "metrics" in tables:
         metrics = _read_table(folder, "metrics", required=True, columns=METRICS_COLUMNS)

@@ -178,7 +178,7 @@ def format_summary(row: Mapping[str, Any]) -> str:
     return "\n".join(f"{k.ljust(width)}  {_cell(row[k])}" for k in keys)
 
 
-def format_overview(out: Path, max_metrics: int = 3) -> str:
+def format_overview(out: Path, max_metrics: int = 3, runs_table: Any = None) -> str:
     """Success rates and mean ± sd over seeds of the first summary metrics, per sweep point.
 
     Reads the finished ``runs`` table of ``out``; failed runs are left out. Boolean
@@ -188,7 +188,8 @@ def format_overview(out: Path, max_metrics: int = 3) -> str:
     value (a ``time_to_*`` is missing where its condition does not hold at the
     horizon), with the count of those runs when some lack one. Runs of primitives a
     column does not apply to (:func:`wospp_des.analysis.outcomes.applicable_mask`) are
-    not counted. Returns an empty string when there is nothing to show.
+    not counted. Returns an empty string when there is nothing to show. ``runs_table``
+    is the ``runs`` table when the caller has it already (it is then not read again).
     """
     import pandas as pd
 
@@ -196,7 +197,7 @@ def format_overview(out: Path, max_metrics: int = 3) -> str:
     from wospp_des.analysis.labels import is_identifier_column
     from wospp_des.analysis.outcomes import applicable_mask, is_outcome_column, success_counts
 
-    res = load_results(out, tables=("runs",))
+    res = load_results(out, tables=("runs",), runs_table=runs_table)
     runs = res.runs[res.runs["status"] == "ok"]
     if runs.empty:
         return ""
@@ -331,10 +332,10 @@ def run_command(args: argparse.Namespace) -> int:
         warning = reentry_warning([report.single.get("reentries")])
     else:
         if report.total > 1:
-            overview = format_overview(out)
+            overview = format_overview(out, runs_table=report.runs)
             if overview:
                 print(overview)
-        warning = _stored_reentry_warning(out)
+        warning = _stored_reentry_warning(out, report.runs)
     print(
         f"{out}: {report.total} run(s): {report.done} done now, "
         f"{report.skipped} already there, {report.failed} failed"
@@ -410,11 +411,11 @@ def refractory_warning(experiment: Any) -> str:
     )
 
 
-def _stored_reentry_warning(out: Path) -> str:
-    """:func:`reentry_warning` of the ok runs stored in ``out``."""
+def _stored_reentry_warning(out: Path, runs_table: Any = None) -> str:
+    """:func:`reentry_warning` of the ok runs stored in ``out`` (or in ``runs_table``)."""
     from wospp_des.analysis import load_results
 
-    runs = load_results(out).runs
+    runs = load_results(out, tables=("runs",), runs_table=runs_table).runs
     if "reentries" not in runs.columns:
         return ""
     return reentry_warning(runs.loc[runs["status"] == "ok", "reentries"].tolist())

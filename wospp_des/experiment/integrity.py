@@ -10,8 +10,8 @@ sweep does this when it opens the directory
 
 The input files a results directory was made from are checked from the parts too, not
 only from the manifest: each ``runs`` part records the hashes of its run's input files
-(:data:`~wospp_des.experiment.parts.INPUTS_KEY`), which :func:`scan_table` gathers and
-:func:`input_changes` compares with the files -- so a lost or rebuilt manifest does not
+(:mod:`~wospp_des.experiment.inputs`), which :func:`scan_table` gathers and
+:func:`~wospp_des.experiment.inputs.input_changes` compares with the files -- so a lost or rebuilt manifest does not
 let results of a changed graph file mix with the old ones. Parts written before parts
 recorded their inputs record nothing and are not checked this way (the manifest's
 ``inputs`` still are).
@@ -19,7 +19,6 @@ recorded their inputs record nothing and are not checked this way (the manifest'
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import sys
@@ -33,10 +32,10 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from wospp_des.errors import ConfigError
+from wospp_des.experiment.inputs import hash_files, input_changes, recorded_inputs
 from wospp_des.experiment.lock import LOCK_FILE, lock_holder, lock_results
 from wospp_des.experiment.parts import (
     BOOKKEEPING_TYPES,
-    INPUTS_KEY,
     METRICS_TYPES,
     SCHEMA_PART,
     TABLES,
@@ -54,7 +53,6 @@ __all__ = [
     "Problem",
     "TableScan",
     "check_results",
-    "input_changes",
     "move_aside",
     "print_warning",
     "read_manifest",
@@ -109,6 +107,8 @@ class TableScan:
         parts record that hash for it.
     input_files
         For ``runs``: input path as written -> the file it named (as recorded).
+    tables
+        For ``runs`` scanned with ``keep``: run id -> its row as read.
     """
 
     good: dict[str, pa.Schema] = field(default_factory=dict)
@@ -117,80 +117,50 @@ class TableScan:
     schema_ok: bool = True
     inputs: dict[str, dict[str, int]] = field(default_factory=dict)
     input_files: dict[str, str] = field(default_factory=dict)
+    tables: dict[str, pa.Table] = field(default_factory=dict)
 
     def record_inputs(self, metadata: Mapping[bytes, bytes] | None) -> None:
         """Count the input hashes a runs part records (nothing if it records none)."""
-        raw = (metadata or {}).get(INPUTS_KEY)
-        if raw is None:
-            return
-        try:
-            inputs = json.loads(raw)
-        except ValueError:
-            return
-        if not isinstance(inputs, dict):
-            return
-        for written, record in inputs.items():
-            if isinstance(record, dict) and isinstance(record.get("sha256"), str):
-                counts = self.inputs.setdefault(str(written), {})
-                counts[record["sha256"]] = counts.get(record["sha256"], 0) + 1
-                if isinstance(record.get("file"), str):
-                    self.input_files.setdefault(str(written), record["file"])
+        for written, record in recorded_inputs(metadata).items():
+            counts = self.inputs.setdefault(written, {})
+            counts[record["sha256"]] = counts.get(record["sha256"], 0) + 1
+            if "file" in record:
+                self.input_files.setdefault(written, record["file"])
 
 
-def input_changes(scan: TableScan, current: Mapping[str, str]) -> list[tuple[str, str]]:
-    """The input files the runs parts of ``scan`` contradict: (path as written, why).
+def _read(path: Path) -> pa.Table:
+    """A (small) part read whole: its bytes at once, decoded without threads.
 
-    Parameters
-    ----------
-    scan
-        The scan of a ``runs`` folder (:func:`scan_table`).
-    current
-        Path as written -> sha256 of the file now (paths absent are not compared).
-
-    Returns
-    -------
-    list of (str, str)
-        A file whose runs were made from several versions of it, or from another
-        version than the one there now, and a sentence saying so.
+    Several times faster for a part of one row than :func:`pyarrow.parquet.read_table`,
+    whose dataset machinery and thread pool cost more than the part's data.
     """
-    found = []
-    for written, counts in sorted(scan.inputs.items()):
-        if len(counts) > 1:
-            versions = ", ".join(f"{h[:12]}... in {n}" for h, n in sorted(counts.items()))
-            found.append(
-                (
-                    written,
-                    f"runs made from {len(counts)} versions of input file {written} "
-                    f"(sha256 {versions} runs part(s))",
-                )
-            )
+    return pq.ParquetFile(pa.BufferReader(path.read_bytes())).read(use_threads=False)
+
+
+def _footer_ids(path: Path) -> tuple[pa.Schema, set[Any] | None, int]:
+    """Schema, run ids (from the footer's statistics) and rows of a part; its data unread.
+
+    The ids are read from the ``run_id`` column only when a row group has no statistics.
+    """
+    part = pq.ParquetFile(path)
+    schema = part.schema_arrow
+    meta = part.metadata
+    if "run_id" not in schema.names:
+        return schema, None, meta.num_rows
+    column = schema.get_field_index("run_id")
+    ids: set[Any] = set()
+    for i in range(meta.num_row_groups):
+        stats = meta.row_group(i).column(column).statistics
+        if meta.row_group(i).num_rows == 0:
             continue
-        ((then, n),) = counts.items()
-        now = current.get(written)
-        if now is not None and now != then:
-            found.append(
-                (
-                    written,
-                    f"input file {written} changed since these results were made "
-                    f"(sha256 {then[:12]}... in {n} runs part(s), now {now[:12]}...)",
-                )
-            )
-    return found
+        if stats is None or not stats.has_min_max or stats.null_count:
+            return schema, set(part.read(columns=["run_id"]).column(0).to_pylist()), meta.num_rows
+        ids.update((stats.min, stats.max))
+    return schema, ids, meta.num_rows
 
 
-def _hash_files(files: Mapping[str, str]) -> dict[str, str]:
-    """Path as written -> sha256 of the file it names now (files that are gone left out)."""
-    hashes = {}
-    for written, name in files.items():
-        try:
-            hashes[written] = hashlib.sha256(Path(name).read_bytes()).hexdigest()
-        except OSError:
-            continue
-    return hashes
-
-
-def _check_part(table: str, path: Path, scan: TableScan) -> None:
-    """Read one part (``runs`` and ``metrics`` fully, ``traces`` its footer) into ``scan``."""
+def _check_part(table: str, path: Path, scan: TableScan, *, deep: bool, keep: bool) -> None:
+    """Check one part into ``scan`` (see :func:`scan_table` for what is read)."""
     name = part_name(path)
     if path.is_symlink() or not path.is_file():
         scan.bad.append((path, "not a regular file"))
@@ -198,8 +168,13 @@ def _check_part(table: str, path: Path, scan: TableScan) -> None:
     try:
         if table == "traces":
             schema = pq.ParquetFile(path).schema_arrow
+        elif table == "metrics" and not deep:
+            schema, ids, rows = _footer_ids(path)
+            if ids is None or (rows and ids != {name}):
+                scan.bad.append((path, f"holds rows of another run than {name}"))
+                return
         else:
-            data = pq.read_table(path)
+            data = _read(path)
             schema = data.schema
             ids = set(data.column("run_id").to_pylist()) if "run_id" in data.column_names else None
             if table == "runs":
@@ -211,6 +186,8 @@ def _check_part(table: str, path: Path, scan: TableScan) -> None:
                 ).to_pylist()[0]
                 scan.rows[name] = (row.get("status"), row.get("config_hash"))
                 scan.record_inputs(data.schema.metadata)
+                if keep:
+                    scan.tables[name] = data.replace_schema_metadata(None)
             elif ids is None or (data.num_rows and ids != {name}):
                 scan.bad.append((path, f"holds rows of another run than {name}"))
                 return
@@ -220,8 +197,16 @@ def _check_part(table: str, path: Path, scan: TableScan) -> None:
     scan.good[name] = schema
 
 
-def scan_table(folder: Path, table: str) -> TableScan:
-    """Check every part of one table folder (see :class:`TableScan`)."""
+def scan_table(folder: Path, table: str, *, deep: bool = True, keep: bool = False) -> TableScan:
+    """Check every part of one table folder (see :class:`TableScan`).
+
+    Every ``runs`` part is read whole. A ``metrics`` part is too when ``deep`` (what
+    ``wospp check`` does); otherwise (a resumed sweep) only its footer is, which holds
+    its schema and the statistics that say whose rows it holds: a truncated part is
+    found, a garbled data page only by ``wospp check``. A ``traces`` part, which can be
+    large, is checked by its footer. ``keep`` keeps the ``runs`` rows read
+    (:attr:`TableScan.tables`).
+    """
     scan = TableScan()
     if not folder.is_dir():
         return scan
@@ -234,9 +219,11 @@ def scan_table(folder: Path, table: str) -> TableScan:
         except Exception as exc:
             scan.schema_ok = False
             scan.bad.append((schema_path, f"unreadable schema part ({type(exc).__name__})"))
-    for path in sorted(folder.glob("part-*.parquet")):
-        if path.name != SCHEMA_PART:
-            _check_part(table, path, scan)
+    with os.scandir(folder) as entries:
+        names = sorted(e.name for e in entries if e.name.startswith("part-"))
+    for entry in names:
+        if entry != SCHEMA_PART and entry.endswith(".parquet"):
+            _check_part(table, folder / entry, scan, deep=deep, keep=keep)
     return scan
 
 
@@ -297,7 +284,8 @@ def check_results(root: str | Path, *, locked: bool = False) -> list[Problem]:
     Checks the manifest, each table's schema part, that every part is readable and
     holds only its own run, that every ``ok`` run has its metrics (and trace) part and
     every metrics or trace part its run, that the runs belong to the manifest's config
-    and were made from the input files there now (:func:`input_changes`), and that no
+    and were made from the input files there now
+    (:func:`~wospp_des.experiment.inputs.input_changes`), and that no
     entry is a symlink and no temporary file is left over.
 
     While another process holds the directory's lock (a sweep is writing), temporary
@@ -372,7 +360,7 @@ def check_results(root: str | Path, *, locked: bool = False) -> list[Problem]:
             )
         )
     runs_scan = scans["runs"]
-    for _, why in input_changes(runs_scan, _hash_files(runs_scan.input_files)):
+    for _, why in input_changes(runs_scan.inputs, hash_files(runs_scan.input_files)):
         problems.append(
             Problem(
                 root / "runs.parquet",

@@ -322,14 +322,19 @@ class PartTable:
 
     def write(
         self, name: str, table: pa.Table, metadata: Mapping[bytes, bytes] | None = None
-    ) -> None:
+    ) -> pa.Table:
         """Write ``table`` as the part of ``name``, widening the schema part first if needed.
 
         ``metadata`` becomes the file's key-value metadata (e.g. :data:`INPUTS_KEY`).
+        Returns the table as written (cast to the folder's types, without metadata).
         """
         target = self._target(table.schema)
-        table = table.cast(target).replace_schema_metadata(dict(metadata) if metadata else None)
-        _write_parquet(self.part_path(name), table)
+        table = table.cast(target)
+        _write_parquet(
+            self.part_path(name),
+            table.replace_schema_metadata(dict(metadata) if metadata else None),
+        )
+        return table.replace_schema_metadata(None)
 
     def adopt(self, name: str, staged: str | Path) -> None:
         """Move a part written by :func:`stage_part` into place as the part of ``name``.

@@ -13,7 +13,6 @@ same outputs.
 
 from __future__ import annotations
 
-import hashlib
 import math
 import os
 import sys
@@ -27,6 +26,7 @@ import pyarrow as pa
 from wospp_des.errors import ConfigError
 from wospp_des.experiment.batches import group_runs, runs_alone
 from wospp_des.experiment.executors import run_dask, run_local
+from wospp_des.experiment.inputs import input_files, input_records, run_inputs
 from wospp_des.experiment.one_run import RunOutput, run_one
 from wospp_des.experiment.parts import BOOKKEEPING_TYPES, ENVIRONMENT_ERRNOS, column_types
 from wospp_des.experiment.spec import Experiment
@@ -68,6 +68,12 @@ class SweepReport:
         Runs done now whose status is ``failed``.
     single
         The ``runs`` row when the experiment is a single run, else None.
+    failed_ids
+        Ids of the runs done now that did not end ``ok``.
+    runs
+        Every ``runs`` row of the directory at the end, as the dataset reads it
+        (:meth:`ResultStore.runs_table`: found when it was opened or written since), so
+        that an overview needs no second read of the parts.
     """
 
     out: Path
@@ -77,58 +83,7 @@ class SweepReport:
     failed: int = 0
     single: dict[str, Any] | None = None
     failed_ids: list[str] = field(default_factory=list)
-
-
-#: Topology keys that name a file (as :func:`wospp_des.topology.build_topology` reads them).
-INPUT_KEYS = ("path", "positions")
-
-
-def input_files(experiment: Experiment) -> dict[str, str]:
-    """The files ``experiment`` reads, as written in the config, and their sha256.
-
-    They are part of a results directory's identity without being part of
-    ``config_hash``: the manifest records them (``inputs``), each run's ``runs`` part
-    records those of its run (:func:`input_records`), and a resumed sweep refuses a
-    directory whose inputs changed (:meth:`ResultStore.open`). Relative paths are
-    resolved against the config's folder, as the topology builder does; a file that
-    does not exist is left out (validation has already said so where it matters).
-    """
-    return {written: record["sha256"] for written, record in input_records(experiment).items()}
-
-
-def input_records(experiment: Experiment) -> dict[str, dict[str, str]]:
-    """The files ``experiment`` reads: path as written -> ``sha256`` and ``file`` (resolved).
-
-    See :func:`input_files`; ``file`` lets ``wospp check`` find the file without the
-    config.
-    """
-    found: dict[str, dict[str, str]] = {}
-    base = experiment.base_dir
-    for point in experiment.points:
-        topology = point.config.get("topology") or {}
-        for key in INPUT_KEYS:
-            value = topology.get(key)
-            if not isinstance(value, str) or value in found:
-                continue
-            path = Path(value).expanduser()
-            if not path.is_absolute() and base is not None:
-                path = base / path
-            if path.is_file():
-                digest = hashlib.sha256(path.read_bytes()).hexdigest()
-                found[value] = {"sha256": digest, "file": str(path.resolve())}
-    return found
-
-
-def _run_inputs(
-    row: dict[str, Any], records: dict[str, dict[str, str]]
-) -> dict[str, dict[str, str]]:
-    """The input files of the run of ``row`` (its ``topology.path`` and ``.positions``)."""
-    found = {}
-    for key in INPUT_KEYS:
-        value = row.get(f"topology.{key}")
-        if isinstance(value, str) and value in records:
-            found[value] = records[value]
-    return found
+    runs: pa.Table | None = None
 
 
 def default_workers() -> int:
@@ -274,7 +229,7 @@ def _store(
     ``failed`` and the error, and the sweep goes on. Returns whether it was stored whole.
     The runs part records the run's input files (``records``: :func:`input_records`).
     """
-    inputs = _run_inputs(output.row, records) if records else None
+    inputs = run_inputs(output.row, records) if records else None
     try:
         store.write(output.run_id, output.row, output.metrics, output.trace, inputs)
         return True
@@ -341,4 +296,5 @@ def _sweep(
                 outputs.close()
     if experiment.n_runs == 1 and report.single is None:
         report.single = store.read_run(next(experiment.runs()).run_id)
+    report.runs = store.runs_table()
     return report

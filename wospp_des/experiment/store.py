@@ -28,7 +28,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -36,6 +36,7 @@ import pandas as pd
 import pyarrow as pa
 
 from wospp_des.errors import ConfigError
+from wospp_des.experiment.inputs import input_changes
 from wospp_des.experiment.integrity import (
     CONFIG_COPY,
     CORRUPT,
@@ -43,7 +44,6 @@ from wospp_des.experiment.integrity import (
     Problem,
     TableScan,
     check_results,
-    input_changes,
     move_aside,
     print_warning,
     read_manifest,
@@ -78,6 +78,7 @@ __all__ = [
     "PartTable",
     "Problem",
     "ResultStore",
+    "RunRows",
     "TableScan",
     "check_results",
     "column_types",
@@ -146,6 +147,10 @@ class ResultStore:
         self.metrics = table("metrics", METRICS_TYPES)
         self.traces = table("traces", TRACES_TYPES) if traces else None
         self._lock: int | None = None
+        scanned = self.scans.get("runs")
+        self.rows = RunRows(scanned.tables.values() if scanned is not None else ())
+        if scanned is not None:
+            scanned.tables = {}  # held by self.rows now
 
     @classmethod
     def open(
@@ -166,7 +171,7 @@ class ResultStore:
         (their runs are then redone), and rebuilds a lost manifest or schema part from
         the parts when they all belong to this config. Input files are compared with
         the hashes the manifest records and with those the runs parts record
-        (:func:`~wospp_des.experiment.integrity.input_changes`): a manifest that was lost
+        (:func:`~wospp_des.experiment.inputs.input_changes`): a manifest that was lost
         or is corrupt does not hide a changed file.
 
         Parameters
@@ -231,7 +236,7 @@ class ResultStore:
             warn(f"{exc}; moved it to {moved.relative_to(root)} and rebuilt it from the parts")
             existing = None
         has_tables = any((root / f"{t}.parquet").exists() for t in TABLES)
-        runs_scan = scan_table(root / "runs.parquet", "runs")
+        runs_scan = scan_table(root / "runs.parquet", "runs", keep=True)
         new_hash = manifest["config_hash"]
         inputs = dict(manifest.get("inputs") or {})
         current = dict(inputs)
@@ -266,7 +271,7 @@ class ResultStore:
             inputs = {**old_inputs, **inputs}
         if conflict is None:
             # from the parts themselves, whatever happened to the manifest
-            changes = input_changes(runs_scan, current)
+            changes = input_changes(runs_scan.inputs, current)
             conflict = changes[0][1] if changes else None
         if conflict is not None:
             if not force:
@@ -285,7 +290,7 @@ class ResultStore:
         write_text(root / MANIFEST, json.dumps(record, indent=2) + "\n")
         scans = {"runs": runs_scan}
         for t in TABLES[1:]:
-            scans[t] = scan_table(root / f"{t}.parquet", t)
+            scans[t] = scan_table(root / f"{t}.parquet", t, deep=False)
         for scan in scans.values():
             for path, why in scan.bad:
                 moved = move_aside(root, path)
@@ -346,12 +351,84 @@ class ResultStore:
         if metrics is not None:
             _put(self.metrics, run_id, metrics)
         metadata = {INPUTS_KEY: json.dumps(inputs, sort_keys=True).encode()} if inputs else None
-        self.runs.write(run_id, row_table(row), metadata)
+        self.rows.add(self.runs.write(run_id, row_table(row), metadata))
+
+    def runs_table(self) -> pa.Table:
+        """Every ``runs`` row of the directory, found or written, as the dataset reads it.
+
+        The rows read when the directory was opened and those written since
+        (:class:`RunRows`): the table ``pyarrow.parquet.read_table(DIR/runs.parquet)``
+        would give, without reading the parts again.
+        """
+        return self.rows.table(self.runs.schema)
 
     def read_run(self, run_id: str) -> dict[str, Any]:
         """The ``runs`` row of one run as a dict."""
         frame = pd.read_parquet(self.runs.part_path(run_id))
         return {str(k): v for k, v in frame.iloc[0].items()}
+
+
+class RunRows:
+    """The ``runs`` rows of a sweep: those found when its directory opened, those written since.
+
+    One-row tables, gathered into chunks of :attr:`CHUNK` rows as they come, so that
+    the end of a sweep has every row at hand without reading a part again; a run
+    written twice keeps its last row.
+
+    Parameters
+    ----------
+    tables
+        One-row tables already there (from :func:`scan_table` with ``keep``).
+    """
+
+    #: Rows gathered into one chunk.
+    CHUNK = 1024
+
+    def __init__(self, tables: Iterable[pa.Table] = ()) -> None:
+        self._chunks: list[pa.Table] = []
+        self._rows: list[pa.Table] = []
+        for table in tables:
+            self.add(table)
+
+    def add(self, table: pa.Table) -> None:
+        """Add a run's row (a one-row table)."""
+        self._rows.append(table)
+        if len(self._rows) >= self.CHUNK:
+            self._chunks.append(_concat(self._rows))
+            self._rows = []
+
+    def table(self, schema: pa.Schema) -> pa.Table:
+        """The rows sorted by run id (as the parts are), one per run, with ``schema``'s types."""
+        whole = _conform(_concat([*self._chunks, *self._rows]), schema)
+        ids = whole.column("run_id").to_pylist()
+        last = {rid: i for i, rid in enumerate(ids)}
+        return whole.take(pa.array(sorted(last.values(), key=lambda i: ids[i]), pa.int64()))
+
+
+def _conform(table: pa.Table, schema: pa.Schema) -> pa.Table:
+    """``table`` with exactly the columns of ``schema``, of its types (missing ones null)."""
+    columns = [
+        table.column(f.name).cast(f.type)
+        if f.name in table.column_names
+        else pa.nulls(table.num_rows, f.type)
+        for f in schema
+    ]
+    return pa.Table.from_arrays(columns, schema=schema)
+
+
+def _concat(tables: list[pa.Table]) -> pa.Table:
+    """Tables of rows of one folder as one (columns unified, each of its widest type)."""
+    if not tables:
+        return pa.table({"run_id": pa.array([], pa.string())})
+    try:
+        return pa.concat_tables(tables, promote_options="permissive").combine_chunks()
+    except (pa.ArrowInvalid, pa.ArrowTypeError, pa.ArrowNotImplementedError):
+        types: dict[str, pa.DataType] = {}
+        for table in tables:
+            for f in table.schema:
+                types[f.name] = widen(types.get(f.name, pa.null()), f.type)
+        schema = pa.schema([pa.field(k, v) for k, v in types.items()])
+        return pa.concat_tables([_conform(t, schema) for t in tables]).combine_chunks()
 
 
 def _put(table: PartTable, run_id: str, data: pd.DataFrame | str) -> None:
