@@ -63,3 +63,72 @@ def test_no_rows_gives_an_empty_table_of_the_schema(n):
     assert table.schema == schema and table.column("run_id").to_pylist() == [
         f"r{i}" for i in range(n)
     ]
+
+
+def count_reads(monkeypatch) -> list[str]:
+    """Patch the part readers of a scan to note the parts they read."""
+    import wospp_des.experiment.integrity as integrity
+
+    read, footer = integrity._read, integrity._footer_ids
+    seen: list[str] = []
+
+    def reading(path):
+        seen.append(path.name)
+        return read(path)
+
+    def footing(path):
+        seen.append(path.name)
+        return footer(path)
+
+    monkeypatch.setattr(integrity, "_read", reading)
+    monkeypatch.setattr(integrity, "_footer_ids", footing)
+    return seen
+
+
+def test_a_finished_sweep_resumes_without_reading_its_parts(tmp_path, monkeypatch):
+    from wospp_des.experiment.index import INDEX
+
+    config = load_config(write_small(tmp_path, seeds=3))
+    out = tmp_path / "out"
+    run_experiment(config, out, workers=1, progress=False)
+    assert (out / INDEX).is_file()
+    seen = count_reads(monkeypatch)
+    report = run_experiment(config, out, workers=1, progress=False)
+    assert (report.done, report.skipped) == (0, 6)
+    assert seen == []
+    pd.testing.assert_frame_equal(report.runs.to_pandas(), on_disk(out))
+    # a part rewritten since is read again; so is every part without an index
+    part = sorted((out / "metrics.parquet").glob("part-*"))[-1]
+    part.write_bytes(part.read_bytes())
+    run_experiment(config, out, workers=1, progress=False)
+    assert seen == [part.name]
+    for damage in ("delete", "garble"):
+        seen.clear()
+        if damage == "delete":
+            (out / INDEX).unlink()
+        else:
+            (out / INDEX).write_bytes(b"not parquet")
+        report = run_experiment(config, out, workers=1, progress=False)
+        assert (report.done, len(seen)) == (0, 12)
+        pd.testing.assert_frame_equal(report.runs.to_pandas(), on_disk(out))
+
+
+def test_a_part_damaged_with_its_size_and_time_kept_is_found_by_check(tmp_path):
+    import os
+
+    from wospp_des.experiment.store import check_results
+
+    config = load_config(write_small(tmp_path, seeds=2))
+    out = tmp_path / "out"
+    run_experiment(config, out, workers=1, progress=False)
+    part = sorted((out / "runs.parquet").glob("part-*"))[-1]
+    stat = part.stat()
+    data = bytearray(part.read_bytes())
+    data[len(data) // 3 : len(data) // 3 + 40] = b"\xff" * 40
+    part.write_bytes(bytes(data))
+    os.utime(part, ns=(stat.st_atime_ns, stat.st_mtime_ns))
+    # the resume takes it as indexed (it reads nothing); the check reads every part
+    assert run_experiment(config, out, workers=1, progress=False).done == 0
+    problems = {p.path: p.message for p in check_results(out)}
+    assert problems[part].startswith("unreadable")
+    assert problems.keys() == {part, out / "metrics.parquet" / part.name}  # now an orphan

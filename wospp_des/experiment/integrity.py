@@ -36,6 +36,7 @@ from wospp_des.experiment.inputs import hash_files, input_changes, recorded_inpu
 from wospp_des.experiment.lock import LOCK_FILE, lock_holder, lock_results
 from wospp_des.experiment.parts import (
     BOOKKEEPING_TYPES,
+    INPUTS_KEY,
     METRICS_TYPES,
     SCHEMA_PART,
     TABLES,
@@ -107,8 +108,9 @@ class TableScan:
         parts record that hash for it.
     input_files
         For ``runs``: input path as written -> the file it named (as recorded).
-    tables
-        For ``runs`` scanned with ``keep``: run id -> its row as read.
+    kept
+        For ``runs`` scanned with ``keep``: the rows read (one-row tables, with the
+        raw input record in an :data:`INPUTS_COLUMN` column).
     """
 
     good: dict[str, pa.Schema] = field(default_factory=dict)
@@ -117,7 +119,7 @@ class TableScan:
     schema_ok: bool = True
     inputs: dict[str, dict[str, int]] = field(default_factory=dict)
     input_files: dict[str, str] = field(default_factory=dict)
-    tables: dict[str, pa.Table] = field(default_factory=dict)
+    kept: list[pa.Table] = field(default_factory=list)
 
     def record_inputs(self, metadata: Mapping[bytes, bytes] | None) -> None:
         """Count the input hashes a runs part records (nothing if it records none)."""
@@ -126,6 +128,15 @@ class TableScan:
             counts[record["sha256"]] = counts.get(record["sha256"], 0) + 1
             if "file" in record:
                 self.input_files.setdefault(written, record["file"])
+
+
+#: Column of kept ``runs`` rows holding the input record of their part (JSON text).
+INPUTS_COLUMN = "__inputs"
+
+
+def with_inputs(row: pa.Table, inputs: str | None) -> pa.Table:
+    """A one-row ``runs`` table with its part's input record (:data:`INPUTS_COLUMN`)."""
+    return row.append_column(INPUTS_COLUMN, pa.array([inputs], pa.string()))
 
 
 def _read(path: Path) -> pa.Table:
@@ -187,7 +198,9 @@ def _check_part(table: str, path: Path, scan: TableScan, *, deep: bool, keep: bo
                 scan.rows[name] = (row.get("status"), row.get("config_hash"))
                 scan.record_inputs(data.schema.metadata)
                 if keep:
-                    scan.tables[name] = data.replace_schema_metadata(None)
+                    raw = (data.schema.metadata or {}).get(INPUTS_KEY)
+                    kept = data.replace_schema_metadata(None)
+                    scan.kept.append(with_inputs(kept, raw.decode() if raw else None))
             elif ids is None or (data.num_rows and ids != {name}):
                 scan.bad.append((path, f"holds rows of another run than {name}"))
                 return
@@ -197,7 +210,14 @@ def _check_part(table: str, path: Path, scan: TableScan, *, deep: bool, keep: bo
     scan.good[name] = schema
 
 
-def scan_table(folder: Path, table: str, *, deep: bool = True, keep: bool = False) -> TableScan:
+def scan_table(
+    folder: Path,
+    table: str,
+    *,
+    deep: bool = True,
+    keep: bool = False,
+    skip: frozenset[str] = frozenset(),
+) -> TableScan:
     """Check every part of one table folder (see :class:`TableScan`).
 
     Every ``runs`` part is read whole. A ``metrics`` part is too when ``deep`` (what
@@ -205,7 +225,8 @@ def scan_table(folder: Path, table: str, *, deep: bool = True, keep: bool = Fals
     its schema and the statistics that say whose rows it holds: a truncated part is
     found, a garbled data page only by ``wospp check``. A ``traces`` part, which can be
     large, is checked by its footer. ``keep`` keeps the ``runs`` rows read
-    (:attr:`TableScan.tables`).
+    (:attr:`TableScan.kept`). Parts named in ``skip`` are left out (see
+    :mod:`~wospp_des.experiment.index`).
     """
     scan = TableScan()
     if not folder.is_dir():
@@ -222,7 +243,7 @@ def scan_table(folder: Path, table: str, *, deep: bool = True, keep: bool = Fals
     with os.scandir(folder) as entries:
         names = sorted(e.name for e in entries if e.name.startswith("part-"))
     for entry in names:
-        if entry != SCHEMA_PART and entry.endswith(".parquet"):
+        if entry != SCHEMA_PART and entry.endswith(".parquet") and entry not in skip:
             _check_part(table, folder / entry, scan, deep=deep, keep=keep)
     return scan
 

@@ -55,6 +55,7 @@ __all__ = [
     "stage_part",
     "value_type",
     "widen",
+    "write_parquet",
     "write_text",
 ]
 
@@ -229,7 +230,8 @@ def write_text(path: Path, text: str) -> None:
     _write_atomic(path, lambda handle: handle.write(data))
 
 
-def _write_parquet(path: Path, table: pa.Table) -> None:
+def write_parquet(path: Path, table: pa.Table) -> None:
+    """Write ``table`` to ``path`` atomically (see :func:`_write_atomic`)."""
     _write_atomic(path, lambda handle: pq.write_table(table, handle))
 
 
@@ -302,7 +304,7 @@ class PartTable:
         return pa.schema([pa.field(k, v) for k, v in self.types.items()])
 
     def _write_schema(self) -> None:
-        _write_parquet(self.folder / SCHEMA_PART, self.schema.empty_table())
+        write_parquet(self.folder / SCHEMA_PART, self.schema.empty_table())
 
     def part_path(self, name: str) -> Path:
         """Path of the part file of ``name`` (a run id)."""
@@ -330,7 +332,7 @@ class PartTable:
         """
         target = self._target(table.schema)
         table = table.cast(target)
-        _write_parquet(
+        write_parquet(
             self.part_path(name),
             table.replace_schema_metadata(dict(metadata) if metadata else None),
         )

@@ -36,10 +36,12 @@ import pandas as pd
 import pyarrow as pa
 
 from wospp_des.errors import ConfigError
+from wospp_des.experiment.index import INDEX, index_tables, read_index, scan_indexed, write_index
 from wospp_des.experiment.inputs import input_changes
 from wospp_des.experiment.integrity import (
     CONFIG_COPY,
     CORRUPT,
+    INPUTS_COLUMN,
     MANIFEST,
     Problem,
     TableScan,
@@ -49,6 +51,7 @@ from wospp_des.experiment.integrity import (
     read_manifest,
     repair_results,
     scan_table,
+    with_inputs,
 )
 from wospp_des.experiment.lock import LOCK_FILE, lock_holder, lock_results
 from wospp_des.experiment.parts import (
@@ -148,9 +151,9 @@ class ResultStore:
         self.traces = table("traces", TRACES_TYPES) if traces else None
         self._lock: int | None = None
         scanned = self.scans.get("runs")
-        self.rows = RunRows(scanned.tables.values() if scanned is not None else ())
+        self.rows = RunRows(scanned.kept if scanned is not None else ())
         if scanned is not None:
-            scanned.tables = {}  # held by self.rows now
+            scanned.kept = []  # held by self.rows now
 
     @classmethod
     def open(
@@ -236,7 +239,8 @@ class ResultStore:
             warn(f"{exc}; moved it to {moved.relative_to(root)} and rebuilt it from the parts")
             existing = None
         has_tables = any((root / f"{t}.parquet").exists() for t in TABLES)
-        runs_scan = scan_table(root / "runs.parquet", "runs", keep=True)
+        index = read_index(root)
+        runs_scan = scan_indexed(root / "runs.parquet", "runs", index, keep=True)
         new_hash = manifest["config_hash"]
         inputs = dict(manifest.get("inputs") or {})
         current = dict(inputs)
@@ -282,6 +286,7 @@ class ResultStore:
                 )
             clear(root)
             runs_scan = TableScan()
+            index = None
             inputs = dict(manifest.get("inputs") or {})
         write_text(root / CONFIG_COPY, config_text)
         record = dict(manifest)
@@ -290,7 +295,7 @@ class ResultStore:
         write_text(root / MANIFEST, json.dumps(record, indent=2) + "\n")
         scans = {"runs": runs_scan}
         for t in TABLES[1:]:
-            scans[t] = scan_table(root / f"{t}.parquet", t, deep=False)
+            scans[t] = scan_indexed(root / f"{t}.parquet", t, index, deep=False)
         for scan in scans.values():
             for path, why in scan.bad:
                 moved = move_aside(root, path)
@@ -300,8 +305,19 @@ class ResultStore:
         return cls(root, run_types, traces=traces, scans=scans, clean=True)
 
     def close(self) -> None:
-        """Release the directory's lock."""
-        if self._lock is not None:
+        """Write the directory's index (:mod:`~wospp_des.experiment.index`), release the lock.
+
+        The index is left as it was if it cannot be written (a full disk): an index is
+        only ever a shortcut, and a stale one costs the reading of the parts it misses.
+        """
+        if self._lock is None:
+            return
+        try:
+            schema = self.runs.schema.append(pa.field(INPUTS_COLUMN, pa.string()))
+            write_index(self.root, self.rows.table(schema), index_tables(self.traces is not None))
+        except (OSError, pa.ArrowException):
+            pass
+        finally:
             os.close(self._lock)
             self._lock = None
 
@@ -350,8 +366,9 @@ class ResultStore:
             _put(self.traces, run_id, trace)
         if metrics is not None:
             _put(self.metrics, run_id, metrics)
-        metadata = {INPUTS_KEY: json.dumps(inputs, sort_keys=True).encode()} if inputs else None
-        self.rows.add(self.runs.write(run_id, row_table(row), metadata))
+        record = json.dumps(inputs, sort_keys=True) if inputs else None
+        metadata = {INPUTS_KEY: record.encode()} if record is not None else None
+        self.rows.add(with_inputs(self.runs.write(run_id, row_table(row), metadata), record))
 
     def runs_table(self) -> pa.Table:
         """Every ``runs`` row of the directory, found or written, as the dataset reads it.
@@ -439,9 +456,9 @@ def _put(table: PartTable, run_id: str, data: pd.DataFrame | str) -> None:
 
 
 def clear(root: str | Path) -> None:
-    """Remove the results of ``root``: its tables, manifest and config copy, nothing else."""
+    """Remove the results of ``root``: its tables, manifest, config copy and index, nothing else."""
     root = Path(root)
-    for name in [f"{t}.parquet" for t in TABLES] + [MANIFEST, CONFIG_COPY]:
+    for name in [f"{t}.parquet" for t in TABLES] + [MANIFEST, CONFIG_COPY, INDEX]:
         path = root / name
         if path.is_dir() and not path.is_symlink():
             shutil.rmtree(path)
