@@ -36,7 +36,7 @@ def test_the_runs_table_of_a_sweep_is_the_one_on_disk(tmp_path):
     assert format_overview(out, runs_table=report.runs) == format_overview(out)
 
 
-@pytest.mark.parametrize("chunk", [1, 3, 1024])
+@pytest.mark.parametrize("chunk", [1, 3, 64])
 def test_rows_of_widening_types_are_read_as_the_dataset_reads_them(tmp_path, monkeypatch, chunk):
     import pyarrow.parquet as pq
 

@@ -398,8 +398,9 @@ class RunRows:
         One-row tables already there (from :func:`scan_table` with ``keep``).
     """
 
-    #: Rows gathered into one chunk.
-    CHUNK = 1024
+    #: Rows gathered into one chunk (a one-row table costs some 50 KB of Arrow buffers;
+    #: a chunk of 64 rows little more than one of them).
+    CHUNK = 64
 
     def __init__(self, tables: Iterable[pa.Table] = ()) -> None:
         self._chunks: list[pa.Table] = []
