@@ -76,7 +76,8 @@ def wospp_run(tree: Path, config: Path, out: Path, workers: int, runs: int) -> d
     errors = out.parent / "stderr.txt"
     t0 = time.perf_counter()
     with errors.open("wb") as err:
-        proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=err)
+        # run from the scratch folder: ``-m`` would find the package of the working directory
+        proc = subprocess.Popen(cmd, env=env, cwd=out.parent, stdout=subprocess.DEVNULL, stderr=err)
     running_peak = last_part = None
     while True:
         pid, status, usage = os.wait4(proc.pid, os.WNOHANG)  # its own rusage, when it ends

@@ -114,7 +114,9 @@ def register_cli(subparsers: argparse._SubParsersAction) -> argparse.ArgumentPar
         help="replace another config's results in DIR (removes only its result files)",
     )
     p.add_argument(
-        "--retry-failed", action="store_true", help="redo runs stored with status 'failed'"
+        "--retry-failed",
+        action="store_true",
+        help="redo runs stored with status 'failed' or 'timeout'",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument(

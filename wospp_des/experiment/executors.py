@@ -206,6 +206,7 @@ def _pooled(
     blamed: dict[int, Kill] = {}  # task number -> why the watchdog killed its worker
     processes: dict[int, Any] = {}
     numbers = itertools.count(1)
+    looked = time.monotonic()  # when the heartbeats were last looked at
 
     def submit(group: Group) -> None:
         # The pool may have broken since the last wait (a worker died while the caller
@@ -231,11 +232,13 @@ def _pooled(
                 while todo and len(pending) < window:
                     submit(todo.popleft())
             done, _ = cf.wait(pending, timeout=POLL_EVERY, return_when=cf.FIRST_COMPLETED)
-            if not done:
+            if time.monotonic() - looked >= POLL_EVERY:  # also while other tasks finish
+                looked = time.monotonic()
                 for overdue in beats.overdue(worker_timeout, limits):
                     if overdue.pid in {p.pid for p in processes.values()}:
                         blamed[overdue.task] = overdue
                         os.kill(overdue.pid, signal.SIGKILL)
+            if not done:
                 continue
             broken: list[tuple[Group, float, int]] = []
             for fut in done:

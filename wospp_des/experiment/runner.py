@@ -65,7 +65,7 @@ class SweepReport:
     done
         Runs done now.
     failed
-        Runs done now whose status is ``failed``.
+        Runs done now whose status is not ``ok`` (``failed``, ``timeout``).
     single
         The ``runs`` row when the experiment is a single run, else None.
     failed_ids
@@ -140,7 +140,7 @@ def run_experiment(
     force
         Replace results of another config in ``out`` (see :meth:`ResultStore.open`).
     retry_failed
-        Redo runs stored with status ``failed``.
+        Redo runs stored with status ``failed`` or ``timeout``.
     progress
         Show a progress bar on standard error.
     on_output

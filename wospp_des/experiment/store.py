@@ -18,7 +18,10 @@ directory's lock (one writer; :mod:`wospp_des.experiment.lock`), reads every par
 already there and moves unreadable ones to ``DIR/corrupt/`` (their runs are redone),
 rebuilds a lost manifest or schema part from the parts
 (:mod:`wospp_des.experiment.integrity`, which also holds what ``wospp check`` reports
-and repairs), and refuses input files that changed (the manifest's ``inputs``).
+and repairs), and refuses input files that changed (the manifest's ``inputs``, and the hashes each
+runs part records: :mod:`wospp_des.experiment.inputs`). A part unchanged since the last
+sweep ended (its size and time in ``DIR/.index.parquet``, :mod:`wospp_des.experiment.index`)
+is taken as it was then instead of being read again.
 
 The names of those modules stay importable from here.
 """
