@@ -85,7 +85,6 @@ def wospp_run(config: Path, out: Path, *args: str, timeout: float = 240) -> tupl
     return proc.returncode, stdout, stderr
 
 
-@pytest.mark.slow
 def test_a_worker_stopped_once_is_killed_and_its_run_retried(tmp_path):
     marker = tmp_path / "stopped-once"
     config = stalling_config(tmp_path, "stop", str(marker))
@@ -100,7 +99,6 @@ def test_a_worker_stopped_once_is_killed_and_its_run_retried(tmp_path):
     assert_same_results(tmp_path / "out", tmp_path / "whole")
 
 
-@pytest.mark.slow
 def test_a_run_whose_worker_stops_every_time_is_recorded_failed(tmp_path):
     config = stalling_config(tmp_path, "stop", seeds=1)
     code, _, stderr = wospp_run(config, tmp_path / "out", "--workers", "2", "--worker-timeout", "2")
@@ -182,3 +180,28 @@ def test_a_dask_run_past_its_run_timeout_is_recorded_timeout(tmp_path):
     runs = read(tmp_path / "out", "runs").set_index("params.die")
     assert runs.loc[True, "status"] == "timeout" and runs.loc[False, "status"] == "ok"
     assert "experiment.run_timeout = 2 s" in runs.loc[True, "error"]
+
+
+def test_the_watchdog_names_silent_workers_and_overrunning_tasks():
+    import multiprocessing
+
+    from wospp_des.experiment.watchdog import Heartbeats
+
+    beats = Heartbeats(4, multiprocessing.get_context("spawn"))
+    beats.taken.value = 4
+    now = 1000.0
+    # slot: pid, last beat, task, task start
+    for slot, (pid, beat, task, started) in enumerate(
+        [
+            (11, now - 0.5, 0, 0.0),
+            (12, now - 9.0, 3, now - 1.0),
+            (13, now - 0.2, 4, now - 6.0),
+            (14, now - 0.2, 5, now - 6.0),
+        ]
+    ):
+        beats.pids[slot], beats.beats[slot] = pid, beat
+        beats.tasks[slot], beats.started[slot] = task, started
+    found = beats.overdue(5.0, {4: 5.5, 5: 60.0}, now=now)
+    assert [(k.pid, k.task, k.reason) for k in found] == [(12, 3, "silent"), (13, 4, "timeout")]
+    assert found[0].seconds == pytest.approx(9.0) and found[1].seconds == pytest.approx(6.0)
+    assert beats.overdue(10.0, {}, now=now) == []
