@@ -16,7 +16,7 @@ from wospp_des.experiment.runner import run_experiment, run_one
 from wospp_des.experiment.validate import load_config
 
 from helpers.mortal import pool_workers
-from helpers.results import assert_same_results, read, subprocess_env
+from helpers.results import assert_same_results, read, subprocess_env, wospp
 
 STALLING = """\
 [experiment]
@@ -94,6 +94,7 @@ def test_a_worker_stopped_once_is_killed_and_its_run_retried(tmp_path):
     assert marker.exists(), "no worker stopped"
     assert code == 0, stderr
     assert "4 done now" in stdout and "0 failed" in stdout, stdout
+    assert wospp("check", str(tmp_path / "out")).returncode == 0  # nothing left behind
     # undisturbed (the marker exists, so nothing stops): the same tables
     run_experiment(load_config(config), tmp_path / "whole", workers=1, progress=False)
     assert_same_results(tmp_path / "out", tmp_path / "whole")
@@ -205,3 +206,13 @@ def test_the_watchdog_names_silent_workers_and_overrunning_tasks():
     assert [(k.pid, k.task, k.reason) for k in found] == [(12, 3, "silent"), (13, 4, "timeout")]
     assert found[0].seconds == pytest.approx(9.0) and found[1].seconds == pytest.approx(6.0)
     assert beats.overdue(10.0, {}, now=now) == []
+
+
+@pytest.mark.parametrize("value", ["0", "-5", "nan"])
+def test_wospp_run_refuses_a_bad_worker_timeout(tmp_path, value):
+    config = stalling_config(tmp_path, "hang")
+    proc = wospp("run", str(config), "--out", str(tmp_path / "out"), "--worker-timeout", value)
+    assert (
+        proc.returncode == 2 and "--worker-timeout must be a number of seconds >= 1" in proc.stderr
+    )
+    assert not (tmp_path / "out").exists()

@@ -286,8 +286,7 @@ class PartTable:
         self.folder = Path(folder)
         self.folder.mkdir(parents=True, exist_ok=True)
         if clean:
-            for stale in self.folder.glob(f"{TMP_PREFIX}*"):
-                stale.unlink()
+            self.remove_stale()
         self.types: dict[str, pa.DataType] = dict(types)
         schema_path = self.folder / SCHEMA_PART
         schemas = list(part_schemas)
@@ -297,6 +296,11 @@ class PartTable:
             for f in schema:
                 self.types[f.name] = widen(self.types.get(f.name, pa.null()), f.type)
         self._write_schema()
+
+    def remove_stale(self) -> None:
+        """Remove the temporary files left in the folder (only its lock's holder may)."""
+        for stale in self.folder.glob(f"{TMP_PREFIX}*"):
+            stale.unlink(missing_ok=True)
 
     @property
     def schema(self) -> pa.Schema:

@@ -312,10 +312,15 @@ class ResultStore:
 
         The index is left as it was if it cannot be written (a full disk): an index is
         only ever a shortcut, and a stale one costs the reading of the parts it misses.
+        The temporary files workers killed in the middle of a run left behind are
+        removed first (the sweep's workers are gone by then).
         """
         if self._lock is None:
             return
         try:
+            for table in (self.runs, self.metrics, self.traces):
+                if table is not None:
+                    table.remove_stale()
             schema = self.runs.schema.append(pa.field(INPUTS_COLUMN, pa.string()))
             write_index(self.root, self.rows.table(schema), index_tables(self.traces is not None))
         except (OSError, pa.ArrowException):
