@@ -86,6 +86,16 @@ def register_cli(subparsers: argparse._SubParsersAction) -> argparse.ArgumentPar
         default=None,
         help="engine of every run (overrides experiment.engine; default: simpy)",
     )
+    p.add_argument(
+        "--worker-timeout",
+        metavar="SECONDS",
+        type=float,
+        default=60.0,
+        help=(
+            "kill and replace a pool worker silent (stopped, deadlocked) this long, and "
+            "retry its runs (default: 60)"
+        ),
+    )
     p.add_argument("--dry-run", action="store_true", help="validate and list the runs, run nothing")
     p.add_argument(
         "--allow-import",
@@ -105,7 +115,9 @@ def register_cli(subparsers: argparse._SubParsersAction) -> argparse.ArgumentPar
         help="replace another config's results in DIR (removes only its result files)",
     )
     p.add_argument(
-        "--retry-failed", action="store_true", help="redo runs stored with status 'failed'"
+        "--retry-failed",
+        action="store_true",
+        help="redo runs stored with status 'failed' or 'timeout'",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument(
@@ -169,7 +181,7 @@ def format_summary(row: Mapping[str, Any]) -> str:
     return "\n".join(f"{k.ljust(width)}  {_cell(row[k])}" for k in keys)
 
 
-def format_overview(out: Path, max_metrics: int = 3) -> str:
+def format_overview(out: Path, max_metrics: int = 3, runs_table: Any = None) -> str:
     """Success rates and mean ± sd over seeds of the first summary metrics, per sweep point.
 
     Reads the finished ``runs`` table of ``out``; failed runs are left out. Boolean
@@ -180,7 +192,8 @@ def format_overview(out: Path, max_metrics: int = 3) -> str:
     value (a ``time_to_*`` is missing where its condition does not hold at the
     horizon), with the count of those runs when some lack one. Runs of primitives a
     column does not apply to (:func:`wospp_des.analysis.outcomes.applicable_mask`) are
-    not counted. Returns an empty string when there is nothing to show.
+    not counted. Returns an empty string when there is nothing to show. ``runs_table``
+    is the ``runs`` table when the caller has it already (it is then not read again).
     """
     import pandas as pd
 
@@ -188,7 +201,7 @@ def format_overview(out: Path, max_metrics: int = 3) -> str:
     from wospp_des.analysis.labels import is_identifier_column
     from wospp_des.analysis.outcomes import applicable_mask, is_outcome_column, success_counts
 
-    res = load_results(out, tables=("runs",))
+    res = load_results(out, tables=("runs",), runs_table=runs_table)
     runs = res.runs[res.runs["status"] == "ok"]
     if runs.empty:
         return ""
@@ -328,6 +341,7 @@ def run_command(args: argparse.Namespace) -> int:
             force=args.force,
             retry_failed=args.retry_failed,
             progress=not args.no_progress,
+            worker_timeout=getattr(args, "worker_timeout", 60.0),
         )
     except OSError as exc:
         if exc.errno in (errno.ENOSPC, errno.EDQUOT):
@@ -347,10 +361,10 @@ def run_command(args: argparse.Namespace) -> int:
         warning = reentry_warning([report.single.get("reentries")])
     else:
         if report.total > 1:
-            overview = format_overview(out)
+            overview = format_overview(out, runs_table=report.runs)
             if overview:
                 print(overview)
-        warning = _stored_reentry_warning(out)
+        warning = _stored_reentry_warning(out, report.runs)
     print(
         f"{out}: {report.total} run(s): {report.done} done now, "
         f"{report.skipped} already there, {report.failed} failed"
@@ -426,11 +440,11 @@ def refractory_warning(experiment: Any) -> str:
     )
 
 
-def _stored_reentry_warning(out: Path) -> str:
-    """:func:`reentry_warning` of the ok runs stored in ``out``."""
+def _stored_reentry_warning(out: Path, runs_table: Any = None) -> str:
+    """:func:`reentry_warning` of the ok runs stored in ``out`` (or in ``runs_table``)."""
     from wospp_des.analysis import load_results
 
-    runs = load_results(out).runs
+    runs = load_results(out, tables=("runs",), runs_table=runs_table).runs
     if "reentries" not in runs.columns:
         return ""
     return reentry_warning(runs.loc[runs["status"] == "ok", "reentries"].tolist())

@@ -7,6 +7,14 @@ sweep does this when it opens the directory
 (:meth:`wospp_des.experiment.store.ResultStore.open`); :func:`check_results` and
 :func:`repair_results` do it for ``wospp check``. The manifest is read here
 (:func:`read_manifest`), since a check starts from it.
+
+The input files a results directory was made from are checked from the parts too, not
+only from the manifest: each ``runs`` part records the hashes of its run's input files
+(:mod:`~wospp_des.experiment.inputs`), which :func:`scan_table` gathers and
+:func:`~wospp_des.experiment.inputs.input_changes` compares with the files -- so a lost or rebuilt manifest does not
+let results of a changed graph file mix with the old ones. Parts written before parts
+recorded their inputs record nothing and are not checked this way (the manifest's
+``inputs`` still are).
 """
 
 from __future__ import annotations
@@ -24,9 +32,11 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from wospp_des.errors import ConfigError
+from wospp_des.experiment.inputs import hash_files, input_changes, recorded_inputs
 from wospp_des.experiment.lock import LOCK_FILE, lock_holder, lock_results
 from wospp_des.experiment.parts import (
     BOOKKEEPING_TYPES,
+    INPUTS_KEY,
     METRICS_TYPES,
     SCHEMA_PART,
     TABLES,
@@ -93,16 +103,75 @@ class TableScan:
         For ``runs``: run id -> ``(status, config_hash)`` of its readable part.
     schema_ok
         False when the schema part exists but cannot be read.
+    inputs
+        For ``runs``: input path as written in the config -> sha256 -> how many runs
+        parts record that hash for it.
+    input_files
+        For ``runs``: input path as written -> the file it named (as recorded).
+    kept
+        For ``runs`` scanned with ``keep``: the rows read (one-row tables, with the
+        raw input record in an :data:`INPUTS_COLUMN` column).
     """
 
     good: dict[str, pa.Schema] = field(default_factory=dict)
     bad: list[tuple[Path, str]] = field(default_factory=list)
     rows: dict[str, tuple[Any, Any]] = field(default_factory=dict)
     schema_ok: bool = True
+    inputs: dict[str, dict[str, int]] = field(default_factory=dict)
+    input_files: dict[str, str] = field(default_factory=dict)
+    kept: list[pa.Table] = field(default_factory=list)
+
+    def record_inputs(self, metadata: Mapping[bytes, bytes] | None) -> None:
+        """Count the input hashes a runs part records (nothing if it records none)."""
+        for written, record in recorded_inputs(metadata).items():
+            counts = self.inputs.setdefault(written, {})
+            counts[record["sha256"]] = counts.get(record["sha256"], 0) + 1
+            if "file" in record:
+                self.input_files.setdefault(written, record["file"])
 
 
-def _check_part(table: str, path: Path, scan: TableScan) -> None:
-    """Read one part (``runs`` and ``metrics`` fully, ``traces`` its footer) into ``scan``."""
+#: Column of kept ``runs`` rows holding the input record of their part (JSON text).
+INPUTS_COLUMN = "__inputs"
+
+
+def with_inputs(row: pa.Table, inputs: str | None) -> pa.Table:
+    """A one-row ``runs`` table with its part's input record (:data:`INPUTS_COLUMN`)."""
+    return row.append_column(INPUTS_COLUMN, pa.array([inputs], pa.string()))
+
+
+def _read(path: Path) -> pa.Table:
+    """A (small) part read whole: its bytes at once, decoded without threads.
+
+    Several times faster for a part of one row than :func:`pyarrow.parquet.read_table`,
+    whose dataset machinery and thread pool cost more than the part's data.
+    """
+    return pq.ParquetFile(pa.BufferReader(path.read_bytes())).read(use_threads=False)
+
+
+def _footer_ids(path: Path) -> tuple[pa.Schema, set[Any] | None, int]:
+    """Schema, run ids (from the footer's statistics) and rows of a part; its data unread.
+
+    The ids are read from the ``run_id`` column only when a row group has no statistics.
+    """
+    part = pq.ParquetFile(path)
+    schema = part.schema_arrow
+    meta = part.metadata
+    if "run_id" not in schema.names:
+        return schema, None, meta.num_rows
+    column = schema.get_field_index("run_id")
+    ids: set[Any] = set()
+    for i in range(meta.num_row_groups):
+        stats = meta.row_group(i).column(column).statistics
+        if meta.row_group(i).num_rows == 0:
+            continue
+        if stats is None or not stats.has_min_max or stats.null_count:
+            return schema, set(part.read(columns=["run_id"]).column(0).to_pylist()), meta.num_rows
+        ids.update((stats.min, stats.max))
+    return schema, ids, meta.num_rows
+
+
+def _check_part(table: str, path: Path, scan: TableScan, *, deep: bool, keep: bool) -> None:
+    """Check one part into ``scan`` (see :func:`scan_table` for what is read)."""
     name = part_name(path)
     if path.is_symlink() or not path.is_file():
         scan.bad.append((path, "not a regular file"))
@@ -110,8 +179,13 @@ def _check_part(table: str, path: Path, scan: TableScan) -> None:
     try:
         if table == "traces":
             schema = pq.ParquetFile(path).schema_arrow
+        elif table == "metrics" and not deep:
+            schema, ids, rows = _footer_ids(path)
+            if ids is None or (rows and ids != {name}):
+                scan.bad.append((path, f"holds rows of another run than {name}"))
+                return
         else:
-            data = pq.read_table(path)
+            data = _read(path)
             schema = data.schema
             ids = set(data.column("run_id").to_pylist()) if "run_id" in data.column_names else None
             if table == "runs":
@@ -122,6 +196,11 @@ def _check_part(table: str, path: Path, scan: TableScan) -> None:
                     [c for c in ("status", "config_hash") if c in data.column_names]
                 ).to_pylist()[0]
                 scan.rows[name] = (row.get("status"), row.get("config_hash"))
+                scan.record_inputs(data.schema.metadata)
+                if keep:
+                    raw = (data.schema.metadata or {}).get(INPUTS_KEY)
+                    kept = data.replace_schema_metadata(None)
+                    scan.kept.append(with_inputs(kept, raw.decode() if raw else None))
             elif ids is None or (data.num_rows and ids != {name}):
                 scan.bad.append((path, f"holds rows of another run than {name}"))
                 return
@@ -131,8 +210,24 @@ def _check_part(table: str, path: Path, scan: TableScan) -> None:
     scan.good[name] = schema
 
 
-def scan_table(folder: Path, table: str) -> TableScan:
-    """Check every part of one table folder (see :class:`TableScan`)."""
+def scan_table(
+    folder: Path,
+    table: str,
+    *,
+    deep: bool = True,
+    keep: bool = False,
+    skip: frozenset[str] = frozenset(),
+) -> TableScan:
+    """Check every part of one table folder (see :class:`TableScan`).
+
+    Every ``runs`` part is read whole. A ``metrics`` part is too when ``deep`` (what
+    ``wospp check`` does); otherwise (a resumed sweep) only its footer is, which holds
+    its schema and the statistics that say whose rows it holds: a truncated part is
+    found, a garbled data page only by ``wospp check``. A ``traces`` part, which can be
+    large, is checked by its footer. ``keep`` keeps the ``runs`` rows read
+    (:attr:`TableScan.kept`). Parts named in ``skip`` are left out (see
+    :mod:`~wospp_des.experiment.index`).
+    """
     scan = TableScan()
     if not folder.is_dir():
         return scan
@@ -145,9 +240,11 @@ def scan_table(folder: Path, table: str) -> TableScan:
         except Exception as exc:
             scan.schema_ok = False
             scan.bad.append((schema_path, f"unreadable schema part ({type(exc).__name__})"))
-    for path in sorted(folder.glob("part-*.parquet")):
-        if path.name != SCHEMA_PART:
-            _check_part(table, path, scan)
+    with os.scandir(folder) as entries:
+        names = sorted(e.name for e in entries if e.name.startswith("part-"))
+    for entry in names:
+        if entry != SCHEMA_PART and entry.endswith(".parquet") and entry not in skip:
+            _check_part(table, folder / entry, scan, deep=deep, keep=keep)
     return scan
 
 
@@ -207,12 +304,15 @@ def check_results(root: str | Path, *, locked: bool = False) -> list[Problem]:
 
     Checks the manifest, each table's schema part, that every part is readable and
     holds only its own run, that every ``ok`` run has its metrics (and trace) part and
-    every metrics or trace part its run, that the runs belong to the manifest's config,
-    and that no entry is a symlink and no temporary file is left over.
+    every metrics or trace part its run, that the runs belong to the manifest's config
+    and were made from the input files there now
+    (:func:`~wospp_des.experiment.inputs.input_changes`), and that no
+    entry is a symlink and no temporary file is left over.
 
     While another process holds the directory's lock (a sweep is writing), temporary
-    files and parts without their run are expected and not reported; ``locked`` says
-    that the caller holds the lock itself.
+    files and parts without their run are expected and not reported; the lock is read
+    before the parts are and again after, so a sweep finishing during the check gives
+    no false problems. ``locked`` says that the caller holds the lock itself.
 
     Raises
     ------
@@ -239,8 +339,12 @@ def check_results(root: str | Path, *, locked: bool = False) -> list[Problem]:
     except ConfigError as exc:
         problems.append(Problem(root / MANIFEST, f"unreadable ({exc})", "move"))
         problems.append(Problem(root / MANIFEST, "missing", "manifest"))
-    scans = {t: scan_table(root / f"{t}.parquet", t) for t in TABLES}
+    # Who holds the lock is read before the scan and again after it: a sweep that
+    # finishes (or starts) while the parts are read leaves parts without their run in
+    # the scan, which are not problems when a sweep was writing at either moment.
     writing = not locked and lock_holder(root) is not None
+    scans = {t: scan_table(root / f"{t}.parquet", t) for t in TABLES}
+    writing = writing or (not locked and lock_holder(root) is not None)
     for t, scan in scans.items():
         folder = root / f"{t}.parquet"
         if not folder.exists():
@@ -273,6 +377,15 @@ def check_results(root: str | Path, *, locked: bool = False) -> list[Problem]:
                 root / "runs.parquet",
                 f"runs of several configs ({', '.join(sorted(map(str, hashes)))}); "
                 "cannot rebuild the manifest",
+                None,
+            )
+        )
+    runs_scan = scans["runs"]
+    for _, why in input_changes(runs_scan.inputs, hash_files(runs_scan.input_files)):
+        problems.append(
+            Problem(
+                root / "runs.parquet",
+                f"{why}: rerun the config into another --out, or with --force",
                 None,
             )
         )

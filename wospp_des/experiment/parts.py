@@ -13,6 +13,11 @@ run part) holding the union of the columns of all parts, each with the widest ty
 part that needs it, whenever a new column or a wider type appears. Failed runs therefore
 need no placeholder columns, and a column's type never depends on which run finished
 first.
+
+A ``runs`` part also records, in its file's key-value metadata under
+:data:`INPUTS_KEY`, the input files its run was made from (the topology files:
+the path as written in the config -> its sha256 and the file it named), so that
+a changed input is found from the parts alone (:mod:`wospp_des.experiment.integrity`).
 """
 
 from __future__ import annotations
@@ -36,6 +41,7 @@ __all__ = [
     "BOOKKEEPING_TYPES",
     "ENVIRONMENT_ERRNOS",
     "FILE_MODE",
+    "INPUTS_KEY",
     "METRICS_TYPES",
     "SCHEMA_PART",
     "TABLES",
@@ -49,6 +55,7 @@ __all__ = [
     "stage_part",
     "value_type",
     "widen",
+    "write_parquet",
     "write_text",
 ]
 
@@ -93,6 +100,8 @@ ENVIRONMENT_ERRNOS = frozenset(
 _ORDER = (pa.null(), pa.bool_(), pa.int64(), pa.float64(), pa.string())
 #: Prefix of the hidden temporary files a write goes through before its rename.
 TMP_PREFIX = ".tmp-"
+#: Key of a ``runs`` part's file metadata that records its run's input files (JSON).
+INPUTS_KEY = b"wospp.inputs"
 
 
 # -- types -------------------------------------------------------------------------------
@@ -221,7 +230,8 @@ def write_text(path: Path, text: str) -> None:
     _write_atomic(path, lambda handle: handle.write(data))
 
 
-def _write_parquet(path: Path, table: pa.Table) -> None:
+def write_parquet(path: Path, table: pa.Table) -> None:
+    """Write ``table`` to ``path`` atomically (see :func:`_write_atomic`)."""
     _write_atomic(path, lambda handle: pq.write_table(table, handle))
 
 
@@ -276,8 +286,7 @@ class PartTable:
         self.folder = Path(folder)
         self.folder.mkdir(parents=True, exist_ok=True)
         if clean:
-            for stale in self.folder.glob(f"{TMP_PREFIX}*"):
-                stale.unlink()
+            self.remove_stale()
         self.types: dict[str, pa.DataType] = dict(types)
         schema_path = self.folder / SCHEMA_PART
         schemas = list(part_schemas)
@@ -288,13 +297,18 @@ class PartTable:
                 self.types[f.name] = widen(self.types.get(f.name, pa.null()), f.type)
         self._write_schema()
 
+    def remove_stale(self) -> None:
+        """Remove the temporary files left in the folder (only its lock's holder may)."""
+        for stale in self.folder.glob(f"{TMP_PREFIX}*"):
+            stale.unlink(missing_ok=True)
+
     @property
     def schema(self) -> pa.Schema:
         """The folder's schema: every column seen, with its widest type."""
         return pa.schema([pa.field(k, v) for k, v in self.types.items()])
 
     def _write_schema(self) -> None:
-        _write_parquet(self.folder / SCHEMA_PART, self.schema.empty_table())
+        write_parquet(self.folder / SCHEMA_PART, self.schema.empty_table())
 
     def part_path(self, name: str) -> Path:
         """Path of the part file of ``name`` (a run id)."""
@@ -312,11 +326,21 @@ class PartTable:
             self._write_schema()
         return pa.schema([pa.field(f.name, self.types[f.name]) for f in schema])
 
-    def write(self, name: str, table: pa.Table) -> None:
-        """Write ``table`` as the part of ``name``, widening the schema part first if needed."""
+    def write(
+        self, name: str, table: pa.Table, metadata: Mapping[bytes, bytes] | None = None
+    ) -> pa.Table:
+        """Write ``table`` as the part of ``name``, widening the schema part first if needed.
+
+        ``metadata`` becomes the file's key-value metadata (e.g. :data:`INPUTS_KEY`).
+        Returns the table as written (cast to the folder's types, without metadata).
+        """
         target = self._target(table.schema)
-        table = table.cast(target).replace_schema_metadata(None)
-        _write_parquet(self.part_path(name), table)
+        table = table.cast(target)
+        write_parquet(
+            self.part_path(name),
+            table.replace_schema_metadata(dict(metadata) if metadata else None),
+        )
+        return table.replace_schema_metadata(None)
 
     def adopt(self, name: str, staged: str | Path) -> None:
         """Move a part written by :func:`stage_part` into place as the part of ``name``.

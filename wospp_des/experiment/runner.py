@@ -13,7 +13,7 @@ same outputs.
 
 from __future__ import annotations
 
-import hashlib
+import math
 import os
 import sys
 from collections.abc import Callable
@@ -26,6 +26,7 @@ import pyarrow as pa
 from wospp_des.errors import ConfigError
 from wospp_des.experiment.batches import group_runs, runs_alone
 from wospp_des.experiment.executors import run_dask, run_local
+from wospp_des.experiment.inputs import input_files, input_records, run_inputs
 from wospp_des.experiment.one_run import RunOutput, run_one
 from wospp_des.experiment.parts import BOOKKEEPING_TYPES, ENVIRONMENT_ERRNOS, column_types
 from wospp_des.experiment.spec import Experiment
@@ -33,16 +34,20 @@ from wospp_des.experiment.store import ResultStore
 
 __all__ = [
     "EXECUTORS",
+    "WORKER_TIMEOUT",
     "RunOutput",
     "SweepReport",
     "default_workers",
     "input_files",
+    "input_records",
     "run_experiment",
     "run_one",
 ]
 
 #: Executors :func:`run_experiment` knows.
 EXECUTORS = ("local", "dask")
+#: Default seconds a pool worker may stay silent before it is killed (``--worker-timeout``).
+WORKER_TIMEOUT = 60.0
 
 
 @dataclass
@@ -60,9 +65,15 @@ class SweepReport:
     done
         Runs done now.
     failed
-        Runs done now whose status is ``failed``.
+        Runs done now whose status is not ``ok`` (``failed``, ``timeout``).
     single
         The ``runs`` row when the experiment is a single run, else None.
+    failed_ids
+        Ids of the runs done now that did not end ``ok``.
+    runs
+        Every ``runs`` row of the directory at the end, as the dataset reads it
+        (:meth:`ResultStore.runs_table`: found when it was opened or written since), so
+        that an overview needs no second read of the parts.
     """
 
     out: Path
@@ -72,35 +83,7 @@ class SweepReport:
     failed: int = 0
     single: dict[str, Any] | None = None
     failed_ids: list[str] = field(default_factory=list)
-
-
-#: Topology keys that name a file (as :func:`wospp_des.topology.build_topology` reads them).
-INPUT_KEYS = ("path", "positions")
-
-
-def input_files(experiment: Experiment) -> dict[str, str]:
-    """The files ``experiment`` reads, as written in the config, and their sha256.
-
-    They are part of a results directory's identity without being part of
-    ``config_hash``: the manifest records them (``inputs``) and a resumed sweep refuses
-    a directory whose inputs changed (:meth:`ResultStore.open`). Relative paths are
-    resolved against the config's folder, as the topology builder does; a file that
-    does not exist is left out (validation has already said so where it matters).
-    """
-    found: dict[str, str] = {}
-    base = experiment.base_dir
-    for point in experiment.points:
-        topology = point.config.get("topology") or {}
-        for key in INPUT_KEYS:
-            value = topology.get(key)
-            if not isinstance(value, str) or value in found:
-                continue
-            path = Path(value).expanduser()
-            if not path.is_absolute() and base is not None:
-                path = base / path
-            if path.is_file():
-                found[value] = hashlib.sha256(path.read_bytes()).hexdigest()
-    return found
+    runs: pa.Table | None = None
 
 
 def default_workers() -> int:
@@ -137,6 +120,7 @@ def run_experiment(
     progress: bool = True,
     on_output: Callable[[RunOutput], None] | None = None,
     batch: bool = True,
+    worker_timeout: float = WORKER_TIMEOUT,
 ) -> SweepReport:
     """Run the runs of ``experiment`` that ``out`` does not hold yet; store each one.
 
@@ -156,7 +140,7 @@ def run_experiment(
     force
         Replace results of another config in ``out`` (see :meth:`ResultStore.open`).
     retry_failed
-        Redo runs stored with status ``failed``.
+        Redo runs stored with status ``failed`` or ``timeout``.
     progress
         Show a progress bar on standard error.
     on_output
@@ -165,6 +149,11 @@ def run_experiment(
         Do vector-engine runs that differ only in topology and seed in groups, each as
         one batch (:func:`~wospp_des.experiment.batches.group_runs`); the results are
         the same either way. False does every run alone (for tests and benchmarks).
+    worker_timeout
+        Seconds a pool worker may stay silent (stopped, deadlocked) before it is killed
+        and its runs retried as a dead worker's
+        (:mod:`~wospp_des.experiment.watchdog`); on a local Dask cluster, the
+        scheduler's ``worker-ttl``.
 
     Returns
     -------
@@ -174,7 +163,8 @@ def run_experiment(
     Raises
     ------
     ConfigError
-        Bad executor, workers or scheduler, or ``out`` holds another config's results.
+        Bad executor, workers, scheduler or worker timeout, or ``out`` holds another
+        config's results.
     """
     if executor not in EXECUTORS:
         raise ConfigError(f"--executor must be one of {', '.join(EXECUTORS)}, got {executor!r}")
@@ -184,15 +174,24 @@ def run_experiment(
         workers = default_workers()
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ConfigError(f"--workers must be an integer >= 1, got {workers!r}")
+    if (
+        isinstance(worker_timeout, bool)
+        or not isinstance(worker_timeout, int | float)
+        or not math.isfinite(worker_timeout)
+        or worker_timeout < 1
+    ):
+        raise ConfigError(
+            f"--worker-timeout must be a number of seconds >= 1, got {worker_timeout!r}"
+        )
     types = column_types(p.columns for p in experiment.points)
     ordered = {k: types[k] for k in experiment.sweep_keys if k in types}
     ordered.update({k: v for k, v in types.items() if k not in ordered})
     for key in BOOKKEEPING_TYPES:
         ordered.pop(key, None)
     manifest = experiment.manifest()
-    inputs = input_files(experiment)
-    if inputs:
-        manifest["inputs"] = inputs
+    records = input_records(experiment)
+    if records:
+        manifest["inputs"] = {written: record["sha256"] for written, record in records.items()}
     store = ResultStore.open(
         out,
         manifest=manifest,
@@ -213,10 +212,14 @@ def run_experiment(
             progress,
             on_output,
             batch,
+            float(worker_timeout),
+            records,
         )
 
 
-def _store(store: ResultStore, output: RunOutput) -> bool:
+def _store(
+    store: ResultStore, output: RunOutput, records: dict[str, dict[str, str]] | None = None
+) -> bool:
     """Store one run; a failure of that run's own data records it as failed instead.
 
     A full disk, a read-only or vanished folder (:data:`ENVIRONMENT_ERRNOS`) stops the
@@ -224,9 +227,11 @@ def _store(store: ResultStore, output: RunOutput) -> bool:
     written atomically). Any other write error (a part too large for the file system,
     a value Arrow cannot store) concerns that run alone: it is stored with status
     ``failed`` and the error, and the sweep goes on. Returns whether it was stored whole.
+    The runs part records the run's input files (``records``: :func:`input_records`).
     """
+    inputs = run_inputs(output.row, records) if records else None
     try:
-        store.write(output.run_id, output.row, output.metrics, output.trace)
+        store.write(output.run_id, output.row, output.metrics, output.trace, inputs)
         return True
     except OSError as exc:
         if exc.errno in ENVIRONMENT_ERRNOS:
@@ -235,7 +240,7 @@ def _store(store: ResultStore, output: RunOutput) -> bool:
     except (pa.ArrowException, ValueError, TypeError) as exc:
         error = f"cannot store its results: {type(exc).__name__}: {exc}"
     row = {**output.row, "status": "failed", "error": error[:1000]}
-    store.write(output.run_id, row, None, None)
+    store.write(output.run_id, row, None, None, inputs)
     return False
 
 
@@ -250,6 +255,8 @@ def _sweep(
     progress: bool,
     on_output: Callable[[RunOutput], None] | None,
     batch: bool,
+    worker_timeout: float,
+    records: dict[str, dict[str, str]],
 ) -> SweepReport:
     """The body of :func:`run_experiment`, with the results directory open and locked."""
     done_ids = store.completed(retry_failed=retry_failed)
@@ -262,16 +269,16 @@ def _sweep(
         # not the driver (one worker, in-process, is only for a single run or workers=1)
         groups = group_runs(specs, n) if batch else runs_alone(specs)
         if executor == "dask":
-            outputs = run_dask(groups, n, scheduler)
+            outputs = run_dask(groups, n, scheduler, worker_timeout)
         else:
             folders = {"metrics": str(store.metrics.folder)}
             if store.traces is not None:
                 folders["traces"] = str(store.traces.folder)
-            outputs = run_local(groups, n, folders)
+            outputs = run_local(groups, n, folders, worker_timeout)
         bar = _progress(report.total, report.skipped, experiment.name, progress)
         try:
             for output in outputs:
-                ok = _store(store, output)
+                ok = _store(store, output, records)
                 report.done += 1
                 if not (output.ok and ok):
                     report.failed += 1
@@ -289,4 +296,5 @@ def _sweep(
                 outputs.close()
     if experiment.n_runs == 1 and report.single is None:
         report.single = store.read_run(next(experiment.runs()).run_id)
+    report.runs = store.runs_table()
     return report

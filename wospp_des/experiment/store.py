@@ -18,7 +18,10 @@ directory's lock (one writer; :mod:`wospp_des.experiment.lock`), reads every par
 already there and moves unreadable ones to ``DIR/corrupt/`` (their runs are redone),
 rebuilds a lost manifest or schema part from the parts
 (:mod:`wospp_des.experiment.integrity`, which also holds what ``wospp check`` reports
-and repairs), and refuses input files that changed (the manifest's ``inputs``).
+and repairs), and refuses input files that changed (the manifest's ``inputs``, and the hashes each
+runs part records: :mod:`wospp_des.experiment.inputs`). A part unchanged since the last
+sweep ended (its size and time in ``DIR/.index.parquet``, :mod:`wospp_des.experiment.index`)
+is taken as it was then instead of being read again.
 
 The names of those modules stay importable from here.
 """
@@ -28,7 +31,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -36,9 +39,12 @@ import pandas as pd
 import pyarrow as pa
 
 from wospp_des.errors import ConfigError
+from wospp_des.experiment.index import INDEX, index_tables, read_index, scan_indexed, write_index
+from wospp_des.experiment.inputs import input_changes
 from wospp_des.experiment.integrity import (
     CONFIG_COPY,
     CORRUPT,
+    INPUTS_COLUMN,
     MANIFEST,
     Problem,
     TableScan,
@@ -48,10 +54,12 @@ from wospp_des.experiment.integrity import (
     read_manifest,
     repair_results,
     scan_table,
+    with_inputs,
 )
 from wospp_des.experiment.lock import LOCK_FILE, lock_holder, lock_results
 from wospp_des.experiment.parts import (
     BOOKKEEPING_TYPES,
+    INPUTS_KEY,
     METRICS_TYPES,
     SCHEMA_PART,
     TABLES,
@@ -76,6 +84,7 @@ __all__ = [
     "PartTable",
     "Problem",
     "ResultStore",
+    "RunRows",
     "TableScan",
     "check_results",
     "column_types",
@@ -144,6 +153,10 @@ class ResultStore:
         self.metrics = table("metrics", METRICS_TYPES)
         self.traces = table("traces", TRACES_TYPES) if traces else None
         self._lock: int | None = None
+        scanned = self.scans.get("runs")
+        self.rows = RunRows(scanned.kept if scanned is not None else ())
+        if scanned is not None:
+            scanned.kept = []  # held by self.rows now
 
     @classmethod
     def open(
@@ -162,7 +175,10 @@ class ResultStore:
         Takes the directory's lock (:func:`lock_results`), checks every part already
         there (:func:`scan_table`) and moves unreadable ones to ``root/corrupt/``
         (their runs are then redone), and rebuilds a lost manifest or schema part from
-        the parts when they all belong to this config.
+        the parts when they all belong to this config. Input files are compared with
+        the hashes the manifest records and with those the runs parts record
+        (:func:`~wospp_des.experiment.inputs.input_changes`): a manifest that was lost
+        or is corrupt does not hide a changed file.
 
         Parameters
         ----------
@@ -226,9 +242,11 @@ class ResultStore:
             warn(f"{exc}; moved it to {moved.relative_to(root)} and rebuilt it from the parts")
             existing = None
         has_tables = any((root / f"{t}.parquet").exists() for t in TABLES)
-        runs_scan = scan_table(root / "runs.parquet", "runs")
+        index = read_index(root)
+        runs_scan = scan_indexed(root / "runs.parquet", "runs", index, keep=True)
         new_hash = manifest["config_hash"]
         inputs = dict(manifest.get("inputs") or {})
+        current = dict(inputs)
         conflict = None
         if existing is not None and existing.get("config_hash") != new_hash:
             conflict = (
@@ -258,6 +276,10 @@ class ResultStore:
                     f"(sha256 {str(old_inputs[changed[0]])[:12]}... now {inputs[changed[0]][:12]}...)"
                 )
             inputs = {**old_inputs, **inputs}
+        if conflict is None:
+            # from the parts themselves, whatever happened to the manifest
+            changes = input_changes(runs_scan.inputs, current)
+            conflict = changes[0][1] if changes else None
         if conflict is not None:
             if not force:
                 raise ConfigError(
@@ -267,6 +289,7 @@ class ResultStore:
                 )
             clear(root)
             runs_scan = TableScan()
+            index = None
             inputs = dict(manifest.get("inputs") or {})
         write_text(root / CONFIG_COPY, config_text)
         record = dict(manifest)
@@ -275,7 +298,7 @@ class ResultStore:
         write_text(root / MANIFEST, json.dumps(record, indent=2) + "\n")
         scans = {"runs": runs_scan}
         for t in TABLES[1:]:
-            scans[t] = scan_table(root / f"{t}.parquet", t)
+            scans[t] = scan_indexed(root / f"{t}.parquet", t, index, deep=False)
         for scan in scans.values():
             for path, why in scan.bad:
                 moved = move_aside(root, path)
@@ -285,8 +308,24 @@ class ResultStore:
         return cls(root, run_types, traces=traces, scans=scans, clean=True)
 
     def close(self) -> None:
-        """Release the directory's lock."""
-        if self._lock is not None:
+        """Write the directory's index (:mod:`~wospp_des.experiment.index`), release the lock.
+
+        The index is left as it was if it cannot be written (a full disk): an index is
+        only ever a shortcut, and a stale one costs the reading of the parts it misses.
+        The temporary files workers killed in the middle of a run left behind are
+        removed first (the sweep's workers are gone by then).
+        """
+        if self._lock is None:
+            return
+        try:
+            for table in (self.runs, self.metrics, self.traces):
+                if table is not None:
+                    table.remove_stale()
+            schema = self.runs.schema.append(pa.field(INPUTS_COLUMN, pa.string()))
+            write_index(self.root, self.rows.table(schema), index_tables(self.traces is not None))
+        except (OSError, pa.ArrowException):
+            pass
+        finally:
             os.close(self._lock)
             self._lock = None
 
@@ -322,22 +361,100 @@ class ResultStore:
         row: Mapping[str, Any],
         metrics: pd.DataFrame | str | None,
         trace: pd.DataFrame | str | None,
+        inputs: Mapping[str, Mapping[str, str]] | None = None,
     ) -> None:
         """Store one finished run: trace and metrics parts first, the runs part last.
 
         ``metrics`` and ``trace`` are frames, or paths of parts staged by a worker
-        (:func:`stage_part`).
+        (:func:`stage_part`). ``inputs`` (the input files of the run: path as written ->
+        ``sha256`` and ``file``) is recorded in the runs part's metadata
+        (:data:`~wospp_des.experiment.parts.INPUTS_KEY`).
         """
         if trace is not None and self.traces is not None:
             _put(self.traces, run_id, trace)
         if metrics is not None:
             _put(self.metrics, run_id, metrics)
-        self.runs.write(run_id, row_table(row))
+        record = json.dumps(inputs, sort_keys=True) if inputs else None
+        metadata = {INPUTS_KEY: record.encode()} if record is not None else None
+        self.rows.add(with_inputs(self.runs.write(run_id, row_table(row), metadata), record))
+
+    def runs_table(self) -> pa.Table:
+        """Every ``runs`` row of the directory, found or written, as the dataset reads it.
+
+        The rows read when the directory was opened and those written since
+        (:class:`RunRows`): the table ``pyarrow.parquet.read_table(DIR/runs.parquet)``
+        would give, without reading the parts again.
+        """
+        return self.rows.table(self.runs.schema)
 
     def read_run(self, run_id: str) -> dict[str, Any]:
         """The ``runs`` row of one run as a dict."""
         frame = pd.read_parquet(self.runs.part_path(run_id))
         return {str(k): v for k, v in frame.iloc[0].items()}
+
+
+class RunRows:
+    """The ``runs`` rows of a sweep: those found when its directory opened, those written since.
+
+    One-row tables, gathered into chunks of :attr:`CHUNK` rows as they come, so that
+    the end of a sweep has every row at hand without reading a part again; a run
+    written twice keeps its last row.
+
+    Parameters
+    ----------
+    tables
+        One-row tables already there (from :func:`scan_table` with ``keep``).
+    """
+
+    #: Rows gathered into one chunk (a one-row table costs some 50 KB of Arrow buffers;
+    #: a chunk of 64 rows little more than one of them).
+    CHUNK = 64
+
+    def __init__(self, tables: Iterable[pa.Table] = ()) -> None:
+        self._chunks: list[pa.Table] = []
+        self._rows: list[pa.Table] = []
+        for table in tables:
+            self.add(table)
+
+    def add(self, table: pa.Table) -> None:
+        """Add a run's row (a one-row table)."""
+        self._rows.append(table)
+        if len(self._rows) >= self.CHUNK:
+            self._chunks.append(_concat(self._rows))
+            self._rows = []
+
+    def table(self, schema: pa.Schema) -> pa.Table:
+        """The rows sorted by run id (as the parts are), one per run, with ``schema``'s types."""
+        whole = _conform(_concat([*self._chunks, *self._rows]), schema)
+        ids = whole.column("run_id").to_pylist()
+        last = {rid: i for i, rid in enumerate(ids)}
+        return whole.take(pa.array(sorted(last.values(), key=lambda i: ids[i]), pa.int64()))
+
+
+def _conform(table: pa.Table, schema: pa.Schema) -> pa.Table:
+    """``table`` with exactly the columns of ``schema``, of its types (missing ones null)."""
+    columns = [
+        table.column(f.name).cast(f.type)
+        if f.name in table.column_names
+        else pa.nulls(table.num_rows, f.type)
+        for f in schema
+    ]
+    return pa.Table.from_arrays(columns, schema=schema)
+
+
+def _concat(tables: list[pa.Table]) -> pa.Table:
+    """Tables of rows of one folder as one (columns unified, each of its widest type)."""
+    if not tables:
+        return pa.table({"run_id": pa.array([], pa.string())})
+    try:
+        return pa.concat_tables(tables, promote_options="permissive").combine_chunks()
+    except (pa.ArrowInvalid, pa.ArrowTypeError, pa.ArrowNotImplementedError):
+        types: dict[str, pa.DataType] = {}
+        for table in tables:
+            for f in table.schema:
+                types[f.name] = widen(types.get(f.name, pa.null()), f.type)
+        schema = pa.schema([pa.field(k, v) for k, v in types.items()])
+        return pa.concat_tables([_conform(t, schema) for t in tables]).combine_chunks()
 
 
 def _put(table: PartTable, run_id: str, data: pd.DataFrame | str) -> None:
@@ -348,9 +465,9 @@ def _put(table: PartTable, run_id: str, data: pd.DataFrame | str) -> None:
 
 
 def clear(root: str | Path) -> None:
-    """Remove the results of ``root``: its tables, manifest and config copy, nothing else."""
+    """Remove the results of ``root``: its tables, manifest, config copy and index, nothing else."""
     root = Path(root)
-    for name in [f"{t}.parquet" for t in TABLES] + [MANIFEST, CONFIG_COPY]:
+    for name in [f"{t}.parquet" for t in TABLES] + [MANIFEST, CONFIG_COPY, INDEX]:
         path = root / name
         if path.is_dir() and not path.is_symlink():
             shutil.rmtree(path)

@@ -64,6 +64,7 @@ EXPERIMENT_KEYS = (
     "engine",
     "allow_import",
     "time_unit",
+    "run_timeout",
 )
 #: Keys of ``[experiment]`` a sweep may vary.
 SWEEPABLE_EXPERIMENT_KEYS = ("horizon", "sample_every")
