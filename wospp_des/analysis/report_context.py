@@ -194,10 +194,10 @@ def has_curve(summary: pd.DataFrame, x: str, hue: list[str]) -> bool:
 
 
 def no_curve_text(keys: Sequence[str], x: str) -> str:
-    """Why a section has no figure: no line has two values of ``x``."""
-    together = f" ({', '.join(keys)})" if keys else ""
+    """Why a section has no figure: no line has two values of ``x`` (names escaped)."""
+    together = f" ({escape_text(', '.join(keys))})" if keys else ""
     return (
-        f"No figure: no line has values at two settings of {x}; the swept points differ "
+        f"No figure: no line has values at two settings of {escape_text(x)}; the swept points differ "
         f"in several keys at once{together}, as the entries of a swept table do. The "
         "summary table gives every point."
     )
