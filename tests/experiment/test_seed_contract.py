@@ -75,7 +75,8 @@ def test_purpose_keys_follow_the_documented_spawn_keys():
     for i, purpose in enumerate(PURPOSES):
         child = np.random.SeedSequence(seed, spawn_key=(1000 + i,))
         assert getattr(keys, purpose) == int(child.generate_state(1, np.uint64)[0]), purpose
-    assert PURPOSES == ("timer", "loss", "delay", "noise", "primitive", "fault", "burst")
+    # a new purpose goes at the end, so the keys of the earlier ones never move
+    assert PURPOSES == ("timer", "loss", "delay", "noise", "primitive", "fault", "burst", "clock")
 
 
 def test_topology_generator_is_spawned_by_crc32_of_its_name():
