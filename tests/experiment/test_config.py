@@ -372,7 +372,7 @@ def test_large_generated_topology_validates_without_drawing_it(tmp_path, monkeyp
 
     monkeypatch.setattr(generators, "_disc_points", never)
     monkeypatch.setattr(generators, "geometric_graph", never)
-    text = BASE.replace("n = 8", "n = 1_000_000").replace("radius = 1.0", "radius = 300.0")
+    text = BASE.replace("n = 8", "n = 1_000_000").replace("radius = 1.0", "radius = 250.0")
     text += '\n[sweep]\n"params.t_ref" = [1, 2, 3, 4, 5]\n'
     t0 = time.perf_counter()
     exp = load_config(write(tmp_path, text))

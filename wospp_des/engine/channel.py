@@ -11,7 +11,9 @@ the arrival instant. No SimPy event is created per neighbour.
 Loss and random delays are keyed draws (:mod:`wospp_des.engine.rng`) of
 ``(sender, receiver, broadcast time)``, so they do not depend on the order in which
 simultaneous broadcasts are processed. A per-edge ``delay`` overrides the global
-delay; a per-edge ``p_loss`` combines with the global loss (``ChannelSpec.edge_loss``).
+delay; a per-edge ``p_loss`` combines with the global loss (``ChannelSpec.edge_loss``);
+both are read from the graph by :mod:`wospp_des.engine.links`, as the vector engine
+reads them.
 
 With ``loss_model = "gilbert_elliott"`` every directed link also carries a two-state
 (good/bad) Markov chain advanced once per step (:class:`GilbertElliott`): bursty loss,
@@ -40,6 +42,7 @@ from wospp_des.engine.channel_spec import (
     GilbertElliott,
     Ping,
 )
+from wospp_des.engine.links import LinkTable
 from wospp_des.errors import ConfigError, TopologyError
 
 __all__ = [
@@ -119,8 +122,9 @@ class Channel:
             [np.array(o, dtype=np.uint64) for o in self.out] if self.static_targets else []
         )
         # Per-link loss and delay: None means "all links use the global value".
-        self._ploss = self._link_loss(graph, nodes, adj, spec)
-        self._delay = self._edge_values(graph, nodes, adj, "delay", None)
+        links = LinkTable.of(graph, spec, nodes)
+        self._ploss = links.p_loss
+        self._delay = links.delay
         model = spec.delay_model
         self._dist: DelayDistribution | None
         self._d0: float
@@ -158,39 +162,6 @@ class Channel:
         self._ge_state: dict[int, tuple[bool, int]] = {}
         if self._ge is not None:
             self._fast = False
-
-    @classmethod
-    def _link_loss(cls, graph: nx.Graph, nodes: list, adj: Any, spec: ChannelSpec) -> Any:
-        """Per-link loss arrays under ``spec.edge_loss``, or ``None`` for "global only"."""
-        if spec.edge_loss == "ignore":
-            return None
-        if spec.edge_loss == "override":
-            return cls._edge_values(graph, nodes, adj, "p_loss", spec.p_loss)
-        edge = cls._edge_values(graph, nodes, adj, "p_loss", 0.0)
-        if edge is None or spec.p_loss == 0.0:
-            return edge
-        keep = 1.0 - spec.p_loss
-        return [1.0 - (1.0 - row) * keep for row in edge]
-
-    @staticmethod
-    def _edge_values(graph: nx.Graph, nodes: list, adj: Any, attr: str, default: Any) -> Any:
-        if not any(attr in d for _, _, d in graph.edges(data=True)):
-            return None
-        out = []
-        for v in nodes:
-            row = []
-            for _u, d in adj[v].items():
-                val = d.get(attr, default)
-                if attr == "p_loss":
-                    ok = isinstance(val, int | float) and 0.0 <= val <= 1.0
-                else:
-                    ok = val is None or (isinstance(val, int | float) and val >= 0)
-                if not ok:
-                    want = "a probability in [0, 1]" if attr == "p_loss" else "a number >= 0"
-                    raise TopologyError(f"edge {v!r}->{_u!r}: {attr} must be {want}, got {val!r}")
-                row.append(val)
-            out.append(np.array(row, dtype=float) if attr == "p_loss" else row)
-        return out
 
     # -- transmission -----------------------------------------------------------
     def transmit(

@@ -27,7 +27,7 @@ from wospp_des.engine.faults import Faults
 from wospp_des.engine.primitive import Primitive, did_you_mean
 from wospp_des.engine.rng import topology_rng
 from wospp_des.engine.simulation import check_graph, parse_horizon
-from wospp_des.engine.vector import check_supported
+from wospp_des.engine.vector import check_graph_supported, check_supported
 from wospp_des.errors import ConfigError
 from wospp_des.experiment.build import (
     PARAM_FIELDS,
@@ -37,6 +37,7 @@ from wospp_des.experiment.build import (
     split_params,
 )
 from wospp_des.experiment.sweep import canonical_json, flatten
+from wospp_des.topology.density import expected_isolated_disc, hopeless
 from wospp_des.topology.kinds import GENERATOR_KINDS, build_topology, check_spec
 
 __all__ = [
@@ -153,6 +154,8 @@ class PointChecker:
             Faults.from_dict(config["faults"])
         if exp.get("engine", "simpy") == "vector":
             check_supported(proto, params, channel)
+            if graph is not None:
+                check_graph_supported(graph)
             if config.get("faults"):
                 raise ConfigError(
                     "faults: the vector engine does not model faults (use engine 'simpy')",
@@ -181,6 +184,30 @@ class PointChecker:
                 key="experiment.sample_every",
             )
 
+    @staticmethod
+    def check_density(spec: Mapping[str, Any], kind: str) -> None:
+        """Refuse a disc whose connected placement is hopeless (without drawing one).
+
+        Only for ``random_disc`` with the unit-disc link model and ``on_disconnected =
+        "fail"``, which redraws placements until one is connected.
+        """
+        if kind != "random_disc" or spec.get("on_disconnected", "fail") != "fail":
+            return
+        if "link_model" in spec:
+            return
+        tries = spec.get("max_tries", 1000)
+        n, radius, r = spec["n"], spec["radius"], spec.get("r", 1.0)
+        isolated = expected_isolated_disc(n, radius, r)
+        if hopeless(isolated, tries):
+            raise ConfigError(
+                f"topology.radius: a placement of n={n} agents in a disc of radius={radius} "
+                f"leaves about {isolated:.3g} agents isolated on average (expected number), "
+                f"so a connected one is not to be expected in max_tries={tries} draws: the "
+                "density is too low; use a smaller radius, more agents, or "
+                "topology.on_disconnected = 'largest'",
+                key="topology.radius",
+            )
+
     def topology(self, spec: Mapping[str, Any]) -> nx.Graph | None:
         """Check a point's ``[topology]``; the graph if it is read from a file, else None.
 
@@ -197,6 +224,7 @@ class PointChecker:
                 key="topology.max_tries",
             )
         if kind in GENERATOR_KINDS:
+            self.check_density(spec, kind)
             return None
         key = canonical_json(spec)
         if key not in self.graphs:

@@ -16,6 +16,7 @@ from scipy.spatial import cKDTree
 
 from wospp_des.engine.csr import CSRGraph, is_connected
 from wospp_des.errors import TopologyError
+from wospp_des.topology.density import expected_isolated_disc, hopeless
 
 __all__ = [
     "geometric_graph",
@@ -132,13 +133,18 @@ def random_disc(
     rng: np.random.Generator,
     r: float = 1.0,
     max_tries: int = 1000,
+    connected: bool = True,
 ) -> nx.Graph:
     """The paper's swarm: ``n`` agents uniform in a disc of radius ``radius`` (units of r).
 
     Positions are resampled until the unit-disc graph is connected, as the paper does
     ("such that every agent is connected to at least one neighbor"; we ask for the
     stronger, usual condition that the whole swarm is one component). Connectivity is
-    read from the edge pairs, so the networkx dictionaries are not built.
+    read from the edge pairs, so the networkx dictionaries are not built. When the
+    expected number of isolated agents of a placement
+    (:func:`~wospp_des.topology.density.expected_isolated_disc`) makes a connected one
+    hopeless within ``max_tries`` draws, no placement is drawn: the error says the
+    density is too low.
 
     Parameters
     ----------
@@ -152,11 +158,14 @@ def random_disc(
         Perception range.
     max_tries
         Number of placements drawn before giving up.
+    connected
+        ``False``: the first placement, connected or not (a topology with
+        ``on_disconnected = "largest"`` or ``"keep"`` is built so).
 
     Returns
     -------
     networkx.Graph
-        Connected unit-disc graph on nodes ``0..n-1``.
+        Unit-disc graph on nodes ``0..n-1``, connected unless ``connected`` is false.
 
     Raises
     ------
@@ -167,14 +176,30 @@ def random_disc(
     n = _check_count("n", n)
     radius = _check_positive("radius", radius)
     r = _check_positive("r", r)
+    name = f"random_disc(n={n}, radius={radius})"
+    if not connected:
+        g = geometric_graph(_disc_points(n, radius, rng), r)
+        g.graph["name"] = name
+        return g
+    isolated = expected_isolated_disc(n, radius, r)
+    advice = (
+        f"a placement leaves about {isolated:.3g} agents isolated on average (expected "
+        f"number), so the density is too low for a connected placement; use a smaller "
+        "radius, more agents, or on_disconnected = 'largest'"
+    )
+    if hopeless(isolated, max_tries):
+        raise TopologyError(
+            f"random_disc: no connected placement of n={n} agents in a disc of "
+            f"radius={radius} is to be expected in max_tries={max_tries} draws: {advice}"
+        )
     for _ in range(max_tries):
         g = geometric_graph(_disc_points(n, radius, rng), r)
         if is_connected(g):
-            g.graph["name"] = f"random_disc(n={n}, radius={radius})"
+            g.graph["name"] = name
             return g
     raise TopologyError(
         f"random_disc: no connected placement of n={n} agents in a disc of radius={radius} "
-        f"after max_tries={max_tries} draws; use a smaller radius or more agents"
+        f"after max_tries={max_tries} draws: {advice}"
     )
 
 

@@ -127,6 +127,10 @@ COMMON_KEYS = ("kind", "on_disconnected", "seed")
 LINK_KEYS = ("link_model", *LOG_NORMAL_KEYS)
 
 _PATH_PARAMS = ("path", "positions")
+#: Parameters of a kind's function that :func:`build_topology` sets, not the spec: the
+#: generator and whether a generator redraws until its placement is connected (only
+#: with ``on_disconnected = "fail"``; else the first placement is validated as it is).
+_BUILT_IN = ("rng", "connected")
 
 
 def kind_parameters(kind: str) -> tuple[dict[str, object], list[str]]:
@@ -148,7 +152,7 @@ def kind_parameters(kind: str) -> tuple[dict[str, object], list[str]]:
     optional: dict[str, object] = {}
     required: list[str] = []
     for name, param in inspect.signature(func).parameters.items():
-        if name == "rng" or param.kind in (param.VAR_KEYWORD, param.VAR_POSITIONAL):
+        if name in _BUILT_IN or param.kind in (param.VAR_KEYWORD, param.VAR_POSITIONAL):
             continue
         if param.default is inspect.Parameter.empty:
             required.append(name)
@@ -362,15 +366,19 @@ def build_topology(
         if key in params and isinstance(params[key], str | os.PathLike):
             params[key] = _resolve(params[key], key, base_dir)
     func = KINDS[kind]
-    if "rng" in inspect.signature(func).parameters:
+    accepted = inspect.signature(func).parameters
+    if "rng" in accepted:
         params["rng"] = rng
+    on_disconnected = spec.get("on_disconnected", "fail")
+    if "connected" in accepted:
+        params["connected"] = on_disconnected == "fail"
     g = func(**params)
     source = str(params["path"]) if "path" in params else f"topology (kind {kind!r})"
     if "link_model" in spec or link_params:
         g = apply_link_model(g, link_model, link_params, rng)
         if link_model == "log_normal":
             g.graph["range"] = float(params.get("r", link_params["d50"]))
-    g = validate_graph(g, on_disconnected=spec.get("on_disconnected", "fail"), source=source)
+    g = validate_graph(g, on_disconnected=on_disconnected, source=source)
     g.graph["kind"] = kind
     return g
 

@@ -42,7 +42,12 @@ option) is refused with a :class:`~wospp_des.errors.ConfigError` that names it.
 from __future__ import annotations
 
 from wospp_des.engine.vector.simulation import VectorSimulation
-from wospp_des.engine.vector.support import VECTOR_METHODS, check_supported, vector_form_problem
+from wospp_des.engine.vector.support import (
+    VECTOR_METHODS,
+    check_graph_supported,
+    check_supported,
+    vector_form_problem,
+)
 from wospp_des.engine.vector.views import AgentView, PingBatch
 
 __all__ = [
@@ -50,6 +55,7 @@ __all__ = [
     "AgentView",
     "PingBatch",
     "VectorSimulation",
+    "check_graph_supported",
     "check_supported",
     "vector_form_problem",
 ]

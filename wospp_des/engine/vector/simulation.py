@@ -17,6 +17,7 @@ import networkx as nx
 import numpy as np
 import pandas as pd
 
+from wospp_des.engine import links
 from wospp_des.engine import rng as keyed
 from wospp_des.engine.channel import BLANK_PING, Channel, ChannelSpec, Ping
 from wospp_des.engine.csr import CSRGraph
@@ -25,7 +26,7 @@ from wospp_des.engine.primitive import Primitive
 from wospp_des.engine.result import Result, parse_horizon, primitive_instance, sampling_interval
 from wospp_des.engine.vector import compiled
 from wospp_des.engine.vector.phases import _LIST_EDGES, Phases
-from wospp_des.engine.vector.support import _is_int, _refuse, check_supported
+from wospp_des.engine.vector.support import check_supported, refuse_edge_delay
 from wospp_des.engine.vector.timers import make_timers
 from wospp_des.engine.vector.tracing import TraceRows
 from wospp_des.engine.vector.views import (
@@ -196,7 +197,7 @@ class VectorSimulation(Phases, TraceRows):
                 if d:
                     attrs.update(d)
         spec = self.channel_spec
-        ploss = Channel._link_loss(graph, labels, adj, spec) if "p_loss" in attrs else None
+        ploss = links.link_loss(graph, labels, adj, spec) if "p_loss" in attrs else None
         if ploss is not None:
             self._ploss = np.concatenate([np.asarray(r, dtype=float) for r in ploss] + [[]])
         elif spec.p_loss > 0.0:
@@ -204,17 +205,15 @@ class VectorSimulation(Phases, TraceRows):
         else:
             self._ploss = None
         self._d0 = int(cast(int, spec.delay_model))
-        delays = (
-            Channel._edge_values(graph, labels, adj, "delay", None) if "delay" in attrs else None
-        )
+        delays = links.link_delays(graph, labels, adj) if "delay" in attrs else None
         self._delay = None
         if delays is not None:
             flat = []
             for v, row in zip(labels, delays, strict=True):
                 for u, d in zip(adj[v], row, strict=True):
-                    if d is not None and not _is_int(d):
-                        raise _refuse("channel.delay", f"edge {v!r}->{u!r} has delay {d!r}")
-                    flat.append(self._d0 if d is None else int(d))
+                    if d is not None and not isinstance(d, int):
+                        raise refuse_edge_delay(v, u, d)
+                    flat.append(self._d0 if d is None else d)
             self._delay = np.asarray(flat, dtype=np.int64)
         pos = nx.get_node_attributes(graph, "pos")
         if len(pos) == len(labels) and labels:

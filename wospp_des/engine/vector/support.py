@@ -10,14 +10,22 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
+import networkx as nx
 import numpy as np
 
 from wospp_des.engine.channel import ChannelSpec, DelayDistribution
+from wospp_des.engine.links import link_delays
 from wospp_des.engine.params import Params
 from wospp_des.engine.primitive import Primitive
 from wospp_des.errors import ConfigError
 
-__all__ = ["VECTOR_METHODS", "check_supported", "vector_form_problem"]
+__all__ = [
+    "VECTOR_METHODS",
+    "check_graph_supported",
+    "check_supported",
+    "refuse_edge_delay",
+    "vector_form_problem",
+]
 
 #: Code block or measurement -> its vector form, as a primitive declares them.
 VECTOR_METHODS = {
@@ -79,7 +87,8 @@ def check_supported(primitive: Primitive, params: Params, channel: ChannelSpec) 
 
     Checks the primitive's vector form (:func:`vector_form_problem`), integer timing and
     a constant integer delay, and that every other channel field is at its default. Per-edge
-    delays are checked when the graph is read. Config validation calls this for runs on the
+    delays are checked by :func:`check_graph_supported` (validation, for a graph read from
+    a file) and when the graph is read. Config validation calls this for runs on the
     vector engine, so an unsupported config is refused before anything runs.
 
     Raises
@@ -107,6 +116,33 @@ def check_supported(primitive: Primitive, params: Params, channel: ChannelSpec) 
     for f in dataclasses.fields(ChannelSpec):
         if f.init and f.name not in _CHANNEL_MODELLED and getattr(channel, f.name) != f.default:
             raise _refuse(f"channel.{f.name}", f"{getattr(channel, f.name)!r}")
+
+
+def refuse_edge_delay(v: Any, u: Any, delay: Any) -> ConfigError:
+    """The refusal of an edge whose delay is not a whole number of steps."""
+    return _refuse(
+        "channel.delay", f"edge {v!r}->{u!r} has delay {delay!r}, not a whole number of steps"
+    )
+
+
+def check_graph_supported(graph: nx.Graph) -> None:
+    """Refuse a graph whose links the vector engine does not model (per-edge delays
+    that are not whole numbers, read by :func:`~wospp_des.engine.links.link_delays`).
+
+    Raises
+    ------
+    ConfigError
+        Naming ``channel.delay`` and the first such edge.
+    """
+    nodes = list(graph.nodes)
+    adj = graph.succ if graph.is_directed() else graph.adj
+    delays = link_delays(graph, nodes, adj)
+    if delays is None:
+        return
+    for v, row in zip(nodes, delays, strict=True):
+        for u, d in zip(adj[v], row, strict=True):
+            if d is not None and not isinstance(d, int):
+                raise refuse_edge_delay(v, u, d)
 
 
 def _is_int(v: Any) -> bool:
