@@ -23,6 +23,7 @@ from wospp_des.errors import ConfigError
 
 if TYPE_CHECKING:
     from wospp_des.engine.simulation import Result, Simulation
+    from wospp_des.engine.vector.simulation import VectorSimulation
 
 __all__ = [
     "STATE_COLOURS",
@@ -166,7 +167,9 @@ class SwarmView:
         return None
 
 
-def view(result: Result, sim: Simulation | None = None, *, title: str = "") -> SwarmView:
+def view(
+    result: Result, sim: Simulation | VectorSimulation | None = None, *, title: str = ""
+) -> SwarmView:
     """A :class:`SwarmView` of a run.
 
     Parameters

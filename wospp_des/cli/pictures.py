@@ -15,6 +15,7 @@ from wospp_des.errors import ConfigError
 
 if TYPE_CHECKING:
     from wospp_des.engine.simulation import Result, Simulation
+    from wospp_des.engine.vector.simulation import VectorSimulation
 
 __all__ = ["register_cli", "run_for_pictures"]
 
@@ -38,7 +39,7 @@ def _parse_times(text: str, tp_max: int) -> list[float]:
 
 def run_for_pictures(
     config_path: str | Path, *, seed: int | None = None, point: int = 0
-) -> tuple[Simulation, Result]:
+) -> tuple[Simulation | VectorSimulation, Result]:
     """Run one run of an experiment config with traces on; return ``(sim, result)``.
 
     Parameters

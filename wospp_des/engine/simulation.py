@@ -11,7 +11,7 @@ import gc
 import time as _time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import networkx as nx
 import numpy as np
@@ -21,6 +21,7 @@ import simpy
 from wospp_des.engine import rng as keyed
 from wospp_des.engine.agent import Agent
 from wospp_des.engine.channel import Channel, ChannelSpec
+from wospp_des.engine.engines import ENGINES, EngineChoice, engine_class
 from wospp_des.engine.kernel import Kernel, Phase
 from wospp_des.engine.params import Params
 from wospp_des.engine.primitive import Primitive
@@ -29,11 +30,45 @@ from wospp_des.engine.result import primitive_instance as _instance
 from wospp_des.engine.trace import Recorder
 from wospp_des.errors import ConfigError
 
-__all__ = ["ENGINES", "Result", "Simulation", "check_graph", "parse_horizon"]
+if TYPE_CHECKING:
+    from wospp_des.engine.vector.simulation import VectorSimulation
 
-#: Engines a simulation can run on (DESIGN section 8): the SimPy reference and the
-#: array engine of :mod:`wospp_des.engine.vector`.
-ENGINES = ("simpy", "vector")
+__all__ = ["ENGINES", "Result", "Simulation", "check_graph", "make_simulation", "parse_horizon"]
+
+
+def make_simulation(
+    graph: nx.Graph,
+    primitive: Primitive | type[Primitive],
+    *,
+    engine: str = "simpy",
+    **kwargs: Any,
+) -> Simulation | VectorSimulation:
+    """Build a simulation of ``primitive`` on ``graph`` with the engine named ``engine``.
+
+    The same as ``Simulation(graph, primitive, engine=engine, **kwargs)``, typed as
+    what it returns: a :class:`Simulation` for ``"simpy"``, else the class of
+    :func:`~wospp_des.engine.engines.engine_class`.
+
+    Parameters
+    ----------
+    graph, primitive
+        As :class:`Simulation` takes them.
+    engine
+        One of :data:`~wospp_des.engine.engines.ENGINES`.
+    **kwargs
+        The other arguments of :class:`Simulation` (``params``, ``channel``, ``seed``,
+        ``trace``, ``sample_every``, ``options``, ``env``), which every engine takes.
+
+    Raises
+    ------
+    ConfigError
+        An unknown engine, or an input the chosen engine does not model (named).
+    """
+    other = engine_class(engine)
+    if other is None:
+        return Simulation(graph, primitive, **kwargs)
+    built: VectorSimulation = other(graph, primitive, **kwargs)
+    return built
 
 
 def check_graph(graph: nx.Graph, primitive: Primitive) -> None:
@@ -102,7 +137,7 @@ def _quiet_gc() -> Iterator[None]:
             gc.unfreeze()
 
 
-class Simulation:
+class Simulation(metaclass=EngineChoice):
     """A WOSPP swarm on a graph, ready to run.
 
     Parameters
@@ -135,21 +170,15 @@ class Simulation:
         ``"simpy"`` (default, the reference) or ``"vector"``: the array engine of
         :mod:`wospp_des.engine.vector`, which gives the same result bit for bit for the
         inputs it supports and refuses the others with a
-        :class:`~wospp_des.errors.ConfigError` (it returns a
-        :class:`~wospp_des.engine.vector.VectorSimulation`).
+        :class:`~wospp_des.errors.ConfigError`. Another engine than ``"simpy"`` is built
+        by its own class (:func:`~wospp_des.engine.engines.engine_class`; here a
+        :class:`~wospp_des.engine.vector.VectorSimulation`): this class builds only the
+        SimPy engine.
     """
 
-    def __new__(cls, *args: Any, engine: str = "simpy", **kwargs: Any) -> Any:
-        """Dispatch on ``engine``: ``"simpy"`` builds this class, ``"vector"`` the vectorised
-        engine's simulation.
-        """
-        if engine == "simpy" or cls is not Simulation:
-            return super().__new__(cls)
-        if engine == "vector":
-            from wospp_des.engine.vector import VectorSimulation
-
-            return VectorSimulation(*args, **kwargs)
-        raise ConfigError(f"experiment.engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+    #: Calling this class (not a subclass) with another ``engine`` builds that engine's
+    #: class (:class:`~wospp_des.engine.engines.EngineChoice`).
+    chooses_engine = True
 
     def __init__(
         self,

@@ -15,17 +15,21 @@ import importlib
 import re
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from wospp_des.engine.channel import ChannelSpec
 from wospp_des.engine.faults import apply_faults
 from wospp_des.engine.params import Params
 from wospp_des.engine.primitive import Primitive
+from wospp_des.engine.result import parse_horizon
 from wospp_des.engine.rng import topology_rng
-from wospp_des.engine.simulation import Simulation, parse_horizon
+from wospp_des.engine.simulation import Simulation, make_simulation
 from wospp_des.errors import ConfigError
 from wospp_des.primitives import primitive_class as registered_class
 from wospp_des.topology import build_topology
+
+if TYPE_CHECKING:
+    from wospp_des.engine.vector.simulation import VectorSimulation
 
 __all__ = [
     "PARAM_FIELDS",
@@ -127,7 +131,7 @@ def build_simulation(
     seed: int,
     *,
     base_dir: Path | None,
-) -> tuple[Simulation, float]:
+) -> tuple[Simulation | VectorSimulation, float]:
     """The simulation of one resolved config (one sweep point) and its horizon in steps.
 
     Parameters
@@ -157,7 +161,7 @@ def build_simulation(
             f"faults: the {engine} engine does not model faults (use engine 'simpy')",
             key="faults",
         )
-    sim = Simulation(
+    sim = make_simulation(
         graph,
         cls,
         params=params,
@@ -168,6 +172,6 @@ def build_simulation(
         options=options,
         engine=engine,
     )
-    if config.get("faults"):
+    if config.get("faults") and isinstance(sim, Simulation):  # other engines refused them
         apply_faults(sim, config["faults"])
     return sim, horizon

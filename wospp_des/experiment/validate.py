@@ -28,9 +28,9 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from wospp_des.engine.engines import ENGINES
 from wospp_des.engine.params import INT64_MAX
 from wospp_des.engine.primitive import did_you_mean
-from wospp_des.engine.simulation import ENGINES
 from wospp_des.errors import ConfigError
 from wospp_des.experiment.checks import CHANNEL_KEYS, PointChecker
 from wospp_des.experiment.spec import Experiment, Points
