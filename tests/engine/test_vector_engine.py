@@ -19,7 +19,6 @@ from hypothesis import strategies as st
 from wospp_des.engine import rng as keyed
 from wospp_des.engine.channel import ChannelSpec
 from wospp_des.engine.params import EXPIRY_RULES, Params
-from wospp_des.engine.primitive import Primitive
 from wospp_des.engine.simulation import Simulation
 from wospp_des.engine.vector import VectorSimulation
 from wospp_des.errors import ConfigError
@@ -108,20 +107,9 @@ def test_vector_engine_returns_its_simulation():
         Simulation(g, SizeEstimation, engine="numba")
 
 
-class _Custom(Primitive):
-    name = "custom"
-
-
-class _Drifted(Synchronization):
-    def relay(self, agent, pings) -> None:
-        agent.deactivate_timer()
-
-
 @pytest.mark.parametrize(
     ("kwargs", "graph_attrs", "match"),
     [
-        ({"primitive": _Custom}, {}, "primitive.name.*no vector form"),
-        ({"primitive": _Drifted}, {}, "primitive.name.*_Drifted.relay"),
         (
             {"channel": ChannelSpec(delay={"dist": "uniform_int", "low": 0, "high": 2})},
             {},

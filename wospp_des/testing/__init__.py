@@ -28,6 +28,9 @@ A user's test reads in a few lines::
 The assertions (:mod:`wospp_des.testing.assertions`) take a Result, a trace DataFrame
 or the path of a stored ``traces.parquet``, and raise ``AssertionError`` with a message
 that names the first offending agent, time and event in plain numbers.
+:func:`assert_forms_agree` checks that a primitive gives the same results on both
+engines and in both of its forms (its code blocks agent by agent, its vector form if it
+has one) on generated graphs (:mod:`wospp_des.testing.forms`).
 :func:`state_intervals` gives each agent's states as a table ``agent, state, start,
 end``. Hypothesis strategies for graphs and parameters are in
 :mod:`wospp_des.testing.strategies` (it needs hypothesis, in the ``test`` extra).
@@ -52,6 +55,7 @@ from wospp_des.testing.assertions import (
     assert_relays_follow_hears,
     assert_sequence,
 )
+from wospp_des.testing.forms import assert_forms_agree, assert_same_result, form_graphs
 from wospp_des.testing.graphs import (
     directed_graph,
     lossy_graph,
@@ -68,13 +72,16 @@ if TYPE_CHECKING:
 
 __all__ = [
     "assert_every_wave_complete",
+    "assert_forms_agree",
     "assert_hears_follow_broadcasts",
     "assert_no_hearing_while_busy",
     "assert_relays_follow_broadcasts",
     "assert_relays_follow_hears",
+    "assert_same_result",
     "assert_sequence",
     "directed_graph",
     "events",
+    "form_graphs",
     "load_trace",
     "lossy_graph",
     "random_disc_graph",

@@ -23,18 +23,21 @@ order in which the SimPy engine records trace rows and registers timers is repro
 so traces, metric series and summaries are identical bit for bit. Tests compare the
 two engines on generated graphs and on the shipped configs.
 
-A primitive runs here only if it declares its vector form next to its code blocks
-(in its own module): ``vector_setup(vs)``, ``vector_initiate(vs, agents)``,
+Any primitive whose agents stay put runs here. Its scalar code blocks are the
+specification; a vector form, declared next to the code blocks (in its own module), is
+a fast path: ``vector_setup(vs)``, ``vector_initiate(vs, agents)``,
 ``vector_relay(vs, agents, pings)``, ``vector_sample(vs)``,
 ``vector_summarize(vs, metrics)`` and ``vector_agent_table(vs)``, where ``vs`` is the
 :class:`VectorSimulation` and ``agents`` an integer array of agent indices in the order
 the SimPy engine runs their code blocks (and, optionally, ``vector_sample_runs(vs,
-runs)``: the samples of several runs of a batch at once). A subclass that overrides a code block without
-overriding its vector form is refused (:func:`vector_form_problem`), so the two forms
-cannot drift apart silently. A class that sets ``vector_agents = True`` instead (the
-directional primitives, whose blocks sum per-ping floats) has its own code blocks run
-agent by agent, in the SimPy engine's order, on :class:`AgentView` objects, with the
-SimPy engine's bearing code (:meth:`Channel.bearing`). Whatever else the engine does not model (locomotion,
+runs)``: the samples of several runs of a batch at once). A primitive without vector
+forms, a subclass that overrides a code block without overriding its vector form
+(:func:`runs_per_agent`), and a class that sets ``vector_agents = True`` (the
+directional primitives, whose blocks sum per-ping floats) have their own code blocks
+run agent by agent, in the SimPy engine's order, on :class:`AgentView` objects, with the
+SimPy engine's bearing code (:meth:`Channel.bearing`): the same results, more slowly.
+:func:`wospp_des.testing.assert_forms_agree` checks a primitive's two forms agree.
+Whatever else the engine does not model (locomotion,
 faults, random or non-integer delays, shared clocks of compositions, any other channel
 option) is refused with a :class:`~wospp_des.errors.ConfigError` that names it.
 """
@@ -46,6 +49,7 @@ from wospp_des.engine.vector.support import (
     VECTOR_METHODS,
     check_graph_supported,
     check_supported,
+    runs_per_agent,
     vector_form_problem,
 )
 from wospp_des.engine.vector.views import AgentView, PingBatch
@@ -57,5 +61,6 @@ __all__ = [
     "VectorSimulation",
     "check_graph_supported",
     "check_supported",
+    "runs_per_agent",
     "vector_form_problem",
 ]

@@ -35,6 +35,7 @@ from wospp_des.engine.primitive import Primitive
 from wospp_des.engine.result import Result, parse_horizon
 from wospp_des.engine.vector import compiled
 from wospp_des.engine.vector.simulation import VectorSimulation
+from wospp_des.engine.vector.support import runs_per_agent
 from wospp_des.engine.vector.views import _ChannelView
 from wospp_des.engine.vector.waves import WaveTable
 from wospp_des.errors import ConfigError
@@ -66,7 +67,7 @@ def batch_problem(simulations: Sequence[VectorSimulation]) -> str | None:
     cls = type(first.primitive)
     if not vars(cls).get("vector_batch", False):
         return f"primitive {first.primitive.name or cls.__name__!r} does not declare vector_batch"
-    if getattr(cls, "vector_agents", False):
+    if runs_per_agent(first.primitive):
         return f"primitive {first.primitive.name or cls.__name__!r} runs its blocks agent by agent"
     varies = bool(vars(cls).get("vector_batch_tp_max", False))
     for i, sim in enumerate(simulations):

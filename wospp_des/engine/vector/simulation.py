@@ -26,7 +26,7 @@ from wospp_des.engine.primitive import Primitive
 from wospp_des.engine.result import Result, parse_horizon, primitive_instance, sampling_interval
 from wospp_des.engine.vector import compiled
 from wospp_des.engine.vector.phases import _LIST_EDGES, Phases
-from wospp_des.engine.vector.support import check_supported, refuse_edge_delay
+from wospp_des.engine.vector.support import check_supported, refuse_edge_delay, runs_per_agent
 from wospp_des.engine.vector.timers import make_timers
 from wospp_des.engine.vector.tracing import TraceRows
 from wospp_des.engine.vector.views import (
@@ -141,7 +141,7 @@ class VectorSimulation(Phases, TraceRows):
         self._inactive_row = np.full(n, -1, dtype=np.int64)
         self._metric_rows: list[tuple[float, str, float]] = []
         self._ran = False
-        self._per_agent = bool(vars(type(proto)).get("vector_agents", False))
+        self._per_agent = runs_per_agent(proto)
         self.agents = (
             [AgentView(self, i, v) for i, v in enumerate(self.labels)] if self._per_agent else []
         )

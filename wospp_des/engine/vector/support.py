@@ -2,7 +2,9 @@
 
 :func:`check_supported` is shared by the engine and config validation, so a config the
 vector engine cannot run is refused before anything runs; :func:`vector_form_problem`
-checks that a primitive's vector forms sit next to the code blocks they mirror.
+refuses what the engine does not model of a primitive, and :func:`runs_per_agent` says
+whether a primitive's vector forms stand for its code blocks or its blocks run agent by
+agent.
 """
 
 from __future__ import annotations
@@ -24,6 +26,8 @@ __all__ = [
     "check_graph_supported",
     "check_supported",
     "refuse_edge_delay",
+    "runs_per_agent",
+    "vector_form_gap",
     "vector_form_problem",
 ]
 
@@ -49,11 +53,10 @@ def _owner(cls: type, name: str) -> type | None:
 def vector_form_problem(primitive: Primitive) -> str | None:
     """Why ``primitive`` cannot run on the vector engine, or ``None`` if it can.
 
-    Every code block and measurement needs a vector form defined in the same class as
-    the block or in a subclass of it, unless the class itself declares
-    ``vector_agents = True`` (its own blocks then run agent by agent on
-    :class:`AgentView` objects); a run-level ``counters`` hook of its own (the layers of
-    a composition) is not modelled.
+    Any primitive whose agents stay put runs: with vector forms that cover its code
+    blocks on arrays, else its own code blocks agent by agent (:func:`runs_per_agent`).
+    Moving agents (locomotion) and a run-level ``counters`` hook of its own (the layers
+    of a composition) are not modelled.
     """
     cls = type(primitive)
     name = primitive.name or cls.__name__
@@ -61,19 +64,41 @@ def vector_form_problem(primitive: Primitive) -> str | None:
         return f"primitive {name!r} moves its agents (locomotion)"
     if _owner(cls, "counters") is not Primitive:
         return f"primitive {name!r} reports its own counters (a composition)"
-    if vars(cls).get("vector_agents", False):
-        return None  # its own code blocks run on agent views: nothing can drift
+    return None
+
+
+def vector_form_gap(cls: type[Primitive]) -> str | None:
+    """Why the vector forms of ``cls`` do not stand for its code blocks, or ``None``.
+
+    Every code block and measurement needs a vector form defined in the same class as
+    the block or in a subclass of it: a subclass that overrides a block but not its
+    vector form (or a class without vector forms) has none that agrees with its blocks.
+    """
     for block, vec in VECTOR_METHODS.items():
         v_owner = _owner(cls, vec)
         if v_owner is None:
-            return f"primitive {name!r} declares no vector form ({vec})"
+            return f"{cls.__name__} declares no vector form ({vec})"
         b_owner = _owner(cls, block)
         if b_owner is not None and not issubclass(v_owner, b_owner):
             return (
-                f"primitive {name!r}: {b_owner.__name__}.{block} overrides the code "
-                f"block but its vector form {vec} is {v_owner.__name__}'s"
+                f"{b_owner.__name__}.{block} overrides the code block but its vector form "
+                f"{vec} is {v_owner.__name__}'s"
             )
     return None
+
+
+def runs_per_agent(primitive: Primitive) -> bool:
+    """Whether the vector engine runs ``primitive``'s own code blocks agent by agent.
+
+    A primitive's scalar code blocks are its specification; its vector forms are a fast
+    path, taken only when they cover every block (:func:`vector_form_gap`) and the
+    class does not ask for its blocks (``vector_agents = True``: per-ping float work,
+    such as directions of arrival, is then the same code). Otherwise the engine runs
+    the blocks on :class:`~wospp_des.engine.vector.views.AgentView` objects, with the
+    SimPy engine's results.
+    """
+    cls = type(primitive)
+    return bool(getattr(cls, "vector_agents", False)) or vector_form_gap(cls) is not None
 
 
 def _refuse(key: str, why: str) -> ConfigError:

@@ -15,9 +15,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from wospp_des.engine.agent import ACTIVE, INACTIVE, REFRACTORY
 from wospp_des.engine.channel import Channel, ChannelSpec
 from wospp_des.engine.params import Params
 from wospp_des.engine.vector.waves import WaveTable
+from wospp_des.errors import ConfigError
 
 if TYPE_CHECKING:
     from wospp_des.engine.vector.simulation import VectorSimulation
@@ -150,7 +152,27 @@ class AgentView:
         self.mem: Any = None
 
     alive = True
-    payload = None
+
+    @property
+    def payload(self) -> None:
+        """Always ``None``: pings carry no payload on the vector engine."""
+        return None
+
+    @payload.setter
+    def payload(self, value: Any) -> None:
+        if value is not None:
+            raise ConfigError(
+                "experiment.engine: a code block gives its broadcasts a payload "
+                "(agent.payload); pings with payloads need engine 'simpy'"
+            )
+
+    @property
+    def phase(self) -> str:
+        """``"active"``, ``"refractory"`` or ``"inactive"`` right now (``Agent.phase``)."""
+        vs = self._vs
+        if vs.active[self.index]:
+            return ACTIVE
+        return REFRACTORY if vs.busy[self.index] > vs.now else INACTIVE
 
     @property
     def now(self) -> int | float:
