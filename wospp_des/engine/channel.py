@@ -31,6 +31,7 @@ import networkx as nx
 import numpy as np
 
 from wospp_des.engine import rng as keyed
+from wospp_des.engine.bearings import Bearings
 from wospp_des.engine.channel_spec import (
     BLANK_PING,
     DELAY_DISTRIBUTIONS,
@@ -153,7 +154,7 @@ class Channel:
         self._dl_time = -1.0
         self._dl: dict[int, list[tuple]] = {}
         self.carries_payloads = False
-        self._sector = 2.0 * math.pi / spec.sectors if spec.sectors else 0.0
+        self.bearings = Bearings(spec, keys.noise)
         self._init_bursts(spec)
 
     def _init_bursts(self, spec: ChannelSpec) -> None:
@@ -322,17 +323,14 @@ class Channel:
 
     # -- direction of arrival -----------------------------------------------------
     def bearing(self, receiver: int, ping: tuple, now: float) -> float | None:
-        """Perceived bearing from ``receiver`` to the sender of ``ping`` (radians)."""
+        """Perceived bearing from ``receiver`` to the sender of ``ping`` (radians;
+        :class:`~wospp_des.engine.bearings.Bearings`)."""
         x, y = self.x, self.y
         if ping[2] is None or x is None or y is None:
             return None
-        b = math.atan2(ping[3] - y[receiver], ping[2] - x[receiver])
-        spec = self.spec
-        if spec.noise > 0.0:
-            b += spec.noise * keyed.normal(self.keys.noise, receiver, ping[0], keyed.time_key(now))
-        if self._sector:
-            b = round(b / self._sector) * self._sector
-        return math.remainder(b, 2.0 * math.pi)
+        return self.bearings.perceived(
+            receiver, x[receiver], y[receiver], ping[0], ping[2], ping[3], now
+        )
 
     def pings(self, receiver: int, raw: list[tuple], now: float, direction: bool) -> list[Ping]:
         """The :class:`Ping` objects a code block sees for the raw pings it heard."""

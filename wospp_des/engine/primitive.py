@@ -51,6 +51,7 @@ if TYPE_CHECKING:
     import pandas as pd
 
     from wospp_des.engine.agent import Agent
+    from wospp_des.engine.blocks import ChannelReadings, EventCounts
     from wospp_des.engine.channel import Ping
     from wospp_des.engine.params import Params
     from wospp_des.engine.simulation import Simulation
@@ -273,7 +274,8 @@ class Primitive:
         :class:`~wospp_des.engine.kernel.WaveLedger`); a composition whose layers run
         their own kernels (``interleaved``) adds up its layers instead.
         """
-        k, ch = sim.kernel, sim.channel
+        k: EventCounts = sim.kernel
+        ch: ChannelReadings = sim.channel
         return {
             "initiations": k.n_initiations,
             "relays": k.n_relays,

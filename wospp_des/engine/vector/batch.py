@@ -36,7 +36,7 @@ from wospp_des.engine.result import Result, parse_horizon
 from wospp_des.engine.vector import compiled
 from wospp_des.engine.vector.simulation import VectorSimulation
 from wospp_des.engine.vector.support import runs_per_agent
-from wospp_des.engine.vector.views import _ChannelView
+from wospp_des.engine.vector.views import ChannelReadout
 from wospp_des.engine.vector.waves import WaveTable
 from wospp_des.errors import ConfigError
 
@@ -172,7 +172,7 @@ class _Batch(VectorSimulation):
         self._d0 = first._d0
         self._delay = _merged_edges([m._delay for m in members], e_sizes, self._d0, np.int64)
         # no directional primitive batches: positions stay with the members
-        self.channel = _ChannelView(None, None, self.channel_spec, self.keys)
+        self.channel = ChannelReadout(None, None, self.channel_spec, self.keys)
         self._tally = [np.zeros(n, dtype=np.int64) for _ in range(4)]
         self._tp = np.repeat(np.array([m.params.tp_max for m in members], dtype=np.int64), sizes)
         self._timer_state = keyed.mix_array(self._kt, self._loc)

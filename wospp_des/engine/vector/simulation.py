@@ -19,7 +19,7 @@ import pandas as pd
 
 from wospp_des.engine import links
 from wospp_des.engine import rng as keyed
-from wospp_des.engine.channel import BLANK_PING, Channel, ChannelSpec, Ping
+from wospp_des.engine.channel import BLANK_PING, ChannelSpec, Ping
 from wospp_des.engine.csr import CSRGraph
 from wospp_des.engine.params import Params
 from wospp_des.engine.primitive import Primitive
@@ -29,12 +29,7 @@ from wospp_des.engine.vector.phases import _LIST_EDGES, Phases
 from wospp_des.engine.vector.support import check_supported, refuse_edge_delay, runs_per_agent
 from wospp_des.engine.vector.timers import make_timers
 from wospp_des.engine.vector.tracing import TraceRows
-from wospp_des.engine.vector.views import (
-    AgentView,
-    PingBatch,
-    _ChannelView,
-    _Counters,
-)
+from wospp_des.engine.vector.views import AgentView, ChannelReadout, PingBatch, RunCounts
 from wospp_des.engine.vector.waves import WaveTable
 from wospp_des.errors import ConfigError
 
@@ -106,7 +101,7 @@ class VectorSimulation(Phases, TraceRows):
                 f"primitive {proto.name!r} needs direction of arrival, but the topology has "
                 "no node positions ('pos')"
             )
-        self.kernel = _Counters(n)
+        self.kernel = RunCounts(n)
         self.alive = np.ones(n, dtype=bool)
         self.active = np.zeros(n, dtype=bool)
         self.busy = np.zeros(n, dtype=np.int64)
@@ -177,7 +172,7 @@ class VectorSimulation(Phases, TraceRows):
         self._d0 = int(cast(int, spec.delay_model))
         self._delay = None
         pos = graph.positions()
-        self.channel = _ChannelView(pos[:, 0].tolist(), pos[:, 1].tolist(), spec, self.keys)
+        self.channel = ChannelReadout(pos[:, 0].tolist(), pos[:, 1].tolist(), spec, self.keys)
 
     def _build_graph(self, graph: nx.Graph, labels: list) -> None:
         # the graph's own dicts of neighbours: iterating them avoids networkx's views
@@ -219,9 +214,9 @@ class VectorSimulation(Phases, TraceRows):
         if len(pos) == len(labels) and labels:
             x = [float(pos[v][0]) for v in labels]
             y = [float(pos[v][1]) for v in labels]
-            self.channel = _ChannelView(x, y, spec, self.keys)
+            self.channel = ChannelReadout(x, y, spec, self.keys)
         else:
-            self.channel = _ChannelView(None, None, spec, self.keys)
+            self.channel = ChannelReadout(None, None, spec, self.keys)
 
     # -- what code blocks use ------------------------------------------------------
     @property
@@ -389,12 +384,12 @@ class VectorSimulation(Phases, TraceRows):
         assert x is not None and y is not None  # needs_direction: checked when built
         now = self._now
         senders = pings.senders.tolist()
-        bearing = Channel.bearing
+        perceived = ch.bearings.perceived
         k = 0
         for i, c in zip(hearers.tolist(), counts, strict=True):
+            xi, yi = x[i], y[i]
             heard = [
-                Ping(bearing(cast(Any, ch), i, (s, None, x[s], y[s], None), now), None)
-                for s in senders[k : k + c]
+                Ping(perceived(i, xi, yi, s, x[s], y[s], now), None) for s in senders[k : k + c]
             ]
             k += c
             prim.relay(self.agents[i], heard)

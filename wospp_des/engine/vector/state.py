@@ -18,7 +18,7 @@ from wospp_des.engine.params import Params
 
 if TYPE_CHECKING:
     from wospp_des.engine.vector.timers import HeapTimers, ListTimers
-    from wospp_des.engine.vector.views import AgentView, PingBatch, _ChannelView, _Counters
+    from wospp_des.engine.vector.views import AgentView, ChannelReadout, PingBatch, RunCounts
 
 __all__: list[str] = []
 
@@ -33,8 +33,8 @@ class ArrayState:
     horizon: float
     primitive: Any  # a Primitive with vector forms (found by name)
     agents: list[AgentView]
-    kernel: _Counters
-    channel: _ChannelView
+    kernel: RunCounts
+    channel: ChannelReadout
     # graph
     indptr: np.ndarray
     indices: np.ndarray

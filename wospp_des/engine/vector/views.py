@@ -9,22 +9,23 @@ for primitives whose blocks run agent by agent.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from wospp_des.engine.agent import ACTIVE, INACTIVE, REFRACTORY
-from wospp_des.engine.channel import Channel, ChannelSpec
+from wospp_des.engine.bearings import Bearings
+from wospp_des.engine.channel import ChannelSpec
 from wospp_des.engine.params import Params
+from wospp_des.engine.rng import Keys
 from wospp_des.engine.vector.waves import WaveTable
-from wospp_des.errors import ConfigError
+from wospp_des.errors import ConfigError, TopologyError
 
 if TYPE_CHECKING:
     from wospp_des.engine.vector.simulation import VectorSimulation
 
-__all__ = ["AgentView", "PingBatch"]
+__all__ = ["AgentView", "ChannelReadout", "PingBatch", "RunCounts"]
 
 
 class PingBatch:
@@ -104,8 +105,9 @@ class PingBatch:
         return self._pings()[1][self._order[idx]]
 
 
-class _Counters:
-    """The kernel's and channel's event counts (what ``Primitive.counters`` reads)."""
+class RunCounts:
+    """The kernel's and channel's event counts of a vector run (an
+    :class:`~wospp_des.engine.blocks.EventCounts`: what ``Primitive.counters`` reads)."""
 
     def __init__(self, n: int) -> None:
         self.n_instants = 0
@@ -115,24 +117,33 @@ class _Counters:
         self.waves = WaveTable(n, 0)
 
 
-class _ChannelView:
-    """What primitives read from ``sim.channel``: positions and the ping counts."""
-
-    #: The SimPy channel's own accessor, so both engines refuse a graph without positions alike.
-    positions = Channel.positions
+class ChannelReadout:
+    """What primitives read from ``sim.channel`` on the vector engine: positions, ping
+    counts and the direction-of-arrival rule (a
+    :class:`~wospp_des.engine.blocks.ChannelReadings`)."""
 
     def __init__(
-        self, x: list[float] | None, y: list[float] | None, spec: ChannelSpec, keys: Any
+        self, x: list[float] | None, y: list[float] | None, spec: ChannelSpec, keys: Keys
     ) -> None:
         self.x = x
         self.y = y
-        # what Channel.bearing reads, so directions come from the SimPy engine's code
-        self.spec = spec
-        self.keys = keys
-        self._sector = 2.0 * math.pi / spec.sectors if spec.sectors else 0.0
+        self.bearings = Bearings(spec, keys.noise)
         self.has_positions = x is not None
         self.n_sent = 0
         self.n_lost = 0
+
+    def positions(self) -> tuple[list[float], list[float]]:
+        """The agents' coordinates ``(x, y)``.
+
+        Raises
+        ------
+        TopologyError
+            If the graph has no ``pos`` for its nodes (the SimPy channel's message).
+        """
+        x, y = self.x, self.y
+        if x is None or y is None:
+            raise TopologyError("this needs a topology with node positions ('pos')")
+        return x, y
 
 
 class AgentView:
