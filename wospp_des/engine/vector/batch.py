@@ -73,15 +73,15 @@ def batch_problem(simulations: Sequence[VectorSimulation]) -> str | None:
     for i, sim in enumerate(simulations):
         if not isinstance(sim, VectorSimulation) or isinstance(sim, _Batch):
             return f"simulation {i} is not a vector simulation"
-        if sim._ran:
+        if sim.has_run:
             return f"simulation {i} has already run"
-        if sim._trace:
+        if sim.keeps_trace:
             return f"simulation {i} keeps a trace"
         if type(sim.primitive) is not cls or sim.primitive.opts != first.primitive.opts:
             return f"simulation {i} has another primitive or other options"
         if _shared_params(sim, varies) != _shared_params(first, varies):
             return f"simulation {i} has other params"
-        if sim.channel_spec != first.channel_spec or sim._d0 != first._d0:
+        if sim.channel_spec != first.channel_spec or sim.link_arrays[2] != first.link_arrays[2]:
             return f"simulation {i} has another channel"
         if _run_state(sim.primitive) != _run_state(first.primitive):
             return f"simulation {i} has other run-level primitive state"
@@ -164,13 +164,14 @@ class _Batch(VectorSimulation):
             [m.indptr[:-1] + e_off[i] for i, m in enumerate(members)] + [e_off[-1:]]
         )
         self.indices = np.concatenate([m.indices + offsets[i] for i, m in enumerate(members)])
-        plosses = [m._ploss for m in members]
+        links = [m.link_arrays for m in members]
+        plosses = [loss for loss, _, _ in links]
         if all(isinstance(p, float) for p in plosses) and len(set(plosses)) == 1:
             self._ploss = plosses[0]
         else:
             self._ploss = _merged_edges(plosses, e_sizes, 0.0, np.float64)
-        self._d0 = first._d0
-        self._delay = _merged_edges([m._delay for m in members], e_sizes, self._d0, np.int64)
+        self._d0 = links[0][2]
+        self._delay = _merged_edges([d for _, d, _ in links], e_sizes, self._d0, np.int64)
         # no directional primitive batches: positions stay with the members
         self.channel = ChannelReadout(None, None, self.channel_spec, self.keys)
         self._tally = [np.zeros(n, dtype=np.int64) for _ in range(4)]
@@ -185,7 +186,6 @@ class _Batch(VectorSimulation):
                 setattr(member, name, getattr(self, name)[lo:hi])
             member.primitive, taken = _sliced(member.primitive, self.primitive, n, lo, hi)
             self._slices.append(taken)
-            member._metric_rows = []
 
     # -- what differs from one simulation: keys, local indices, counts per agent ---
     def uniform(self, agents: np.ndarray) -> np.ndarray:
@@ -254,7 +254,7 @@ class _Batch(VectorSimulation):
     def run_all(self, until: float | str | Sequence[float | str]) -> list[Result]:
         """Run the batch (each run to its horizon); each member's result, in order."""
         for m in self.members:
-            m._ran = True
+            m.take_for_batch()
         wall = self._run_loop(until)
         self._check_in_place()
         for result in self._results:
@@ -312,11 +312,7 @@ class _Batch(VectorSimulation):
             rows = [None] * len(runs)
         for r, row in zip(runs, rows, strict=True):
             member = self.members[r]
-            member._now = now
-            if row is None:
-                row = member.primitive.vector_sample(member)
-            for name, value in row.items():
-                member._metric_rows.append((now, name, float(value)))
+            member.add_sample(now, row)
 
     def mean_std_by_run(
         self, values: np.ndarray, runs: Sequence[int]
@@ -342,17 +338,16 @@ class _Batch(VectorSimulation):
         tally = [row[lo:hi] for row in self._tally]
         outdeg = self.indptr[lo + 1 : hi + 1] - self.indptr[lo:hi]
         waves = self.kernel.waves
-        m._now = end
-        m.horizon = end
-        m.kernel.n_broadcasts = int(tally[_BROADCASTS].sum())
-        m.kernel.n_relays = int(tally[_RELAYS].sum())
-        m.kernel.n_initiations = int(tally[_INITIATIONS].sum())
-        m.kernel.n_instants = 0  # not kept per run
-        m.kernel.waves.reentries = int(waves.run_reentries[r])
-        m.kernel.waves.waves_reentrant = int(waves.run_waves_reentrant[r])
-        m.channel.n_sent = int((tally[_BROADCASTS] * outdeg).sum())
-        m.channel.n_lost = int(tally[_LOST].sum())
-        self._results[r] = m._finish(0.0)
+        counts = {
+            "broadcasts": int(tally[_BROADCASTS].sum()),
+            "relays": int(tally[_RELAYS].sum()),
+            "initiations": int(tally[_INITIATIONS].sum()),
+            "reentries": int(waves.run_reentries[r]),
+            "waves_reentrant": int(waves.run_waves_reentrant[r]),
+            "pings_sent": int((tally[_BROADCASTS] * outdeg).sum()),
+            "pings_lost": int(tally[_LOST].sum()),
+        }
+        self._results[r] = m.finish_at(end, counts)
         # deaf for good, no timer, nothing to send: the run's later instants are empty
         self.busy[lo:hi] = _NEVER
         self.bpending[lo:hi] = -1

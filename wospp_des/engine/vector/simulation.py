@@ -10,7 +10,7 @@ from __future__ import annotations
 import heapq
 import itertools
 import time as _time
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from typing import Any, cast
 
 import networkx as nx
@@ -281,6 +281,57 @@ class VectorSimulation(Phases, TraceRows):
         self.busy[agents] = self._now
         if self._trace:
             self._emit(self._now, agents, "silent", -1, self.wave_i[agents], self.wave_t[agents])
+
+    # -- what a batch of runs reads and drives (:mod:`.batch`) ---------------------------
+    @property
+    def has_run(self) -> bool:
+        """Whether this simulation has run (or been taken by a batch)."""
+        return self._ran
+
+    @property
+    def keeps_trace(self) -> bool:
+        """Whether this simulation records the event trace."""
+        return self._trace
+
+    @property
+    def link_arrays(self) -> tuple[float | np.ndarray | None, np.ndarray | None, int]:
+        """The links as the engine runs them: the loss (``None``: lossless, a float:
+        every link, or one per link in CSR order), the per-link delays (``None``: all
+        the constant delay) and the constant delay."""
+        return self._ploss, self._delay, self._d0
+
+    def take_for_batch(self) -> None:
+        """Mark this simulation as run by a batch, which gives its result."""
+        if self._ran:
+            raise RuntimeError("this Simulation has already run; build a new one")
+        self._ran = True
+        self._metric_rows = []
+
+    def add_sample(self, now: int | float, row: Mapping[str, float] | None) -> None:
+        """Record the metrics ``row`` sampled at ``now`` (a batch samples its runs);
+        ``None``: sample this run now with its primitive's ``vector_sample``."""
+        self._now = now
+        if row is None:
+            row = self.primitive.vector_sample(self)
+        for name, value in row.items():
+            self._metric_rows.append((now, name, float(value)))
+
+    def finish_at(self, end: float, counts: Mapping[str, int]) -> Result:
+        """The result of a run a batch ran to its horizon ``end``, with its ``counts``
+        (``broadcasts``, ``relays``, ``initiations``, ``reentries``,
+        ``waves_reentrant``, ``pings_sent``, ``pings_lost``)."""
+        self._now = end
+        self.horizon = end
+        k = self.kernel
+        k.n_broadcasts = counts["broadcasts"]
+        k.n_relays = counts["relays"]
+        k.n_initiations = counts["initiations"]
+        k.n_instants = 0  # not kept per run
+        k.waves.reentries = counts["reentries"]
+        k.waves.waves_reentrant = counts["waves_reentrant"]
+        self.channel.n_sent = counts["pings_sent"]
+        self.channel.n_lost = counts["pings_lost"]
+        return self._finish(0.0)
 
     # -- running -------------------------------------------------------------------
     def run(self, until: float | str) -> Result:
