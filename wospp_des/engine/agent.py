@@ -157,7 +157,7 @@ class Agent:
         """Pings arrive now. Inactive: hear them all and relay. Busy: hear nothing.
 
         Called by the kernel's deliver phase once per receiver and instant. ``raw``
-        holds the kernel's ping tuples ``(sender, wave, x, y, payload)``; ``ordered``
+        holds the kernel's ping tuples ``(sender, wave, x, y, payload, members)``; ``ordered``
         tells whether it is already in sender order (the kernel guarantees it when
         every ping of the instant was sent at one time).
         """
