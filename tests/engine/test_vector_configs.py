@@ -38,6 +38,7 @@ SUPPORTED = {
     "resilience",
     "resilience_dense",
     "reentry_intel_lab",
+    "resilience_bursty",
 }
 
 

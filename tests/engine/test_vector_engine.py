@@ -111,23 +111,13 @@ def test_vector_engine_returns_its_simulation():
     ("kwargs", "graph_attrs", "match"),
     [
         (
-            {"channel": ChannelSpec(delay={"dist": "uniform_int", "low": 0, "high": 2})},
+            {"channel": ChannelSpec(delay={"dist": "uniform", "low": 0, "high": 2})},
             {},
-            "channel.delay",
+            "channel.delay.*continuous",
         ),
         ({"channel": ChannelSpec(delay=1.5)}, {}, "channel.delay"),
         ({"channel": ChannelSpec(delay=1.0)}, {}, "channel.delay"),
         ({}, {"delay": 0.5}, "channel.delay.*edge"),
-        (
-            {
-                "channel": ChannelSpec(
-                    loss_model="gilbert_elliott",
-                    gilbert_elliott={"p_good_bad": 0.1, "p_bad_good": 0.5},
-                )
-            },
-            {},
-            "channel.loss_model.*gilbert_elliott",
-        ),
         ({"params": Params(t_ref=5.0)}, {}, "params.t_ref"),
         ({"params": Params(t_activate=0.5)}, {}, "params.t_activate"),
     ],

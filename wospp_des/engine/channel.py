@@ -19,12 +19,12 @@ With ``loss_model = "gilbert_elliott"`` every directed link also carries a two-s
 (good/bad) Markov chain advanced once per step (:class:`GilbertElliott`): bursty loss,
 independent of the Bernoulli losses above. A link's chain is advanced lazily, when a
 ping uses it, by the closed-form k-step transition and one keyed draw, so idle links
-cost nothing and the cost of a ping does not grow with the time since the last one.
+cost nothing and the cost of a ping does not grow with the time since the last one
+(:mod:`wospp_des.engine.bursts`, the rule both engines use).
 """
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import networkx as nx
@@ -32,6 +32,7 @@ import numpy as np
 
 from wospp_des.engine import rng as keyed
 from wospp_des.engine.bearings import Bearings
+from wospp_des.engine.bursts import BurstChains
 from wospp_des.engine.channel_spec import (
     BLANK_PING,
     DELAY_DISTRIBUTIONS,
@@ -158,9 +159,9 @@ class Channel:
         self._init_bursts(spec)
 
     def _init_bursts(self, spec: ChannelSpec) -> None:
-        """Gilbert-Elliott state: link -> (bad, step of that state); empty until used."""
+        """Gilbert-Elliott chains of the links (:mod:`wospp_des.engine.bursts`), if any."""
         self._ge: GilbertElliott | None = spec.burst_model
-        self._ge_state: dict[int, tuple[bool, int]] = {}
+        self._bursts = BurstChains(self._ge, self.keys.burst, self.n) if self._ge else None
         if self._ge is not None:
             self._fast = False
 
@@ -226,9 +227,9 @@ class Channel:
             lost = (keyed.uniform_array(keys.loss, (sender, tkey), arr) < ploss).tolist()
         else:
             lost = None
-        ge = self._ge
-        if ge is not None:
-            lost = self._burst_losses(ge, sender, now, targets, lost)
+        if self._bursts is not None:
+            hit = self._bursts.lost(sender, now, targets)
+            lost = hit if lost is None else [h or x for h, x in zip(hit, lost, strict=True)]
         if self._dist is not None:
             delays = self._dist.sample(
                 keyed.uniform_array(keys.delay, (sender, tkey), arr)
@@ -265,48 +266,6 @@ class Channel:
                 dl[r] = [ping]
             else:
                 lst.append(ping)
-
-    def _burst_losses(
-        self,
-        ge: GilbertElliott,
-        sender: int,
-        now: float,
-        targets: list[int],
-        lost: list[bool] | None,
-    ) -> list[bool]:
-        """Gilbert-Elliott losses of one broadcast, OR-ed with the Bernoulli ``lost``.
-
-        Each link's chain is brought from the step it was last seen at to the step of
-        ``now`` with one keyed draw on the k-step transition probability (keyed by the
-        link and the step it arrives at), then the ping is lost with the state's loss
-        probability (keyed by the link and the broadcast time). A link seen for the
-        first time starts from the stationary distribution. Draws come from the
-        ``burst`` stream, so they are independent of the Bernoulli ones.
-        """
-        key = self.keys.burst
-        state = self._ge_state
-        uniform = keyed.uniform
-        step = math.floor(now)
-        tkey = keyed.time_key(now)
-        n = self.n
-        lg, lb = ge.loss_good, ge.loss_bad
-        pi_bad = ge.pi_bad
-        out = []
-        for j, r in enumerate(targets):
-            link = sender * n + r
-            seen = state.get(link)
-            if seen is None:
-                bad = uniform(key, sender, r) < pi_bad
-                state[link] = (bad, step)
-            else:
-                bad, k0 = seen
-                if step != k0:
-                    bad = uniform(key, sender, r, step, 0) < ge.p_bad_after(bad, step - k0)
-                    state[link] = (bad, step)
-            p = lb if bad else lg
-            hit = p >= 1.0 or (p > 0.0 and uniform(key, sender, r, tkey, 1) < p)
-            out.append(hit or (lost is not None and lost[j]))
-        return out
 
     def positions(self) -> tuple[list[float], list[float]]:
         """The agents' coordinates ``(x, y)``, for code that needs a graph with positions.

@@ -97,8 +97,8 @@ class DelayDistribution:
         """Delays for uniforms ``u`` in [0, 1)."""
         if self.dist == "uniform":
             return self.low + u * (self.high - self.low)
-        if self.dist == "uniform_int":
-            return self.low + np.floor(u * (self.high - self.low + 1))
+        if self.dist == "uniform_int":  # whole numbers: integers, as a whole edge delay
+            return self.low + np.floor(u * (self.high - self.low + 1)).astype(np.int64)
         return self.low - self.mean * np.log1p(-u)
 
 

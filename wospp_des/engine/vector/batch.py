@@ -30,6 +30,7 @@ from typing import Any, cast
 import numpy as np
 
 from wospp_des.engine import rng as keyed
+from wospp_des.engine.channel_spec import DelayDistribution
 from wospp_des.engine.params import Params
 from wospp_des.engine.primitive import Primitive
 from wospp_des.engine.result import Result, parse_horizon
@@ -81,6 +82,10 @@ def batch_problem(simulations: Sequence[VectorSimulation]) -> str | None:
             return f"simulation {i} has another primitive or other options"
         if _shared_params(sim, varies) != _shared_params(first, varies):
             return f"simulation {i} has other params"
+        if sim.channel_spec.burst_model is not None:
+            return f"simulation {i} has Gilbert-Elliott links (keyed by its own run)"
+        if isinstance(sim.channel_spec.delay_model, DelayDistribution):
+            return f"simulation {i} draws random delays (keyed by its own run)"
         if sim.channel_spec != first.channel_spec or sim.link_arrays[2] != first.link_arrays[2]:
             return f"simulation {i} has another channel"
         if _run_state(sim.primitive) != _run_state(first.primitive):
@@ -171,6 +176,10 @@ class _Batch(VectorSimulation):
         else:
             self._ploss = _merged_edges(plosses, e_sizes, 0.0, np.float64)
         self._d0 = links[0][2]
+        # no random delays or Gilbert-Elliott chains in a batch (batch_problem)
+        self._dist = None
+        self._edge_delay = None
+        self._bursts = None
         self._delay = _merged_edges([d for _, d, _ in links], e_sizes, self._d0, np.int64)
         # no directional primitive batches: positions stay with the members
         self.channel = ChannelReadout(None, None, self.channel_spec, self.keys)

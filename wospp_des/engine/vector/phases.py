@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import heapq
 import itertools
+from typing import Any
 
 import numpy as np
 
@@ -254,8 +255,14 @@ class Phases(ArrayState):
         return self.indices.take(eidx), np.repeat(b, lens), eidx, starts, lens
 
     def _lost(self, t: int, recv: np.ndarray, snd: np.ndarray, eidx: np.ndarray) -> np.ndarray:
-        """Which pings the links lose: the keyed draw of (sender, time, receiver)."""
-        lost = self._loss_draws(t, recv, snd) < self._loss_probability(eidx)
+        """Which pings the links lose: the keyed draw of (sender, time, receiver), or
+        the link's Gilbert-Elliott chain (:mod:`wospp_des.engine.bursts`)."""
+        if self._ploss is not None:
+            lost = self._loss_draws(t, recv, snd) < self._loss_probability(eidx)
+        else:
+            lost = np.zeros(recv.size, dtype=bool)
+        if self._bursts is not None:
+            lost |= self._bursts.lost(t, snd, recv, eidx)
         self._count_lost(snd, lost)
         return lost
 
@@ -324,8 +331,9 @@ class Phases(ArrayState):
         if b.size == 0:
             return
         recv, snd, eidx, starts, lens = self._fan_out(t, b)
-        lost = self._lost(t, recv, snd, eidx) if self._ploss is not None else None
-        arrival = (t + self._delay[eidx]) if self._delay is not None else t + self._d0
+        lossy = self._ploss is not None or self._bursts is not None
+        lost = self._lost(t, recv, snd, eidx) if lossy else None
+        arrival = self._arrivals(t, recv, snd, eidx)
         deaf = self.busy[recv] > arrival
         if lost is not None:
             deaf &= ~lost
@@ -346,13 +354,24 @@ class Phases(ArrayState):
         seq = np.arange(self._seq, self._seq + m, dtype=np.int64)
         self._seq += m
         item = (recv, snd, wid, seq)
-        if self._delay is None:
+        if self._delay is None and self._dist is None:
             self._file_pings(t + self._d0, item)
             return
         arr = np.asarray(arrival)[ok]
         for a in np.unique(arr).tolist():
             sel = arr == a
             self._file_pings(a, tuple(c[sel] for c in item))
+
+    def _arrivals(self, t: int, recv: np.ndarray, snd: np.ndarray, eidx: np.ndarray) -> Any:
+        """Arrival time of each ping: ``t`` plus its edge's delay, else the channel's
+        (constant, or random integers: the keyed draw of sender, time and receiver)."""
+        if self._dist is None:
+            return (t + self._delay[eidx]) if self._delay is not None else t + self._d0
+        u = keyed.uniform_arrays(self.keys.delay, snd, keyed.time_key(t), recv)
+        d = self._dist.sample(u)
+        if self._edge_delay is not None and self._delay is not None:
+            d = np.where(self._edge_delay[eidx], self._delay[eidx], d)
+        return t + d
 
     def _file_pings(self, t: int, item: tuple[np.ndarray, ...]) -> None:
         lst = self._dl.get(t)

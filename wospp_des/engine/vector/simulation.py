@@ -8,28 +8,27 @@ and runs instants in the kernel's phase order (:mod:`.phases`) up to the horizon
 from __future__ import annotations
 
 import heapq
-import itertools
 import time as _time
-from collections.abc import Iterator, Mapping
+from collections.abc import Mapping
 from typing import Any, cast
 
 import networkx as nx
 import numpy as np
 import pandas as pd
 
-from wospp_des.engine import links
 from wospp_des.engine import rng as keyed
+from wospp_des.engine.bursts import BurstArrays
 from wospp_des.engine.channel import BLANK_PING, ChannelSpec, Ping
-from wospp_des.engine.csr import CSRGraph
 from wospp_des.engine.params import Params
 from wospp_des.engine.primitive import Primitive
 from wospp_des.engine.result import Result, parse_horizon, primitive_instance, sampling_interval
 from wospp_des.engine.vector import compiled
+from wospp_des.engine.vector.inputs import GraphInputs
 from wospp_des.engine.vector.phases import _LIST_EDGES, Phases
-from wospp_des.engine.vector.support import check_supported, refuse_edge_delay, runs_per_agent
+from wospp_des.engine.vector.support import check_supported, runs_per_agent
 from wospp_des.engine.vector.timers import make_timers
 from wospp_des.engine.vector.tracing import TraceRows
-from wospp_des.engine.vector.views import AgentView, ChannelReadout, PingBatch, RunCounts
+from wospp_des.engine.vector.views import AgentView, PingBatch, RunCounts
 from wospp_des.engine.vector.waves import WaveTable
 from wospp_des.errors import ConfigError
 
@@ -43,7 +42,7 @@ _NO_F64 = np.zeros(0, dtype=np.float64)
 _FEW_DRAWS = 4
 
 
-class VectorSimulation(Phases, TraceRows):
+class VectorSimulation(GraphInputs, Phases, TraceRows):
     """A WOSPP swarm on a static graph, run with array operations per instant.
 
     Built by ``Simulation(..., engine="vector")`` with the same arguments; ``run``
@@ -91,6 +90,8 @@ class VectorSimulation(Phases, TraceRows):
         proto = primitive_instance(primitive, options or {})
         check_supported(proto, self.params, self.channel_spec)
         self._read_graph(graph)
+        ge = self.channel_spec.burst_model
+        self._bursts = BurstArrays(ge, self.keys.burst, self.indices.size) if ge else None
         self._start(proto, trace)
 
     def _start(self, proto: Primitive, trace: bool) -> None:
@@ -124,7 +125,13 @@ class VectorSimulation(Phases, TraceRows):
         self._heap: list[int] = []
         self._trace = bool(trace)
         # pings heard the instant they are sent, without filing them (see _hear_direct)
-        self._direct = not self._trace and self._delay is None and self._d0 == 0
+        self._direct = (
+            not self._trace
+            and self._delay is None
+            and self._d0 == 0
+            and self._dist is None
+            and self._bursts is None
+        )
         # adjacency lists for instants with few broadcasts (see Phases._hear_few)
         self._nbrs: list[list[int]] | None = None
         if self._direct and self._ploss is None and self.indices.size <= _LIST_EDGES:
@@ -150,73 +157,6 @@ class VectorSimulation(Phases, TraceRows):
 
     def _bind(self, proto: Primitive) -> Primitive:
         return proto.bind(cast(Any, self))
-
-    # -- inputs --------------------------------------------------------------------
-    def _read_graph(self, graph: nx.Graph) -> None:
-        """Labels, CSR adjacency, per-edge loss and delay and positions of ``graph``."""
-        csr = graph.csr() if isinstance(graph, CSRGraph) else None
-        if csr is not None:
-            # the generator's arrays: no networkx dictionaries are built
-            self.labels = list(range(graph.number_of_nodes()))
-            self.n = len(self.labels)
-            self._read_csr(graph, csr)
-        else:
-            self.labels = list(graph.nodes)
-            self.n = len(self.labels)
-            self._build_graph(graph, self.labels)
-
-    def _read_csr(self, graph: CSRGraph, csr: tuple[np.ndarray, np.ndarray]) -> None:
-        self.indptr, self.indices = csr
-        spec = self.channel_spec
-        self._ploss = float(spec.p_loss) if spec.p_loss > 0.0 else None
-        self._d0 = int(cast(int, spec.delay_model))
-        self._delay = None
-        pos = graph.positions()
-        self.channel = ChannelReadout(pos[:, 0].tolist(), pos[:, 1].tolist(), spec, self.keys)
-
-    def _build_graph(self, graph: nx.Graph, labels: list) -> None:
-        # the graph's own dicts of neighbours: iterating them avoids networkx's views
-        raw = graph._succ if graph.is_directed() else graph._adj
-        adj = graph.succ if graph.is_directed() else graph.adj
-        n = len(labels)
-        lens = np.fromiter(map(len, (raw[v] for v in labels)), dtype=np.int64, count=n)
-        self.indptr = np.zeros(n + 1, dtype=np.int64)
-        np.cumsum(lens, out=self.indptr[1:])
-        flat_nbrs: Iterator[Any] = itertools.chain.from_iterable(raw[v] for v in labels)
-        if labels != list(range(n)):
-            flat_nbrs = map({v: i for i, v in enumerate(labels)}.__getitem__, flat_nbrs)
-        self.indices = np.fromiter(flat_nbrs, dtype=np.int64, count=int(lens.sum()))
-        attrs = set()
-        for nbrs in raw.values():
-            for d in nbrs.values():
-                if d:
-                    attrs.update(d)
-        spec = self.channel_spec
-        ploss = links.link_loss(graph, labels, adj, spec) if "p_loss" in attrs else None
-        if ploss is not None:
-            self._ploss = np.concatenate([np.asarray(r, dtype=float) for r in ploss] + [[]])
-        elif spec.p_loss > 0.0:
-            self._ploss = float(spec.p_loss)
-        else:
-            self._ploss = None
-        self._d0 = int(cast(int, spec.delay_model))
-        delays = links.link_delays(graph, labels, adj) if "delay" in attrs else None
-        self._delay = None
-        if delays is not None:
-            flat = []
-            for v, row in zip(labels, delays, strict=True):
-                for u, d in zip(adj[v], row, strict=True):
-                    if d is not None and not isinstance(d, int):
-                        raise refuse_edge_delay(v, u, d)
-                    flat.append(self._d0 if d is None else d)
-            self._delay = np.asarray(flat, dtype=np.int64)
-        pos = nx.get_node_attributes(graph, "pos")
-        if len(pos) == len(labels) and labels:
-            x = [float(pos[v][0]) for v in labels]
-            y = [float(pos[v][1]) for v in labels]
-            self.channel = ChannelReadout(x, y, spec, self.keys)
-        else:
-            self.channel = ChannelReadout(None, None, spec, self.keys)
 
     # -- what code blocks use ------------------------------------------------------
     @property
@@ -365,6 +305,8 @@ class VectorSimulation(Phases, TraceRows):
             raise RuntimeError("this Simulation has already run; build a new one")
         self._ran = True
         delay = int(self._delay.max()) if self._delay is not None and self._delay.size else 0
+        if self._dist is not None:
+            delay = max(delay, int(self._dist.high))
         self.kernel.waves = self._wave_table(int(self.params.t_activate) + max(self._d0, delay))
 
     def _next_instant(self) -> int | None:

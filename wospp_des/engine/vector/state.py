@@ -17,6 +17,8 @@ from wospp_des.engine import rng as keyed
 from wospp_des.engine.params import Params
 
 if TYPE_CHECKING:
+    from wospp_des.engine.bursts import BurstArrays
+    from wospp_des.engine.channel_spec import DelayDistribution
     from wospp_des.engine.vector.timers import HeapTimers, ListTimers
     from wospp_des.engine.vector.views import AgentView, ChannelReadout, PingBatch, RunCounts
 
@@ -41,6 +43,9 @@ class ArrayState:
     _ploss: np.ndarray | float | None
     _d0: int
     _delay: np.ndarray | None
+    _dist: DelayDistribution | None  # random integer delays (uniform_int), or None
+    _edge_delay: np.ndarray | None  # with _dist: which edges have a delay of their own
+    _bursts: BurstArrays | None  # Gilbert-Elliott chains per edge, or None
     # agent state
     active: np.ndarray
     busy: np.ndarray

@@ -40,7 +40,15 @@ VECTOR_METHODS = {
     "summarize": "vector_summarize",
     "agent_table": "vector_agent_table",
 }
-_CHANNEL_MODELLED = ("p_loss", "delay", "noise", "sectors", "edge_loss")
+_CHANNEL_MODELLED = (
+    "p_loss",
+    "delay",
+    "noise",
+    "sectors",
+    "edge_loss",
+    "loss_model",
+    "gilbert_elliott",
+)
 
 
 def _owner(cls: type, name: str) -> type | None:
@@ -111,7 +119,7 @@ def check_supported(primitive: Primitive, params: Params, channel: ChannelSpec) 
     """Refuse, naming the feature, what the vector engine does not model.
 
     Checks the primitive's vector form (:func:`vector_form_problem`), integer timing and
-    a constant integer delay, and that every other channel field is at its default. Per-edge
+    a constant integer delay or random integer delays (``uniform_int``), and that every other channel field is at its default. Per-edge
     delays are checked by :func:`check_graph_supported` (validation, for a graph read from
     a file) and when the graph is read. Config validation calls this for runs on the
     vector engine, so an unsupported config is refused before anything runs.
@@ -130,14 +138,10 @@ def check_supported(primitive: Primitive, params: Params, channel: ChannelSpec) 
             raise _refuse(f"params.{name}", f"a non-integer value ({v!r})")
     model = channel.delay_model
     if isinstance(model, DelayDistribution):
-        raise _refuse("channel.delay", f"a random delay distribution ({model.dist})")
-    if not _is_int(model):
+        if model.dist != "uniform_int":
+            raise _refuse("channel.delay", f"a continuous delay distribution ({model.dist})")
+    elif not _is_int(model):
         raise _refuse("channel.delay", f"a non-integer delay ({model!r})")
-    if channel.loss_model != "bernoulli":
-        raise _refuse(
-            "channel.loss_model",
-            f"{channel.loss_model!r} loss (a link state per directed link over time)",
-        )
     for f in dataclasses.fields(ChannelSpec):
         if f.init and f.name not in _CHANNEL_MODELLED and getattr(channel, f.name) != f.default:
             raise _refuse(f"channel.{f.name}", f"{getattr(channel, f.name)!r}")
