@@ -110,3 +110,20 @@ def test_payloads_are_refused_by_name_on_the_vector_engine():
 
     with pytest.raises(ConfigError, match=r"payload.*simpy"):
         Simulation(nx.cycle_graph(5), Payload, engine="vector").run(3000)
+
+
+def test_a_primitive_that_declares_payloads_is_refused_before_it_runs():
+    from wospp_des.primitives import HopCount
+
+    with pytest.raises(ConfigError, match=r"primitive\.name.*payloads"):
+        Simulation(nx.cycle_graph(5), HopCount, engine="vector")
+
+
+@pytest.mark.parametrize(
+    ("name", "options"),
+    [("localize_object", {"sense_radius": 0.6}), ("periphery", {})],
+)
+def test_directional_built_ins_agree_in_every_form(name, options):
+    from wospp_des.primitives import get
+
+    assert assert_forms_agree(get(name, **options), params=PARAMS, seeds=(0,), horizon=120) == 4

@@ -184,6 +184,9 @@ class Primitive:
     needs_direction: bool = False  # (composites set it per instance, from their parts)
     #: True if agents move (needs a mobile channel).
     mobile: bool = False
+    #: True if the code blocks give broadcasts a payload (``agent.payload``); the vector
+    #: engine does not model payloads and refuses such a primitive by name.
+    carries_payloads: ClassVar[bool] = False
     #: Primitive-specific options and their defaults.
     options: ClassVar[Mapping[str, Any]] = {}
     #: One line saying what the primitive does (``wospp primitives`` lists it).

@@ -353,7 +353,7 @@ class Recorder:
             frame["event"] = pd.Categorical([], categories=EVENT_KINDS)
             return frame
         labels = np.asarray(self.labels, dtype=object)
-        dtype = _label_dtype(self.labels)
+        dtype = label_dtype(self.labels)
 
         def lab(idx: np.ndarray) -> pd.Series:
             out = pd.Series(labels[np.where(idx >= 0, idx, 0)], dtype=dtype)
@@ -372,7 +372,8 @@ class Recorder:
         return frame.sort_values("time", kind="stable", ignore_index=True)
 
 
-def _label_dtype(labels: Sequence[Any]) -> str:
+def label_dtype(labels: Sequence[Any]) -> str:
+    """The pandas dtype of a trace's agent labels: ``"Int64"`` for integers, else object."""
     if labels and all(isinstance(v, int | np.integer) for v in labels):
         return "Int64"
     return "object"

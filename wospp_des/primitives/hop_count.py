@@ -86,6 +86,7 @@ class HopCount(Primitive):
     """
 
     name = "hop_count"
+    carries_payloads = True  # every ping carries its sender's hop count
     options = {"limit": None, "source": None}
     about = "Waves carrying a hop count (paper 7): range-limited waves, local counts, hops."
     option_specs = (

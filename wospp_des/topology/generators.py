@@ -30,7 +30,7 @@ __all__ = [
 ]
 
 
-def _check_count(name: str, value: object, minimum: int = 1) -> int:
+def check_count(name: str, value: object, minimum: int = 1) -> int:
     """Return ``value`` as an int, or raise naming ``topology.<name>``."""
     if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
         raise TopologyError(
@@ -40,7 +40,7 @@ def _check_count(name: str, value: object, minimum: int = 1) -> int:
     return int(value)
 
 
-def _check_positive(name: str, value: object, *, allow_zero: bool = False) -> float:
+def check_positive(name: str, value: object, *, allow_zero: bool = False) -> float:
     """Return ``value`` as a finite positive float, or raise naming ``topology.<name>``."""
     ok = isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool)
     if ok:
@@ -173,9 +173,9 @@ def random_disc(
         If ``n`` or ``radius`` is invalid, or no connected sample is found within
         ``max_tries`` draws (the disc is too large for that many agents).
     """
-    n = _check_count("n", n)
-    radius = _check_positive("radius", radius)
-    r = _check_positive("r", r)
+    n = check_count("n", n)
+    radius = check_positive("radius", radius)
+    r = check_positive("r", r)
     name = f"random_disc(n={n}, radius={radius})"
     if not connected:
         g = geometric_graph(_disc_points(n, radius, rng), r)
@@ -250,8 +250,8 @@ def random_geometric(
     when first read (:class:`~wospp_des.engine.csr.CSRGraph`); the vector engine reads
     the arrays, so a million agents with mean degree 10 take seconds, not a minute.
     """
-    n = _check_count("n", n)
-    r = _check_positive("r", r)
+    n = check_count("n", n)
+    r = check_positive("r", r)
     sizes = {"side": side, "density": density, "mean_degree": mean_degree}
     given = {k: v for k, v in sizes.items() if v is not None}
     if len(given) != 1:
@@ -261,7 +261,7 @@ def random_geometric(
             key="topology.side",
         )
     key, value = next(iter(given.items()))
-    value = _check_positive(key, value)
+    value = check_positive(key, value)
     if key == "side":
         length = value
     elif key == "density":
@@ -298,8 +298,8 @@ def grid(rows: int, cols: int) -> nx.Graph:
         Node ``row * cols + col`` at ``pos = (col, row)``, with attributes ``row`` and
         ``col``. It is the unit-disc graph of its positions (``range = 1``).
     """
-    rows = _check_count("rows", rows)
-    cols = _check_count("cols", cols)
+    rows = check_count("rows", rows)
+    cols = check_count("cols", cols)
     g = nx.Graph(range=1.0, name=f"grid({rows}x{cols})")
     for i in range(rows):
         for j in range(cols):
@@ -327,7 +327,7 @@ def line(n: int) -> nx.Graph:
     networkx.Graph
         Node ``i`` at ``pos = (i, 0)``, edges ``i - (i+1)``, ``range = 1``.
     """
-    n = _check_count("n", n)
+    n = check_count("n", n)
     g = nx.Graph(range=1.0, name=f"line({n})")
     g.add_nodes_from((i, {"pos": (float(i), 0.0)}) for i in range(n))
     g.add_edges_from((i, i + 1) for i in range(n - 1))
@@ -349,7 +349,7 @@ def ring(n: int) -> nx.Graph:
         centred on the origin, so neighbours are exactly 1 apart and every other pair
         is further than 1: the graph is the unit-disc graph of its positions.
     """
-    n = _check_count("n", n, minimum=3)
+    n = check_count("n", n, minimum=3)
     radius = 1.0 / (2.0 * math.sin(math.pi / n))
     g = nx.Graph(range=1.0, name=f"ring({n})")
     for i in range(n):
@@ -402,11 +402,11 @@ def two_clusters(
         Nodes ``0..n1-1`` (cluster 0) then ``n1..n1+n2-1`` (cluster 1), node attribute
         ``cluster`` in {0, 1}; ``G.graph["joined"]`` tells whether it is connected.
     """
-    n1 = _check_count("n1", n1)
-    n2 = _check_count("n2", n2)
-    radius = _check_positive("radius", radius)
-    distance = _check_positive("distance", distance, allow_zero=True)
-    r = _check_positive("r", r)
+    n1 = check_count("n1", n1)
+    n2 = check_count("n2", n2)
+    radius = check_positive("radius", radius)
+    distance = check_positive("distance", distance, allow_zero=True)
+    r = check_positive("r", r)
     if require not in (None, "joined", "split"):
         raise TopologyError(
             f"topology.require must be 'joined', 'split' or absent, got {require!r}",

@@ -17,8 +17,8 @@ import numpy as np
 from wospp_des.errors import TopologyError
 from wospp_des.topology.datasets import DATASETS
 from wospp_des.topology.generators import (
-    _check_count,
-    _check_positive,
+    check_count,
+    check_positive,
     grid,
     line,
     random_disc,
@@ -77,11 +77,11 @@ GENERATOR_KINDS = tuple(k for k in KINDS if k not in FILE_KINDS and k not in DAT
 
 
 def _count(minimum: int = 1) -> Callable[[str, object], object]:
-    return lambda name, value: _check_count(name, value, minimum)
+    return lambda name, value: check_count(name, value, minimum)
 
 
 def _positive(*, allow_zero: bool = False) -> Callable[[str, object], object]:
-    return lambda name, value: _check_positive(name, value, allow_zero=allow_zero)
+    return lambda name, value: check_positive(name, value, allow_zero=allow_zero)
 
 
 _GEOMETRIC = {

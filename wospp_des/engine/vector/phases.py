@@ -29,7 +29,7 @@ _FEW_SENDERS = 8
 #: Instants where this many live timers expire (1) take :meth:`Phases._expire_one`.
 _ONE_TIMER = 1
 #: Adjacency lists are kept (for :meth:`Phases._hear_few`) on graphs up to this many edges.
-_LIST_EDGES = 1 << 18
+LIST_EDGES = 1 << 18
 
 
 def _stable_order(r: np.ndarray) -> np.ndarray:

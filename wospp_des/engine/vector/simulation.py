@@ -24,7 +24,7 @@ from wospp_des.engine.primitive import Primitive
 from wospp_des.engine.result import Result, parse_horizon, primitive_instance, sampling_interval
 from wospp_des.engine.vector import compiled
 from wospp_des.engine.vector.inputs import GraphInputs
-from wospp_des.engine.vector.phases import _LIST_EDGES, Phases
+from wospp_des.engine.vector.phases import LIST_EDGES, Phases
 from wospp_des.engine.vector.support import check_supported, runs_per_agent
 from wospp_des.engine.vector.timers import make_timers
 from wospp_des.engine.vector.tracing import TraceRows
@@ -134,7 +134,7 @@ class VectorSimulation(GraphInputs, Phases, TraceRows):
         )
         # adjacency lists for instants with few broadcasts (see Phases._hear_few)
         self._nbrs: list[list[int]] | None = None
-        if self._direct and self._ploss is None and self.indices.size <= _LIST_EDGES:
+        if self._direct and self._ploss is None and self.indices.size <= LIST_EDGES:
             ip, flat = self.indptr.tolist(), self.indices.tolist()
             self._nbrs = [flat[ip[i] : ip[i + 1]] for i in range(n)]
         self._rows: list[tuple[np.ndarray, ...]] = []

@@ -63,13 +63,15 @@ def vector_form_problem(primitive: Primitive) -> str | None:
 
     Any primitive whose agents stay put runs: with vector forms that cover its code
     blocks on arrays, else its own code blocks agent by agent (:func:`runs_per_agent`).
-    Moving agents (locomotion) and a run-level ``counters`` hook of its own (the layers
-    of a composition) are not modelled.
+    Moving agents (locomotion), payloads (``carries_payloads``) and a run-level
+    ``counters`` hook of its own (the layers of a composition) are not modelled.
     """
     cls = type(primitive)
     name = primitive.name or cls.__name__
     if primitive.mobile:
         return f"primitive {name!r} moves its agents (locomotion)"
+    if primitive.carries_payloads:
+        return f"primitive {name!r} gives its pings payloads (carries_payloads)"
     if _owner(cls, "counters") is not Primitive:
         return f"primitive {name!r} reports its own counters (a composition)"
     return None

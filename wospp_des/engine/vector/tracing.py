@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from wospp_des.engine.trace import EVENT_KINDS, TRACE_COLUMNS, Recorder, _label_dtype
+from wospp_des.engine.trace import EVENT_KINDS, TRACE_COLUMNS, Recorder, label_dtype
 from wospp_des.engine.vector.state import ArrayState
 
 __all__: list[str] = []
@@ -130,7 +130,7 @@ class TraceRows(ArrayState):
             return Recorder(self.labels).to_frame(self.horizon)
         t, a, e, s, wi, ws = (c[keep] for c in (t, a, e, s, wi, ws))
         labels = np.asarray(self.labels, dtype=object)
-        dtype = _label_dtype(self.labels)
+        dtype = label_dtype(self.labels)
 
         def lab(idx: np.ndarray) -> pd.Series:
             out = pd.Series(labels[np.where(idx >= 0, idx, 0)], dtype=dtype)
