@@ -37,3 +37,13 @@ def test_an_unknown_engine_is_refused_by_name():
     with pytest.raises(ConfigError, match=r"experiment\.engine.*'numpy'") as err:
         Simulation(nx.path_graph(3), SizeEstimation, engine="numpy")
     assert err.value.key == "experiment.engine"
+
+
+def test_what_only_the_simpy_engine_models_narrows_by_name():
+    from wospp_des.engine.simulation import simpy_simulation
+
+    g = nx.path_graph(3)
+    sim = Simulation(g, SizeEstimation)
+    assert simpy_simulation(sim, "moving agents") is sim
+    with pytest.raises(ConfigError, match=r"moving agents needs engine 'simpy'"):
+        simpy_simulation(Simulation(g, SizeEstimation, engine="vector"), "moving agents")

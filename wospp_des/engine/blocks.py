@@ -24,6 +24,7 @@ if TYPE_CHECKING:
     from wospp_des.engine.channel import Channel
     from wospp_des.engine.kernel import Kernel
     from wospp_des.engine.params import Params
+    from wospp_des.engine.rng import Keys
     from wospp_des.engine.vector.views import AgentView, ChannelReadout, RunCounts
 
 __all__ = ["AgentAPI", "ChannelReadings", "EventCounts", "SwarmAPI", "WaveCounts"]
@@ -77,6 +78,12 @@ class AgentAPI(Protocol):
     index: int
     label: Any
     mem: Any
+    alive: bool
+
+    @property
+    def timer_at(self) -> int | float | None:
+        """Expiry time of the timer, ``None`` if deactivated."""
+        ...
 
     @property
     def now(self) -> int | float:
@@ -134,6 +141,7 @@ class SwarmAPI(Protocol):
 
     graph: nx.Graph
     params: Params
+    keys: Keys
 
     @property
     def now(self) -> int | float:

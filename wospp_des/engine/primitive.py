@@ -51,10 +51,9 @@ if TYPE_CHECKING:
     import pandas as pd
 
     from wospp_des.engine.agent import Agent
-    from wospp_des.engine.blocks import ChannelReadings, EventCounts
+    from wospp_des.engine.blocks import ChannelReadings, EventCounts, SwarmAPI
     from wospp_des.engine.channel import Ping
     from wospp_des.engine.params import Params
-    from wospp_des.engine.simulation import Simulation
 
 __all__ = ["RUN_FACT_METRICS", "Metric", "Option", "Primitive", "did_you_mean"]
 
@@ -229,14 +228,14 @@ class Primitive:
         parameters. Default: nothing to check.
         """
 
-    def bind(self, sim: Simulation) -> Primitive:
+    def bind(self, sim: SwarmAPI) -> Primitive:
         """A fresh copy of this primitive for one simulation (run-level state lives here)."""
         bound = copy.copy(self)
         bound.opts = dict(self.opts)
         bound.begin(sim)
         return bound
 
-    def begin(self, sim: Simulation) -> None:
+    def begin(self, sim: SwarmAPI) -> None:
         """Initialise run-level state before any agent is set up."""
 
     # -- code blocks ----------------------------------------------------------------
@@ -255,19 +254,19 @@ class Primitive:
 
     # -- measurement ------------------------------------------------------------------
 
-    def sample(self, sim: Simulation) -> dict[str, float]:
+    def sample(self, sim: SwarmAPI) -> dict[str, float]:
         """Metrics of the swarm now (called every ``sample_every`` steps)."""
         return {}
 
-    def summarize(self, sim: Simulation, metrics: pd.DataFrame) -> dict[str, Any]:
+    def summarize(self, sim: SwarmAPI, metrics: pd.DataFrame) -> dict[str, Any]:
         """The run's summary metrics (snake_case keys), given the sampled metrics."""
         return {}
 
-    def agent_table(self, sim: Simulation) -> dict[str, list]:
+    def agent_table(self, sim: SwarmAPI) -> dict[str, list]:
         """Per-agent final state as columns (for ``Result.agents``)."""
         return {}
 
-    def counters(self, sim: Simulation) -> dict[str, int]:
+    def counters(self, sim: SwarmAPI) -> dict[str, int]:
         """The run's event counts for the summary.
 
         ``initiations``, ``relays``, ``broadcasts``, ``pings_sent`` and ``pings_lost``

@@ -31,9 +31,18 @@ from wospp_des.engine.trace import Recorder
 from wospp_des.errors import ConfigError
 
 if TYPE_CHECKING:
+    from wospp_des.engine.blocks import SwarmAPI
     from wospp_des.engine.vector.simulation import VectorSimulation
 
-__all__ = ["ENGINES", "Result", "Simulation", "check_graph", "make_simulation", "parse_horizon"]
+__all__ = [
+    "ENGINES",
+    "Result",
+    "Simulation",
+    "check_graph",
+    "make_simulation",
+    "parse_horizon",
+    "simpy_simulation",
+]
 
 
 def make_simulation(
@@ -69,6 +78,21 @@ def make_simulation(
         return Simulation(graph, primitive, **kwargs)
     built: VectorSimulation = other(graph, primitive, **kwargs)
     return built
+
+
+def simpy_simulation(sim: SwarmAPI, what: str) -> Simulation:
+    """``sim`` as the SimPy engine's simulation, for what only that engine models.
+
+    Raises
+    ------
+    ConfigError
+        ``sim`` runs on another engine (naming ``what``, e.g. a moving primitive).
+    """
+    if not isinstance(sim, Simulation):
+        raise ConfigError(
+            f"experiment.engine: {what} needs engine 'simpy'", key="experiment.engine"
+        )
+    return sim
 
 
 def check_graph(graph: nx.Graph, primitive: Primitive) -> None:

@@ -48,8 +48,8 @@ from wospp_des.primitives.locomotion import (
 
 if TYPE_CHECKING:
     from wospp_des.engine.agent import Agent
+    from wospp_des.engine.blocks import SwarmAPI
     from wospp_des.engine.channel import Ping
-    from wospp_des.engine.simulation import Simulation
 
 __all__ = ["Aggregation", "AggregationObject", "geometry_summary", "series"]
 
@@ -270,7 +270,7 @@ class Aggregation(Locomotion):
                 key="params.step_scale",
             )
 
-    def begin(self, sim: Simulation) -> None:
+    def begin(self, sim: SwarmAPI) -> None:
         """Fix the sensing range and place the object (``"edge"``: just outside the swarm)."""
         super().begin(sim)
         # A factor of 1.0 leaves the step bit for bit as it was.
@@ -317,7 +317,7 @@ class Aggregation(Locomotion):
         else:
             agent.deactivate_timer()
 
-    def sample(self, sim: Simulation) -> dict[str, float]:
+    def sample(self, sim: SwarmAPI) -> dict[str, float]:
         """Geometry, number of disc components and, with an object, the distances to it."""
         out = self.geometry(sim)
         x, y = positions(sim)
@@ -331,7 +331,7 @@ class Aggregation(Locomotion):
             out["perceive_fraction"] = float(np.mean(d <= self.sense))
         return out
 
-    def summarize(self, sim: Simulation, metrics: pd.DataFrame) -> dict[str, Any]:
+    def summarize(self, sim: SwarmAPI, metrics: pd.DataFrame) -> dict[str, Any]:
         """Aggregation summary (time to aggregate, final shape) and, with an object, how close the
         swarm got.
         """
@@ -351,7 +351,7 @@ class Aggregation(Locomotion):
             )
         return out
 
-    def agent_table(self, sim: Simulation) -> dict[str, list]:
+    def agent_table(self, sim: SwarmAPI) -> dict[str, list]:
         """Final positions."""
         xs, ys = sim.channel.positions()
         return {"x": [xs[a.index] for a in sim.agents], "y": [ys[a.index] for a in sim.agents]}

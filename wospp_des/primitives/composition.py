@@ -96,7 +96,10 @@ from wospp_des.engine.kernel import Phase
 from wospp_des.engine.mobility import MobileChannel, centroid, disc_components, hull_area, r_rms
 from wospp_des.engine.params import Params
 from wospp_des.engine.primitive import Metric, Primitive
-from wospp_des.engine.simulation import Simulation
+from wospp_des.engine.simulation import Simulation, simpy_simulation
+
+if TYPE_CHECKING:
+    from wospp_des.engine.blocks import SwarmAPI
 from wospp_des.errors import ConfigError
 from wospp_des.primitives import registry
 from wospp_des.primitives.aggregation import geometry_summary
@@ -230,7 +233,7 @@ def parse_parts(option: str, value: Any, *, timed: bool) -> list[Part]:
     return parts
 
 
-def _geometry(sim: Simulation) -> dict[str, float]:
+def _geometry(sim: SwarmAPI) -> dict[str, float]:
     ch = sim.channel
     idx = [a.index for a in sim.agents if a.alive]
     xs, ys = ch.positions()
@@ -287,9 +290,9 @@ class Sequential(Primitive):
         for part in self.parts:
             part.proto.check_params(part.params(params))
 
-    def begin(self, sim: Simulation) -> None:
+    def begin(self, sim: SwarmAPI) -> None:
         """Start the first phase."""
-        self.sim = sim
+        self.sim = simpy_simulation(sim, "a sequential composition")
         self.base = sim.params
         self.k = -1
         self.started = 0
@@ -342,7 +345,7 @@ class Sequential(Primitive):
             hook(agent)
 
     # -- measurement ---------------------------------------------------------------------
-    def sample(self, sim: Simulation) -> dict[str, float]:
+    def sample(self, sim: SwarmAPI) -> dict[str, float]:
         """Phase index, the swarm's geometry (on graphs with positions) and the running phase's
         sample.
         """
@@ -352,7 +355,7 @@ class Sequential(Primitive):
         out.update(self.current.sample(sim))
         return out
 
-    def summarize(self, sim: Simulation, metrics: pd.DataFrame) -> dict[str, Any]:
+    def summarize(self, sim: SwarmAPI, metrics: pd.DataFrame) -> dict[str, Any]:
         """Phases started, cycles completed, the final phase and the geometry summary."""
         out: dict[str, Any] = {
             "phases_started": self.started,
@@ -362,7 +365,7 @@ class Sequential(Primitive):
         out.update(geometry_summary(metrics, None, shape=True))
         return out
 
-    def agent_table(self, sim: Simulation) -> dict[str, list]:
+    def agent_table(self, sim: SwarmAPI) -> dict[str, list]:
         """The running phase's agent table."""
         return self.current.agent_table(sim)
 
@@ -397,10 +400,11 @@ class Interleaved(Primitive):
         for part in self.parts:
             part.proto.check_params(part.params(params))
 
-    def begin(self, sim: Simulation) -> None:
+    def begin(self, sim: SwarmAPI) -> None:
         """Build one simulation per layer on the shared SimPy environment (and shared positions when
         mobile).
         """
+        sim = simpy_simulation(sim, "an interleaved composition")
         self.sim = sim
         self.layers: list[Simulation] = []
         for i, part in enumerate(self.parts):
@@ -437,7 +441,7 @@ class Interleaved(Primitive):
             raise RuntimeError("layer_trace() needs a trace: run with trace=True")
         return rec.to_frame(getattr(self.sim, "horizon", math.inf))
 
-    def sample(self, sim: Simulation) -> dict[str, float]:
+    def sample(self, sim: SwarmAPI) -> dict[str, float]:
         """The layers' samples under their labels, plus the geometry when agents move."""
         out: dict[str, float] = {}
         if self.mobile:
@@ -448,7 +452,7 @@ class Interleaved(Primitive):
                 out[f"{part.label}_{key}"] = value
         return out
 
-    def summarize(self, sim: Simulation, metrics: pd.DataFrame) -> dict[str, Any]:
+    def summarize(self, sim: SwarmAPI, metrics: pd.DataFrame) -> dict[str, Any]:
         """The layers' summaries under their labels, plus the geometry summary when agents move."""
         out: dict[str, Any] = {}
         if self.mobile:
@@ -472,7 +476,7 @@ class Interleaved(Primitive):
                 total[key] = total.get(key, 0) + value
         return total
 
-    def agent_table(self, sim: Simulation) -> dict[str, list]:
+    def agent_table(self, sim: SwarmAPI) -> dict[str, list]:
         """The layers' agent tables, columns prefixed with the layer labels."""
         out: dict[str, list] = {}
         for part, layer in zip(self.parts, self.layers, strict=True):

@@ -49,6 +49,7 @@ from wospp_des.engine import rng as keyed
 from wospp_des.engine.kernel import Phase
 from wospp_des.engine.mobility import disc_components
 from wospp_des.engine.primitive import Metric, Option
+from wospp_des.engine.simulation import simpy_simulation
 from wospp_des.errors import ConfigError
 from wospp_des.primitives.aggregation import series
 from wospp_des.primitives.locomotion import Locomotion, positions, positive_or_none
@@ -57,8 +58,8 @@ if TYPE_CHECKING:
     import pandas as pd
 
     from wospp_des.engine.agent import Agent
+    from wospp_des.engine.blocks import SwarmAPI
     from wospp_des.engine.channel import Ping
-    from wospp_des.engine.simulation import Simulation
 
 __all__ = ["FollowLeader", "FollowState"]
 
@@ -234,7 +235,7 @@ class FollowLeader(Locomotion):
             )
         positive_or_none("follow_range", self.opts["follow_range"])
 
-    def begin(self, sim: Simulation) -> None:
+    def begin(self, sim: SwarmAPI) -> None:
         """Fix the start time and the leaders' heading (a keyed draw for ``"random"``)."""
         super().begin(sim)
         self.t0 = sim.now
@@ -267,8 +268,8 @@ class FollowLeader(Locomotion):
             a.mem is True for a in sim.agents
         )  # candidates of a preceding leader_election phase
         self.start_pos: dict[int, tuple[float, float]] = {}
-        self.sim = sim
-        sim.call_at(sim.now + 1, self._tick, Phase.TIMER)
+        self.sim = simpy_simulation(sim, f"primitive {self.name!r} (moving agents)")
+        self.sim.call_at(sim.now + 1, self._tick, Phase.TIMER)
 
     def _is_leader_at_start(self, agent) -> bool:
         if self.fixed is not None:
@@ -321,7 +322,7 @@ class FollowLeader(Locomotion):
     def _leader_indices(self, sim) -> list[int]:
         return sorted(i for i in self.leaders if sim.agents[i].alive)
 
-    def sample(self, sim: Simulation) -> dict[str, float]:
+    def sample(self, sim: SwarmAPI) -> dict[str, float]:
         """Geometry, number of leaders, leader position and the followers' distance to it."""
         out = self.geometry(sim)
         lead = self._leader_indices(sim)
@@ -350,7 +351,7 @@ class FollowLeader(Locomotion):
         out["follow_fraction"] = float(np.mean([lab in with_leader for lab in labels[len(lead) :]]))
         return out
 
-    def summarize(self, sim: Simulation, metrics: pd.DataFrame) -> dict[str, Any]:
+    def summarize(self, sim: SwarmAPI, metrics: pd.DataFrame) -> dict[str, Any]:
         """How far the leader travelled and how well the swarm followed after ``start``."""
         lead = self._leader_indices(sim)
         dist = series(metrics, "leader_dist")
@@ -382,7 +383,7 @@ class FollowLeader(Locomotion):
             )
         return out
 
-    def agent_table(self, sim: Simulation) -> dict[str, list]:
+    def agent_table(self, sim: SwarmAPI) -> dict[str, list]:
         """Leader flag and final positions."""
         xs, ys = sim.channel.positions()
         return {

@@ -36,8 +36,8 @@ if TYPE_CHECKING:
     import pandas as pd
 
     from wospp_des.engine.agent import Agent
+    from wospp_des.engine.blocks import SwarmAPI
     from wospp_des.engine.channel import Ping
-    from wospp_des.engine.simulation import Simulation
 
 __all__ = ["GasExpansion"]
 
@@ -105,7 +105,7 @@ class GasExpansion(Locomotion):
         agent.set_timer(agent.params.tp_max)
         self.towards(agent, pings, sign=-1.0)
 
-    def sample(self, sim: Simulation) -> dict[str, float]:
+    def sample(self, sim: SwarmAPI) -> dict[str, float]:
         """Geometry, hull area, components, connectivity and nearest-neighbour distance."""
         out = self.geometry(sim)
         x, y = positions(sim)
@@ -118,7 +118,7 @@ class GasExpansion(Locomotion):
         )
         return out
 
-    def summarize(self, sim: Simulation, metrics: pd.DataFrame) -> dict[str, Any]:
+    def summarize(self, sim: SwarmAPI, metrics: pd.DataFrame) -> dict[str, Any]:
         """Initial and final area, spread and connectivity of the expanding swarm."""
         area = series(metrics, "area")["value"]
         comp = series(metrics, "components")["value"]
@@ -142,7 +142,7 @@ class GasExpansion(Locomotion):
             "r_rms_final": float(rr.iloc[-1]),
         }
 
-    def agent_table(self, sim: Simulation) -> dict[str, list]:
+    def agent_table(self, sim: SwarmAPI) -> dict[str, list]:
         """Final positions."""
         xs, ys = sim.channel.positions()
         return {"x": [xs[a.index] for a in sim.agents], "y": [ys[a.index] for a in sim.agents]}

@@ -60,8 +60,8 @@ if TYPE_CHECKING:
     import pandas as pd
 
     from wospp_des.engine.agent import Agent
+    from wospp_des.engine.blocks import SwarmAPI
     from wospp_des.engine.channel import Ping
-    from wospp_des.engine.simulation import Simulation
 
 __all__ = ["FIELDS", "GradientTaxis", "field_value"]
 
@@ -205,7 +205,7 @@ class GradientTaxis(Locomotion):
         if isinstance(j, bool) or not isinstance(j, int | float) or not 0 <= j < 1:
             raise ConfigError(f"primitive.jitter must be in [0, 1), got {j!r}", key="params.jitter")
 
-    def begin(self, sim: Simulation) -> None:
+    def begin(self, sim: SwarmAPI) -> None:
         """Fix the optimum, the field kind, width and timer jitter."""
         super().begin(sim)
         self.opt = (float(self.opts["optimum"][0]), float(self.opts["optimum"][1]))
@@ -247,7 +247,7 @@ class GradientTaxis(Locomotion):
             y += self.step * math.sin(b)
         self.field_timer(agent, x, y)
 
-    def sample(self, sim: Simulation) -> dict[str, float]:
+    def sample(self, sim: SwarmAPI) -> dict[str, float]:
         """Geometry, components and the distances to the optimum."""
         out = self.geometry(sim)
         x, y = positions(sim)
@@ -258,7 +258,7 @@ class GradientTaxis(Locomotion):
         )
         return out
 
-    def summarize(self, sim: Simulation, metrics: pd.DataFrame) -> dict[str, Any]:
+    def summarize(self, sim: SwarmAPI, metrics: pd.DataFrame) -> dict[str, Any]:
         """Geometry summary and how the distance to the optimum changed."""
         out = geometry_summary(metrics)
         d = series(metrics, "dist_to_optimum")
@@ -272,7 +272,7 @@ class GradientTaxis(Locomotion):
             )
         return out
 
-    def agent_table(self, sim: Simulation) -> dict[str, list]:
+    def agent_table(self, sim: SwarmAPI) -> dict[str, list]:
         """Final positions."""
         xs, ys = sim.channel.positions()
         return {"x": [xs[a.index] for a in sim.agents], "y": [ys[a.index] for a in sim.agents]}

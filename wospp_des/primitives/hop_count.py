@@ -40,8 +40,8 @@ from wospp_des.errors import ConfigError
 
 if TYPE_CHECKING:
     from wospp_des.engine.agent import Agent
+    from wospp_des.engine.blocks import AgentAPI, SwarmAPI
     from wospp_des.engine.channel import Ping
-    from wospp_des.engine.simulation import Simulation
 
 __all__ = ["HopCount", "HopState", "ball_sizes"]
 
@@ -159,7 +159,7 @@ class HopCount(Primitive):
                 key="params.limit",
             )
 
-    def begin(self, sim: Simulation) -> None:
+    def begin(self, sim: SwarmAPI) -> None:
         """Resolve ``source`` to an agent index (``None``: every agent counts its own
         neighbourhood).
         """
@@ -214,10 +214,10 @@ class HopCount(Primitive):
             agent.payload = hops
 
     # -- measurement ------------------------------------------------------------
-    def _alive(self, sim: Simulation) -> list[Agent]:
+    def _alive(self, sim: SwarmAPI) -> list[AgentAPI]:
         return [a for a in sim.agents if a.alive]
 
-    def local_truth(self, sim: Simulation) -> dict:
+    def local_truth(self, sim: SwarmAPI) -> dict:
         """Other alive agents within ``limit`` hops, per alive node id (cached)."""
         alive = tuple(a.label for a in self._alive(sim))
         if alive != self._truth_key:
@@ -225,7 +225,7 @@ class HopCount(Primitive):
             self._truth_key = alive
         return self._truth
 
-    def _hop_distance(self, sim: Simulation, source: int) -> dict:
+    def _hop_distance(self, sim: SwarmAPI, source: int) -> dict:
         alive = tuple(a.label for a in self._alive(sim))
         if alive != self._dist_key:
             src = sim.agents[source].label
@@ -238,7 +238,7 @@ class HopCount(Primitive):
             self._dist_key = alive
         return self._dist
 
-    def _measure(self, sim: Simulation) -> dict[str, float]:
+    def _measure(self, sim: SwarmAPI) -> dict[str, float]:
         alive = self._alive(sim)
         if not alive:
             return {}
@@ -257,11 +257,11 @@ class HopCount(Primitive):
             "hops_exact_frac": len(exact) / len(reached) if reached else math.nan,
         }
 
-    def sample(self, sim: Simulation) -> dict[str, float]:
+    def sample(self, sim: SwarmAPI) -> dict[str, float]:
         """Mean estimates against the true hop distances or neighbourhood sizes."""
         return self._measure(sim)
 
-    def summarize(self, sim: Simulation, metrics: pd.DataFrame) -> dict[str, Any]:
+    def summarize(self, sim: SwarmAPI, metrics: pd.DataFrame) -> dict[str, Any]:
         """The sample's measures plus the relative deviations from the truth."""
         out: dict[str, Any] = self._measure(sim)
         if "local_true_mean" in out:
@@ -270,7 +270,7 @@ class HopCount(Primitive):
         out["hop_limit"] = self.opts["limit"]
         return out
 
-    def agent_table(self, sim: Simulation) -> dict[str, list]:
+    def agent_table(self, sim: SwarmAPI) -> dict[str, list]:
         """Each agent's hop count and local estimate."""
         return {
             "hops": [a.mem.hops for a in sim.agents],

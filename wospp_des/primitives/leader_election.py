@@ -24,8 +24,8 @@ if TYPE_CHECKING:
     import pandas as pd
 
     from wospp_des.engine.agent import Agent
+    from wospp_des.engine.blocks import SwarmAPI
     from wospp_des.engine.channel import Ping
-    from wospp_des.engine.simulation import Simulation
 
 __all__ = ["LeaderElection"]
 
@@ -60,7 +60,7 @@ class LeaderElection(Primitive):
         ),
     )
 
-    def begin(self, sim: Simulation) -> None:
+    def begin(self, sim: SwarmAPI) -> None:
         """No candidates counted yet."""
         self.candidates = 0
         #: Time from which exactly one candidate has been left (NaN while not one).
@@ -92,11 +92,11 @@ class LeaderElection(Primitive):
             agent.mem = False
             self._count(-1, agent.now)
 
-    def sample(self, sim: Simulation) -> dict[str, float]:
+    def sample(self, sim: SwarmAPI) -> dict[str, float]:
         """The number of candidates left."""
         return {"candidates": float(sum(1 for a in sim.agents if a.alive and a.mem))}
 
-    def summarize(self, sim: Simulation, metrics: pd.DataFrame) -> dict[str, Any]:
+    def summarize(self, sim: SwarmAPI, metrics: pd.DataFrame) -> dict[str, Any]:
         """Candidates left, the leader if one, and when one candidate was left."""
         left = [a.label for a in sim.agents if a.alive and a.mem]
         found = len(left) == 1
@@ -107,7 +107,7 @@ class LeaderElection(Primitive):
             "leader": left[0] if found else None,
         }
 
-    def agent_table(self, sim: Simulation) -> dict[str, list]:
+    def agent_table(self, sim: SwarmAPI) -> dict[str, list]:
         """Candidate flag per agent."""
         return {"candidate": [bool(a.mem) for a in sim.agents]}
 

@@ -35,8 +35,8 @@ from wospp_des.primitives.swarm_center import DirectionPrimitive
 
 if TYPE_CHECKING:
     from wospp_des.engine.agent import Agent
+    from wospp_des.engine.blocks import AgentAPI, SwarmAPI
     from wospp_des.engine.channel import Ping
-    from wospp_des.engine.simulation import Simulation
 
 __all__ = ["LocalizeObject", "object_errors"]
 
@@ -151,7 +151,7 @@ class LocalizeObject(DirectionPrimitive):
                     f"primitive.{key} must be a number >= 0, got {v!r}", key=f"params.{key}"
                 )
 
-    def begin(self, sim: Simulation) -> None:
+    def begin(self, sim: SwarmAPI) -> None:
         """Place the object: the configured point, or just beyond the swarm's farthest agent."""
         super().begin(sim)
         obj = self.opts["object"]
@@ -159,7 +159,7 @@ class LocalizeObject(DirectionPrimitive):
             obj = farthest_point_object(*sim.channel.positions(), self.opts["object_offset"])
         self.object = (float(obj[0]), float(obj[1]))
 
-    def senses(self, agent: Agent) -> bool:
+    def senses(self, agent: AgentAPI) -> bool:
         """True if the agent is within ``sense_radius`` of the object."""
         pos = agent.pos
         if pos is None:  # no position, nothing to be near
@@ -182,17 +182,17 @@ class LocalizeObject(DirectionPrimitive):
         """Record the pings' bearings: they point back towards the object."""
         self.record_pings(agent, pings)
 
-    def _errors(self, sim: Simulation) -> np.ndarray:
+    def _errors(self, sim: SwarmAPI) -> np.ndarray:
         idx, x, y = self.alive_positions(sim)
         r = self.opts["sense_radius"]
         far = np.hypot(x - self.object[0], y - self.object[1]) > r
         return object_errors(x[far], y[far], self.estimates(sim)[idx[far]], self.object)
 
-    def _informed(self, sim: Simulation) -> float:
+    def _informed(self, sim: SwarmAPI) -> float:
         pool = [a for a in sim.agents if a.alive and not self.senses(a)]
         return sum(1 for a in pool if a.mem.n_pings) / len(pool) if pool else math.nan
 
-    def sample(self, sim: Simulation) -> dict[str, float]:
+    def sample(self, sim: SwarmAPI) -> dict[str, float]:
         """Angle errors of the direction estimates and the informed fraction."""
         self.remember(sim)
         err = self._errors(sim)
@@ -202,7 +202,7 @@ class LocalizeObject(DirectionPrimitive):
             "informed_frac": self._informed(sim),
         }
 
-    def summarize(self, sim: Simulation, metrics: pd.DataFrame) -> dict[str, Any]:
+    def summarize(self, sim: SwarmAPI, metrics: pd.DataFrame) -> dict[str, Any]:
         """The final angle errors and informed fraction."""
         err = self._errors(sim)
         return {
@@ -214,7 +214,7 @@ class LocalizeObject(DirectionPrimitive):
             "object_y": self.object[1],
         }
 
-    def agent_table(self, sim: Simulation) -> dict[str, list]:
+    def agent_table(self, sim: SwarmAPI) -> dict[str, list]:
         """Direction state plus whether each agent senses the object."""
         return {
             **super().agent_table(sim),

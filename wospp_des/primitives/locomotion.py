@@ -33,12 +33,13 @@ import numpy as np
 from wospp_des.engine.kernel import Phase
 from wospp_des.engine.mobility import MobileChannel, centroid, mean_bearing, r_rms
 from wospp_des.engine.primitive import Metric, Option, Primitive
+from wospp_des.engine.simulation import simpy_simulation
 from wospp_des.errors import ConfigError
 
 if TYPE_CHECKING:
     from wospp_des.engine.agent import Agent
+    from wospp_des.engine.blocks import SwarmAPI
     from wospp_des.engine.channel import Ping
-    from wospp_des.engine.simulation import Simulation
 
 __all__ = ["AGGREGATE_METRICS", "GEOMETRY_METRICS", "Locomotion", "positions", "positive_or_none"]
 
@@ -57,7 +58,7 @@ def positive_or_none(name: str, value: Any) -> None:
         )
 
 
-def positions(sim: Simulation, alive_only: bool = True) -> tuple[np.ndarray, np.ndarray]:
+def positions(sim: SwarmAPI, alive_only: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """Current ``x`` and ``y`` arrays of the (alive) agents of ``sim``.
 
     Before the agents exist (in :meth:`Primitive.begin` of a new run) these are the
@@ -67,7 +68,7 @@ def positions(sim: Simulation, alive_only: bool = True) -> tuple[np.ndarray, np.
     if sim.agents:
         idx = [a.index for a in sim.agents if a.alive or not alive_only]
     else:
-        idx = list(range(ch.n))
+        idx = list(range(sim.graph.number_of_nodes()))
     xs, ys = ch.positions()
     x = np.fromiter((xs[i] for i in idx), dtype=float, count=len(idx))
     y = np.fromiter((ys[i] for i in idx), dtype=float, count=len(idx))
@@ -168,7 +169,7 @@ class Locomotion(Primitive):
                 key="params.move_at",
             )
 
-    def begin(self, sim: Simulation) -> None:
+    def begin(self, sim: SwarmAPI) -> None:
         """Require a mobile channel and fix the unit of distance and the step length."""
         ch = sim.channel
         if not isinstance(ch, MobileChannel):
@@ -181,11 +182,11 @@ class Locomotion(Primitive):
         pr = self.opts["perception_range"]
         ch.set_range(float(pr) if pr is not None else self.r)
         self.ended = False
-        self.sim = sim
+        self.sim = simpy_simulation(sim, f"primitive {self.name!r} (moving agents)")
         self._late = self.opts["move_at"] == "broadcast"
         self._moves: dict[float, list[tuple[Agent, float, float]]] = {}
 
-    def end(self, sim: Simulation) -> None:
+    def end(self, sim: SwarmAPI) -> None:
         """This primitive stops running (a sequential composition moves to its next phase)."""
         self.ended = True
 
@@ -231,12 +232,12 @@ class Locomotion(Primitive):
                 agent.move(dx, dy)
 
     # -- measurement ---------------------------------------------------------------------
-    def geometry(self, sim: Simulation) -> dict[str, float]:
+    def geometry(self, sim: SwarmAPI) -> dict[str, float]:
         """``r_rms`` and the centroid (``centroid_x``, ``centroid_y``) of the alive agents."""
         x, y = positions(sim)
         cx, cy = centroid(x, y)
         return {"r_rms": r_rms(x, y), "centroid_x": cx, "centroid_y": cy}
 
-    def sample(self, sim: Simulation) -> dict[str, float]:
+    def sample(self, sim: SwarmAPI) -> dict[str, float]:
         """The swarm's geometry."""
         return self.geometry(sim)

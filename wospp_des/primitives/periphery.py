@@ -78,8 +78,8 @@ from wospp_des.primitives.spatial import (
 
 if TYPE_CHECKING:
     from wospp_des.engine.agent import Agent
+    from wospp_des.engine.blocks import SwarmAPI
     from wospp_des.engine.channel import Ping
-    from wospp_des.engine.simulation import Simulation
 
 __all__ = ["Periphery", "PeripheryState", "bin_index"]
 
@@ -238,7 +238,7 @@ class Periphery(Primitive):
                 "primitive.truth_depth must be >= 0 and truth_alpha > 0", key="params.truth_depth"
             )
 
-    def begin(self, sim: Simulation) -> None:
+    def begin(self, sim: SwarmAPI) -> None:
         """Keys, truth cache and the periphery frames."""
         self._key = sim.keys.primitive
         self._truth_cache: tuple[tuple[int, ...], np.ndarray] | None = None
@@ -269,7 +269,7 @@ class Periphery(Primitive):
                 m.counts[bin_index(b, bins, offset)] += 1
 
     # -- measurement ------------------------------------------------------------
-    def _alive(self, sim: Simulation) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _alive(self, sim: SwarmAPI) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         idx = np.array([a.index for a in sim.agents if a.alive], dtype=int)
         return (
             idx,
@@ -277,7 +277,7 @@ class Periphery(Primitive):
             np.asarray(sim.channel.y, dtype=float)[idx],
         )
 
-    def truth(self, sim: Simulation) -> tuple[np.ndarray, np.ndarray]:
+    def truth(self, sim: SwarmAPI) -> tuple[np.ndarray, np.ndarray]:
         """Indices of the alive agents and their ground-truth periphery flags."""
         idx, x, y = self._alive(sim)
         key = tuple(idx.tolist())
@@ -289,11 +289,11 @@ class Periphery(Primitive):
         self._truth_cache = (key, t)
         return idx, t
 
-    def scores(self, sim: Simulation) -> np.ndarray:
+    def scores(self, sim: SwarmAPI) -> np.ndarray:
         """``distance_score`` of every agent (NaN before its first ping)."""
         return distance_score(np.array([a.mem.counts for a in sim.agents], dtype=float))
 
-    def _measure(self, sim: Simulation) -> dict[str, float]:
+    def _measure(self, sim: SwarmAPI) -> dict[str, float]:
         idx, truth = self.truth(sim)
         if idx.size == 0:
             return {}
@@ -308,14 +308,14 @@ class Periphery(Primitive):
             "distance_spearman": spearman(self.scores(sim)[idx], dist),
         }
 
-    def sample(self, sim: Simulation) -> dict[str, float]:
+    def sample(self, sim: SwarmAPI) -> dict[str, float]:
         """Record the periphery flags and measure them against the truth."""
         self._frames.append(
             (sim.now, np.array([bool(a.mem.periphery) for a in sim.agents], dtype=bool))
         )
         return self._measure(sim)
 
-    def summarize(self, sim: Simulation, metrics: pd.DataFrame) -> dict[str, Any]:
+    def summarize(self, sim: SwarmAPI, metrics: pd.DataFrame) -> dict[str, Any]:
         """Precision, recall and F1 against the true periphery."""
         out: dict[str, Any] = self._measure(sim)
         p = out.get("periphery_precision", math.nan)
@@ -324,7 +324,7 @@ class Periphery(Primitive):
         out["n_periphery_true"] = int(self.truth(sim)[1].sum())
         return out
 
-    def agent_history(self, sim: Simulation) -> pd.DataFrame:
+    def agent_history(self, sim: SwarmAPI) -> pd.DataFrame:
         """Per-agent decision at every sample time: ``time, agent, periphery``."""
         labels = [a.label for a in sim.agents]
         if not self._frames:
@@ -337,7 +337,7 @@ class Periphery(Primitive):
             }
         )
 
-    def agent_table(self, sim: Simulation) -> dict[str, list]:
+    def agent_table(self, sim: SwarmAPI) -> dict[str, list]:
         """Periphery flags, truth and scores per agent."""
         idx, truth = self.truth(sim)
         true_flag = [False] * len(sim.agents)

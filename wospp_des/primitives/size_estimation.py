@@ -57,8 +57,8 @@ if TYPE_CHECKING:
     import pandas as pd
 
     from wospp_des.engine.agent import Agent
+    from wospp_des.engine.blocks import SwarmAPI
     from wospp_des.engine.channel import Ping
-    from wospp_des.engine.simulation import Simulation
 
 __all__ = ["CorrectedSizeState", "SizeEstimation", "SizeState"]
 
@@ -281,7 +281,7 @@ class SizeEstimation(Primitive):
                 key="params.correct",
             )
 
-    def begin(self, sim: Simulation) -> None:
+    def begin(self, sim: SwarmAPI) -> None:
         """Fix the quiet threshold and whether timers are discrete."""
         p = sim.params
         self._correct = bool(self.opts["correct"])
@@ -317,7 +317,7 @@ class SizeEstimation(Primitive):
     def _estimates(self, sim) -> np.ndarray:
         return np.array([a.mem.n_est for a in sim.agents if a.alive], dtype=float)
 
-    def sample(self, sim: Simulation) -> dict[str, float]:
+    def sample(self, sim: SwarmAPI) -> dict[str, float]:
         """Mean and spread of the estimates (and of the corrected ones)."""
         est = self._estimates(sim)
         out = {"n_est_mean": float(est.mean()), "n_est_std": float(est.std())}
@@ -334,7 +334,7 @@ class SizeEstimation(Primitive):
             dtype=float,
         )
 
-    def summarize(self, sim: Simulation, metrics: pd.DataFrame) -> dict[str, Any]:
+    def summarize(self, sim: SwarmAPI, metrics: pd.DataFrame) -> dict[str, Any]:
         """Final estimates against the number of agents alive."""
         est = self._estimates(sim)
         n = int(sum(1 for a in sim.agents if a.alive))
@@ -360,7 +360,7 @@ class SizeEstimation(Primitive):
             )
         return out
 
-    def agent_table(self, sim: Simulation) -> dict[str, list]:
+    def agent_table(self, sim: SwarmAPI) -> dict[str, list]:
         """Each agent's estimate and cycle count (and corrected estimate)."""
         table = {
             "n_est": [a.mem.n_est for a in sim.agents],

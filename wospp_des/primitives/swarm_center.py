@@ -39,8 +39,8 @@ from wospp_des.primitives.spatial import angle_error, bearings_to, outer_mask
 
 if TYPE_CHECKING:
     from wospp_des.engine.agent import Agent
+    from wospp_des.engine.blocks import SwarmAPI
     from wospp_des.engine.channel import Ping
-    from wospp_des.engine.simulation import Simulation
 
 __all__ = ["DirectionPrimitive", "DirectionState", "SwarmCenter"]
 
@@ -100,7 +100,7 @@ class DirectionPrimitive(Primitive):
 
     needs_direction = True
 
-    def begin(self, sim: Simulation) -> None:
+    def begin(self, sim: SwarmAPI) -> None:
         """Keys and the estimate frames."""
         self._key = sim.keys.primitive
         self._frames: list[tuple[float, np.ndarray]] = []
@@ -117,22 +117,22 @@ class DirectionPrimitive(Primitive):
             m.record(p.bearing)
         m.estimate = m.running
 
-    def estimates(self, sim: Simulation) -> np.ndarray:
+    def estimates(self, sim: SwarmAPI) -> np.ndarray:
         """Current estimate of every agent (radians; NaN for failed agents)."""
         return np.array([a.mem.estimate if a.alive else math.nan for a in sim.agents], dtype=float)
 
-    def alive_positions(self, sim: Simulation) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def alive_positions(self, sim: SwarmAPI) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Indices, x and y of the alive agents."""
         idx = np.array([a.index for a in sim.agents if a.alive], dtype=int)
         x = np.asarray(sim.channel.x, dtype=float)[idx]
         y = np.asarray(sim.channel.y, dtype=float)[idx]
         return idx, x, y
 
-    def remember(self, sim: Simulation) -> None:
+    def remember(self, sim: SwarmAPI) -> None:
         """Store the per-agent estimates of this instant (called from ``sample``)."""
         self._frames.append((sim.now, self.estimates(sim)))
 
-    def agent_history(self, sim: Simulation) -> pd.DataFrame:
+    def agent_history(self, sim: SwarmAPI) -> pd.DataFrame:
         """Per-agent estimates at every sample time: ``time, agent, estimate``."""
         labels = [a.label for a in sim.agents]
         n = len(labels)
@@ -146,12 +146,12 @@ class DirectionPrimitive(Primitive):
             }
         )
 
-    def informed_frac(self, sim: Simulation) -> float:
+    def informed_frac(self, sim: SwarmAPI) -> float:
         """Fraction of alive agents that have recorded at least one direction."""
         alive = [a for a in sim.agents if a.alive]
         return sum(1 for a in alive if a.mem.n_pings) / len(alive) if alive else math.nan
 
-    def agent_table(self, sim: Simulation) -> dict[str, list]:
+    def agent_table(self, sim: SwarmAPI) -> dict[str, list]:
         """Each agent's direction estimate and number of pings heard."""
         return {
             "estimate": [a.mem.estimate for a in sim.agents],
@@ -265,7 +265,7 @@ class SwarmCenter(DirectionPrimitive):
         else:
             self.record_pings(agent, pings)
 
-    def sample(self, sim: Simulation) -> dict[str, float]:
+    def sample(self, sim: SwarmAPI) -> dict[str, float]:
         """Errors of the estimates against the true directions to the centre."""
         self.remember(sim)
         idx, x, y = self.alive_positions(sim)
@@ -276,7 +276,7 @@ class SwarmCenter(DirectionPrimitive):
             "informed_frac": self.informed_frac(sim),
         }
 
-    def summarize(self, sim: Simulation, metrics: pd.DataFrame) -> dict[str, Any]:
+    def summarize(self, sim: SwarmAPI, metrics: pd.DataFrame) -> dict[str, Any]:
         """The final errors against the true directions to the centre."""
         idx, x, y = self.alive_positions(sim)
         err = center_errors(x, y, self.estimates(sim)[idx])

@@ -28,8 +28,8 @@ if TYPE_CHECKING:
     import pandas as pd
 
     from wospp_des.engine.agent import Agent
+    from wospp_des.engine.blocks import SwarmAPI
     from wospp_des.engine.channel import Ping
-    from wospp_des.engine.simulation import Simulation
 
 __all__ = ["Synchronization"]
 
@@ -100,7 +100,7 @@ class Synchronization(Primitive):
                 f"primitive.threshold must be in (0, 2*pi], got {th!r}", key="params.threshold"
             )
 
-    def begin(self, sim: Simulation) -> None:
+    def begin(self, sim: SwarmAPI) -> None:
         """Default threshold: 2 pi (hop diameter + 1) / tp_max."""
         th = self.opts["threshold"]
         if th is None:
@@ -115,12 +115,12 @@ class Synchronization(Primitive):
         """Reset the timer to ``tp_max``: the agent joins the wave's phase."""
         agent.set_timer(agent.params.tp_max)
 
-    def sample(self, sim: Simulation) -> dict[str, float]:
+    def sample(self, sim: SwarmAPI) -> dict[str, float]:
         """The largest phase difference between agents' timers."""
         timers = [a.timer_at - sim.now for a in sim.agents if a.alive and a.timer_at is not None]
         return {"dphi_max": dphi_max(timers, sim.params.tp_max)}
 
-    def summarize(self, sim: Simulation, metrics: pd.DataFrame) -> dict[str, Any]:
+    def summarize(self, sim: SwarmAPI, metrics: pd.DataFrame) -> dict[str, Any]:
         """Final phase difference and time to synchronise."""
         s = metrics[metrics["metric"] == "dphi_max"]
         final = float(s["value"].iloc[-1]) if len(s) else math.nan
@@ -132,7 +132,7 @@ class Synchronization(Primitive):
             "sync_threshold": self.threshold,
         }
 
-    def agent_table(self, sim: Simulation) -> dict[str, list]:
+    def agent_table(self, sim: SwarmAPI) -> dict[str, list]:
         """Each agent's remaining timer."""
         return {"timer": [a.timer_remaining for a in sim.agents]}
 

@@ -114,7 +114,9 @@ def run_batch(
     if ends is not None and len(ends) != len(simulations):
         raise ValueError(f"{len(ends)} horizons for {len(simulations)} simulations")
     if len(simulations) == 1:
-        return [simulations[0].run(ends[0] if ends is not None else cast(Any, until))]
+        one = ends[0] if ends is not None else until
+        assert isinstance(one, int | float | str)  # one horizon (a sequence was split above)
+        return [simulations[0].run(one)]
     return _Batch(simulations).run_all(until)
 
 

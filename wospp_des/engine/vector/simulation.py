@@ -10,7 +10,7 @@ from __future__ import annotations
 import heapq
 import time as _time
 from collections.abc import Mapping
-from typing import Any, cast
+from typing import Any
 
 import networkx as nx
 import numpy as np
@@ -156,7 +156,7 @@ class VectorSimulation(GraphInputs, Phases, TraceRows):
             prim.vector_setup(self)
 
     def _bind(self, proto: Primitive) -> Primitive:
-        return proto.bind(cast(Any, self))
+        return proto.bind(self)
 
     # -- what code blocks use ------------------------------------------------------
     @property
