@@ -55,9 +55,10 @@ class GraphInputs(ArrayState):
         self.channel = ChannelReadout(pos[:, 0].tolist(), pos[:, 1].tolist(), spec, self.keys)
 
     def _build_graph(self, graph: nx.Graph, labels: list) -> None:
-        # the graph's own dicts of neighbours: iterating them avoids networkx's views
-        raw = graph._succ if graph.is_directed() else graph._adj
+        # networkx's public views of the neighbours (a graph read from a file; generated
+        # graphs come as CSR arrays, _read_csr)
         adj = graph.succ if graph.is_directed() else graph.adj
+        raw = adj
         n = len(labels)
         lens = np.fromiter(map(len, (raw[v] for v in labels)), dtype=np.int64, count=n)
         self.indptr = np.zeros(n + 1, dtype=np.int64)
