@@ -20,7 +20,7 @@ def test_the_factory_builds_each_engine_and_the_class_call_is_the_factory():
     assert type(make_simulation(g, SizeEstimation)) is Simulation
     assert type(make_simulation(g, SizeEstimation, engine="vector")) is VectorSimulation
     assert type(Simulation(g, SizeEstimation, engine="vector")) is VectorSimulation
-    assert set(ENGINES) == {"simpy", "vector"}
+    assert set(ENGINES) == {"simpy", "vector", "auto"}
     a = make_simulation(g, SizeEstimation, engine="vector", seed=4).run(300)
     b = Simulation(g, SizeEstimation, engine="vector", seed=4).run(300)
     assert_same_result(a, b)

@@ -81,7 +81,7 @@ def register_cli(subparsers: argparse._SubParsersAction) -> argparse.ArgumentPar
     )
     p.add_argument(
         "--engine",
-        choices=("simpy", "vector"),
+        choices=("simpy", "vector", "auto"),
         default=None,
         help="engine of every run (overrides experiment.engine; default: simpy)",
     )

@@ -14,11 +14,49 @@ from typing import Any
 
 from wospp_des.errors import ConfigError
 
-__all__ = ["ENGINES", "EngineChoice", "engine_class"]
+__all__ = ["AUTO_MIN_AGENTS", "ENGINES", "EngineChoice", "choose_engine", "engine_class"]
 
-#: Engines a simulation can run on: the SimPy reference and the array engine of
-#: :mod:`wospp_des.engine.vector`.
-ENGINES = ("simpy", "vector")
+#: Engines a simulation can run on: the SimPy reference, the array engine of
+#: :mod:`wospp_des.engine.vector`, and ``"auto"``, which picks one per run
+#: (:func:`choose_engine`).
+ENGINES = ("simpy", "vector", "auto")
+
+#: Under ``"auto"``, the vector engine runs swarms of at least this many agents: with
+#: the primitive's vector form, and with its code blocks run agent by agent. Measured
+#: (size estimation, mean degree 10, 5 tp_max of 100, set-up included): the vector
+#: form 0.09 s against the SimPy engine's 0.5 s at N = 1,000 (about even at N = 30-100);
+#: agent by agent 1.0 s against 0.5 s at N = 1,000 and 3.9 s against 9.1 s at N = 10,000.
+AUTO_MIN_AGENTS = {"vector form": 200, "agent by agent": 3000}
+
+
+def choose_engine(graph: Any, primitive: Any, params: Any, channel: Any) -> str:
+    """The engine ``"auto"`` runs a simulation on: ``"vector"`` or ``"simpy"``.
+
+    The vector engine where it models the inputs (the same checks that refuse them under
+    ``"vector"``) and the swarm has at least :data:`AUTO_MIN_AGENTS` agents, else the
+    SimPy engine; both give the same results, so the choice never changes one.
+    """
+    from wospp_des.engine.channel_spec import ChannelSpec
+    from wospp_des.engine.params import Params
+    from wospp_des.engine.result import primitive_instance
+    from wospp_des.engine.vector.support import (
+        check_graph_supported,
+        check_supported,
+        runs_per_agent,
+    )
+
+    proto = primitive_instance(primitive, {}) if isinstance(primitive, type) else primitive
+    try:
+        check_supported(
+            proto,
+            params if params is not None else Params(),
+            channel if channel is not None else ChannelSpec(),
+        )
+        check_graph_supported(graph)
+    except ConfigError:
+        return "simpy"
+    form = "agent by agent" if runs_per_agent(proto) else "vector form"
+    return "vector" if graph.number_of_nodes() >= AUTO_MIN_AGENTS[form] else "simpy"
 
 
 def engine_class(engine: str) -> type | None:
@@ -32,7 +70,7 @@ def engine_class(engine: str) -> type | None:
     ConfigError
         ``engine`` is not one of :data:`ENGINES` (key ``experiment.engine``).
     """
-    if engine == "simpy":
+    if engine in ("simpy", "auto"):  # "auto": chosen per simulation (EngineChoice)
         return None
     if engine == "vector":
         from wospp_des.engine.vector.simulation import VectorSimulation
@@ -53,6 +91,18 @@ class EngineChoice(type):
 
     def __call__(cls, *args: Any, engine: str = "simpy", **kwargs: Any) -> Any:
         """Build the simulation with the class of the engine ``engine`` names."""
+        if engine == "auto" and vars(cls).get("chooses_engine", False):
+            graph, primitive = args[0], args[1] if len(args) > 1 else kwargs["primitive"]
+            if "options" in kwargs and isinstance(primitive, type):
+                primitive = primitive(**(kwargs["options"] or {}))
+                kwargs = {k: v for k, v in kwargs.items() if k != "options"}
+                args = (graph, primitive, *args[2:])
+            shared_clock = kwargs.get("env") is not None  # an interleaved composition's layer
+            engine = (
+                "simpy"
+                if shared_clock
+                else choose_engine(graph, primitive, kwargs.get("params"), kwargs.get("channel"))
+            )
         other = engine_class(engine) if vars(cls).get("chooses_engine", False) else None
         if other is None:
             return super().__call__(*args, **kwargs)

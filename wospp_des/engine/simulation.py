@@ -63,7 +63,8 @@ def make_simulation(
     graph, primitive
         As :class:`Simulation` takes them.
     engine
-        One of :data:`~wospp_des.engine.engines.ENGINES`.
+        One of :data:`~wospp_des.engine.engines.ENGINES` (``"auto"``:
+        :func:`~wospp_des.engine.engines.choose_engine` picks one).
     **kwargs
         The other arguments of :class:`Simulation` (``params``, ``channel``, ``seed``,
         ``trace``, ``sample_every``, ``options``, ``env``), which every engine takes.
@@ -73,10 +74,8 @@ def make_simulation(
     ConfigError
         An unknown engine, or an input the chosen engine does not model (named).
     """
-    other = engine_class(engine)
-    if other is None:
-        return Simulation(graph, primitive, **kwargs)
-    built: VectorSimulation = other(graph, primitive, **kwargs)
+    engine_class(engine)  # an unknown engine is refused here, by name
+    built: Simulation | VectorSimulation = Simulation(graph, primitive, engine=engine, **kwargs)
     return built
 
 
@@ -203,6 +202,9 @@ class Simulation(metaclass=EngineChoice):
     #: Calling this class (not a subclass) with another ``engine`` builds that engine's
     #: class (:class:`~wospp_des.engine.engines.EngineChoice`).
     chooses_engine = True
+    #: The engine a simulation of this class runs on (the runs table records it under
+    #: ``engine = "auto"``).
+    engine = "simpy"
 
     def __init__(
         self,

@@ -156,6 +156,8 @@ def build_simulation(
     horizon = parse_horizon(experiment["horizon"], params.tp_max)
     graph = build_topology(config["topology"], rng=topology_rng(seed), base_dir=base_dir)
     engine = experiment.get("engine", "simpy")
+    if engine == "auto" and config.get("faults"):
+        engine = "simpy"  # faults are modelled by the SimPy engine only
     if engine != "simpy" and config.get("faults"):
         raise ConfigError(
             f"faults: the {engine} engine does not model faults (use engine 'simpy')",

@@ -221,7 +221,10 @@ def _run_built(
             if isinstance(failed, OSError) and failed.errno in ENVIRONMENT_ERRNOS:
                 raise failed from None
         return _failed(spec, exc, t0)
-    return tabulate(spec, result, staged, time.perf_counter() - t0)
+    output = tabulate(spec, result, staged, time.perf_counter() - t0)
+    if spec.config["experiment"].get("engine") == "auto":
+        output.row["engine"] = getattr(sim, "engine", "simpy")  # the engine "auto" chose
+    return output
 
 
 def tabulate(spec: RunSpec, result: Result, staged: str | None, wall_s: float) -> RunOutput:
