@@ -9,7 +9,7 @@ sweep ran, with two or more workers; with one worker the runs execute in the dri
 its RSS includes them and tracing, which would slow them down, is off).
 It also checks that both worker counts wrote identical tables.
 
-With ``--engines simpy vector`` it runs the grid once per engine instead (on the first
+With ``--engines simpy vector`` (or ``auto``) it runs the grid once per engine instead (on the first
 of ``--workers``, each in a fresh process), prints both wall times and their ratio and
 checks that both engines wrote the same tables. ``--seeds``, ``--n`` and ``--tp-max``
 select a subset of the grid (seeds 0..K-1; the listed values of each swept key), for
@@ -126,7 +126,7 @@ def same_tables(a: Path, b: Path) -> bool:
     for table, keys in (("runs", ["run_id"]), ("metrics", ["run_id", "time", "metric"])):
         x, y = (
             pd.read_parquet(d / f"{table}.parquet")
-            .drop(columns=["wall_s", "sim_wall_s", "experiment.engine"], errors="ignore")
+            .drop(columns=["wall_s", "sim_wall_s", "experiment.engine", "engine"], errors="ignore")
             .sort_values(keys, kind="stable")
             .reset_index(drop=True)
             for d in (a, b)
@@ -172,10 +172,11 @@ def compare_engines(args: argparse.Namespace) -> int:
                 f"{r['wall_s']:.1f} s = {r['runs_per_s']:.2f} runs/s",
                 flush=True,
             )
-        if "simpy" in walls and "vector" in walls:
-            print(f"vector engine {walls['simpy'] / walls['vector']:.2f}x the SimPy engine")
-            a, b = tmp / "out-simpy", tmp / "out-vector"
-            print(f"identical tables across engines: {same_tables(a, b)}")
+        for other in ("vector", "auto"):
+            if "simpy" in walls and other in walls:
+                print(f"{other} engine {walls['simpy'] / walls[other]:.2f}x the SimPy engine")
+                a, b = tmp / "out-simpy", tmp / f"out-{other}"
+                print(f"identical tables, simpy and {other}: {same_tables(a, b)}")
     return 0
 
 
@@ -185,7 +186,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--horizon", default=FULL_HORIZON, help='e.g. "5 tp_max"')
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
-    parser.add_argument("--engines", nargs="+", choices=["simpy", "vector"])
+    parser.add_argument("--engines", nargs="+", choices=["simpy", "vector", "auto"])
     parser.add_argument("--n", type=int, nargs="+", help="swept N values (a subset)")
     parser.add_argument("--tp-max", type=int, nargs="+", help="swept tp_max values (a subset)")
     parser.add_argument(

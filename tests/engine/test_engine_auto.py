@@ -49,3 +49,24 @@ def test_the_runs_table_records_the_engine_auto_chose(tmp_path):
     runs = pd.read_parquet(tmp_path / "out" / "runs.parquet").sort_values("topology.n")
     assert runs["engine"].tolist() == ["simpy", "vector"]
     assert set(runs["experiment.engine"]) == {"auto"}
+
+
+def test_a_sweep_of_small_swarms_under_auto_is_batched_on_the_vector_engine(tmp_path):
+    text = (
+        '[experiment]\nname = "auto_small"\nseeds = 3\nhorizon = "4 tp_max"\nengine = "{e}"\n'
+        '[primitive]\nname = "size_estimation"\n[params]\ntp_max = 60\nt_ref = 3\n'
+        '[topology]\nkind = "random_disc"\nn = 20\nradius = 1.5\n'
+        '[sweep]\n"params.tp_max" = [40, 60]\n'
+    )
+    tables = {}
+    for engine in ("simpy", "auto"):
+        out = tmp_path / engine
+        run_experiment(parse_config(text.format(e=engine)), out)
+        tables[engine] = pd.read_parquet(out / "runs.parquet").sort_values("run_id")
+    auto, simpy = tables["auto"], tables["simpy"]
+    assert set(auto["engine"]) == {"vector"}  # small swarms, but batched
+    drop = ["wall_s", "engine", "experiment.engine"]
+    pd.testing.assert_frame_equal(
+        auto.drop(columns=drop).reset_index(drop=True),
+        simpy.drop(columns=[c for c in drop if c in simpy]).reset_index(drop=True),
+    )

@@ -48,11 +48,12 @@ def _frozen(value: Any) -> Hashable:
 def _batch_key(spec: RunSpec) -> Hashable | None:
     """What runs that may go together share, or ``None`` for a run that goes alone.
 
-    A vector-engine run without a trace and without faults; the key is its resolved
+    A vector-engine run (or an ``"auto"`` one: a group of them is batched on the vector
+    engine) without a trace and without faults; the key is its resolved
     config without the ``topology`` section, and its ``base_dir``.
     """
     config = spec.config
-    if config.get("experiment", {}).get("engine", "simpy") != "vector":
+    if config.get("experiment", {}).get("engine", "simpy") not in ("vector", "auto"):
         return None
     if config.get("output", {}).get("traces", False) or config.get("faults"):
         return None
@@ -107,7 +108,7 @@ def _agents(spec: RunSpec) -> int:
 def group_runs(specs: Sequence[RunSpec], workers: int) -> list[tuple[RunSpec, ...]]:
     """The runs of ``specs`` in groups, each to be done as one task.
 
-    Runs go in one group when their engine is ``"vector"``, their primitive declares
+    Runs go in one group when their engine is ``"vector"`` (or ``"auto"``), their primitive declares
     ``vector_batch``, their trace is off, they
     have no ``faults`` and their resolved configs are identical but for the
     ``topology`` section, the seed, ``experiment.horizon`` (each run of a batch ends at

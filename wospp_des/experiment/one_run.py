@@ -30,6 +30,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from wospp_des.engine.result import Result
+from wospp_des.errors import ConfigError
 from wospp_des.experiment.build import build_simulation
 from wospp_des.experiment.parts import ENVIRONMENT_ERRNOS, FILE_MODE, TMP_PREFIX, frame_table
 from wospp_des.experiment.spec import RunSpec
@@ -190,10 +191,22 @@ def run_one(spec: RunSpec, trace_folder: str | None = None) -> RunOutput:
     return _run_built(spec, sim, horizon, trace_folder, t0)
 
 
-def _build(spec: RunSpec) -> tuple[Any, float]:
-    """The run's simulation (built, not run) and its horizon."""
+def _build(spec: RunSpec, engine: str | None = None) -> tuple[Any, float]:
+    """The run's simulation (built, not run) and its horizon (on ``engine``, if given)."""
     base_dir = Path(spec.base_dir) if spec.base_dir is not None else None
-    return build_simulation(spec.config, spec.seed, base_dir=base_dir)
+    config = spec.config
+    if engine is not None:
+        config = {**config, "experiment": {**config["experiment"], "engine": engine}}
+    return build_simulation(config, spec.seed, base_dir=base_dir)
+
+
+def _build_in_group(spec: RunSpec) -> tuple[Any, float]:
+    """A run of a group: an ``"auto"`` run on the vector engine if it models the run
+    (a batch is the vector engine's gain on small swarms), else as :func:`_build`."""
+    if spec.config["experiment"].get("engine") == "auto":
+        with contextlib.suppress(ConfigError):
+            return _build(spec, engine="vector")
+    return _build(spec)
 
 
 def _failed(spec: RunSpec, exc: BaseException, t0: float) -> RunOutput:
@@ -221,9 +234,13 @@ def _run_built(
             if isinstance(failed, OSError) and failed.errno in ENVIRONMENT_ERRNOS:
                 raise failed from None
         return _failed(spec, exc, t0)
-    output = tabulate(spec, result, staged, time.perf_counter() - t0)
+    return _with_engine(tabulate(spec, result, staged, time.perf_counter() - t0), spec, sim)
+
+
+def _with_engine(output: RunOutput, spec: RunSpec, sim: Any) -> RunOutput:
+    """Under ``engine = "auto"``, the row records the engine the run used (``engine``)."""
     if spec.config["experiment"].get("engine") == "auto":
-        output.row["engine"] = getattr(sim, "engine", "simpy")  # the engine "auto" chose
+        output.row["engine"] = getattr(sim, "engine", "simpy")
     return output
 
 
@@ -285,7 +302,7 @@ def run_group(specs: Sequence[RunSpec], trace_folder: str | None = None) -> list
     for i, spec in enumerate(specs):
         t0 = time.perf_counter()
         try:
-            sim, horizon = _build(spec)
+            sim, horizon = _build_in_group(spec)
         except Exception as exc:
             outputs[i] = _failed(spec, exc, t0)
             continue
@@ -302,8 +319,9 @@ def run_group(specs: Sequence[RunSpec], trace_folder: str | None = None) -> list
             for i, *_ in built:
                 outputs[i] = run_one(specs[i], trace_folder)
         else:
-            for (i, _, _, spent), result in zip(built, results, strict=True):
-                outputs[i] = tabulate(specs[i], result, None, spent + result.wall_s)
+            for (i, sim, _, spent), result in zip(built, results, strict=True):
+                output = tabulate(specs[i], result, None, spent + result.wall_s)
+                outputs[i] = _with_engine(output, specs[i], sim)
     else:
         for i, sim, horizon, spent in built:
             started = time.perf_counter() - spent
