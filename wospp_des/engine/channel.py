@@ -11,24 +11,28 @@ the arrival instant. No SimPy event is created per neighbour.
 Loss and random delays are keyed draws (:mod:`wospp_des.engine.rng`) of
 ``(sender, receiver, broadcast time)``, so they do not depend on the order in which
 simultaneous broadcasts are processed. A per-edge ``delay`` overrides the global
-delay; a per-edge ``p_loss`` combines with the global loss (``ChannelSpec.edge_loss``).
+delay; a per-edge ``p_loss`` combines with the global loss (``ChannelSpec.edge_loss``);
+both are read from the graph by :mod:`wospp_des.engine.links`, as the vector engine
+reads them.
 
 With ``loss_model = "gilbert_elliott"`` every directed link also carries a two-state
 (good/bad) Markov chain advanced once per step (:class:`GilbertElliott`): bursty loss,
 independent of the Bernoulli losses above. A link's chain is advanced lazily, when a
 ping uses it, by the closed-form k-step transition and one keyed draw, so idle links
-cost nothing and the cost of a ping does not grow with the time since the last one.
+cost nothing and the cost of a ping does not grow with the time since the last one
+(:mod:`wospp_des.engine.bursts`, the rule both engines use).
 """
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import networkx as nx
 import numpy as np
 
 from wospp_des.engine import rng as keyed
+from wospp_des.engine.bearings import Bearings
+from wospp_des.engine.bursts import BurstChains
 from wospp_des.engine.channel_spec import (
     BLANK_PING,
     DELAY_DISTRIBUTIONS,
@@ -40,6 +44,7 @@ from wospp_des.engine.channel_spec import (
     GilbertElliott,
     Ping,
 )
+from wospp_des.engine.links import LinkTable
 from wospp_des.errors import ConfigError, TopologyError
 
 __all__ = [
@@ -119,8 +124,9 @@ class Channel:
             [np.array(o, dtype=np.uint64) for o in self.out] if self.static_targets else []
         )
         # Per-link loss and delay: None means "all links use the global value".
-        self._ploss = self._link_loss(graph, nodes, adj, spec)
-        self._delay = self._edge_values(graph, nodes, adj, "delay", None)
+        links = LinkTable.of(graph, spec, nodes)
+        self._ploss = links.p_loss
+        self._delay = links.delay
         model = spec.delay_model
         self._dist: DelayDistribution | None
         self._d0: float
@@ -149,48 +155,15 @@ class Channel:
         self._dl_time = -1.0
         self._dl: dict[int, list[tuple]] = {}
         self.carries_payloads = False
-        self._sector = 2.0 * math.pi / spec.sectors if spec.sectors else 0.0
+        self.bearings = Bearings(spec, keys.noise)
         self._init_bursts(spec)
 
     def _init_bursts(self, spec: ChannelSpec) -> None:
-        """Gilbert-Elliott state: link -> (bad, step of that state); empty until used."""
+        """Gilbert-Elliott chains of the links (:mod:`wospp_des.engine.bursts`), if any."""
         self._ge: GilbertElliott | None = spec.burst_model
-        self._ge_state: dict[int, tuple[bool, int]] = {}
+        self._bursts = BurstChains(self._ge, self.keys.burst, self.n) if self._ge else None
         if self._ge is not None:
             self._fast = False
-
-    @classmethod
-    def _link_loss(cls, graph: nx.Graph, nodes: list, adj: Any, spec: ChannelSpec) -> Any:
-        """Per-link loss arrays under ``spec.edge_loss``, or ``None`` for "global only"."""
-        if spec.edge_loss == "ignore":
-            return None
-        if spec.edge_loss == "override":
-            return cls._edge_values(graph, nodes, adj, "p_loss", spec.p_loss)
-        edge = cls._edge_values(graph, nodes, adj, "p_loss", 0.0)
-        if edge is None or spec.p_loss == 0.0:
-            return edge
-        keep = 1.0 - spec.p_loss
-        return [1.0 - (1.0 - row) * keep for row in edge]
-
-    @staticmethod
-    def _edge_values(graph: nx.Graph, nodes: list, adj: Any, attr: str, default: Any) -> Any:
-        if not any(attr in d for _, _, d in graph.edges(data=True)):
-            return None
-        out = []
-        for v in nodes:
-            row = []
-            for _u, d in adj[v].items():
-                val = d.get(attr, default)
-                if attr == "p_loss":
-                    ok = isinstance(val, int | float) and 0.0 <= val <= 1.0
-                else:
-                    ok = val is None or (isinstance(val, int | float) and val >= 0)
-                if not ok:
-                    want = "a probability in [0, 1]" if attr == "p_loss" else "a number >= 0"
-                    raise TopologyError(f"edge {v!r}->{_u!r}: {attr} must be {want}, got {val!r}")
-                row.append(val)
-            out.append(np.array(row, dtype=float) if attr == "p_loss" else row)
-        return out
 
     # -- transmission -----------------------------------------------------------
     def transmit(
@@ -254,9 +227,9 @@ class Channel:
             lost = (keyed.uniform_array(keys.loss, (sender, tkey), arr) < ploss).tolist()
         else:
             lost = None
-        ge = self._ge
-        if ge is not None:
-            lost = self._burst_losses(ge, sender, now, targets, lost)
+        if self._bursts is not None:
+            hit = self._bursts.lost(sender, now, targets)
+            lost = hit if lost is None else [h or x for h, x in zip(hit, lost, strict=True)]
         if self._dist is not None:
             delays = self._dist.sample(
                 keyed.uniform_array(keys.delay, (sender, tkey), arr)
@@ -294,48 +267,6 @@ class Channel:
             else:
                 lst.append(ping)
 
-    def _burst_losses(
-        self,
-        ge: GilbertElliott,
-        sender: int,
-        now: float,
-        targets: list[int],
-        lost: list[bool] | None,
-    ) -> list[bool]:
-        """Gilbert-Elliott losses of one broadcast, OR-ed with the Bernoulli ``lost``.
-
-        Each link's chain is brought from the step it was last seen at to the step of
-        ``now`` with one keyed draw on the k-step transition probability (keyed by the
-        link and the step it arrives at), then the ping is lost with the state's loss
-        probability (keyed by the link and the broadcast time). A link seen for the
-        first time starts from the stationary distribution. Draws come from the
-        ``burst`` stream, so they are independent of the Bernoulli ones.
-        """
-        key = self.keys.burst
-        state = self._ge_state
-        uniform = keyed.uniform
-        step = math.floor(now)
-        tkey = keyed.time_key(now)
-        n = self.n
-        lg, lb = ge.loss_good, ge.loss_bad
-        pi_bad = ge.pi_bad
-        out = []
-        for j, r in enumerate(targets):
-            link = sender * n + r
-            seen = state.get(link)
-            if seen is None:
-                bad = uniform(key, sender, r) < pi_bad
-                state[link] = (bad, step)
-            else:
-                bad, k0 = seen
-                if step != k0:
-                    bad = uniform(key, sender, r, step, 0) < ge.p_bad_after(bad, step - k0)
-                    state[link] = (bad, step)
-            p = lb if bad else lg
-            hit = p >= 1.0 or (p > 0.0 and uniform(key, sender, r, tkey, 1) < p)
-            out.append(hit or (lost is not None and lost[j]))
-        return out
-
     def positions(self) -> tuple[list[float], list[float]]:
         """The agents' coordinates ``(x, y)``, for code that needs a graph with positions.
 
@@ -351,17 +282,14 @@ class Channel:
 
     # -- direction of arrival -----------------------------------------------------
     def bearing(self, receiver: int, ping: tuple, now: float) -> float | None:
-        """Perceived bearing from ``receiver`` to the sender of ``ping`` (radians)."""
+        """Perceived bearing from ``receiver`` to the sender of ``ping`` (radians;
+        :class:`~wospp_des.engine.bearings.Bearings`)."""
         x, y = self.x, self.y
         if ping[2] is None or x is None or y is None:
             return None
-        b = math.atan2(ping[3] - y[receiver], ping[2] - x[receiver])
-        spec = self.spec
-        if spec.noise > 0.0:
-            b += spec.noise * keyed.normal(self.keys.noise, receiver, ping[0], keyed.time_key(now))
-        if self._sector:
-            b = round(b / self._sector) * self._sector
-        return math.remainder(b, 2.0 * math.pi)
+        return self.bearings.perceived(
+            receiver, x[receiver], y[receiver], ping[0], ping[2], ping[3], now
+        )
 
     def pings(self, receiver: int, raw: list[tuple], now: float, direction: bool) -> list[Ping]:
         """The :class:`Ping` objects a code block sees for the raw pings it heard."""

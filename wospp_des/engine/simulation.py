@@ -11,7 +11,7 @@ import gc
 import time as _time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import networkx as nx
 import numpy as np
@@ -22,6 +22,7 @@ from wospp_des.engine import rng as keyed
 from wospp_des.engine.agent import Agent
 from wospp_des.engine.channel import Channel, ChannelSpec
 from wospp_des.engine.clock import ClockAgent, Clocks, ClockSpec
+from wospp_des.engine.engines import ENGINES, EngineChoice, engine_class
 from wospp_des.engine.kernel import Kernel, Phase
 from wospp_des.engine.params import Params
 from wospp_des.engine.primitive import Primitive
@@ -30,11 +31,68 @@ from wospp_des.engine.result import primitive_instance as _instance
 from wospp_des.engine.trace import Recorder
 from wospp_des.errors import ConfigError
 
-__all__ = ["ENGINES", "Result", "Simulation", "check_graph", "parse_horizon"]
+if TYPE_CHECKING:
+    from wospp_des.engine.blocks import SwarmAPI
+    from wospp_des.engine.vector.simulation import VectorSimulation
 
-#: Engines a simulation can run on (DESIGN section 8): the SimPy reference and the
-#: array engine of :mod:`wospp_des.engine.vector`.
-ENGINES = ("simpy", "vector")
+__all__ = [
+    "ENGINES",
+    "Result",
+    "Simulation",
+    "check_graph",
+    "make_simulation",
+    "parse_horizon",
+    "simpy_simulation",
+]
+
+
+def make_simulation(
+    graph: nx.Graph,
+    primitive: Primitive | type[Primitive],
+    *,
+    engine: str = "simpy",
+    **kwargs: Any,
+) -> Simulation | VectorSimulation:
+    """Build a simulation of ``primitive`` on ``graph`` with the engine named ``engine``.
+
+    The same as ``Simulation(graph, primitive, engine=engine, **kwargs)``, typed as
+    what it returns: a :class:`Simulation` for ``"simpy"``, else the class of
+    :func:`~wospp_des.engine.engines.engine_class`.
+
+    Parameters
+    ----------
+    graph, primitive
+        As :class:`Simulation` takes them.
+    engine
+        One of :data:`~wospp_des.engine.engines.ENGINES` (``"auto"``:
+        :func:`~wospp_des.engine.engines.choose_engine` picks one).
+    **kwargs
+        The other arguments of :class:`Simulation` (``params``, ``channel``, ``seed``,
+        ``trace``, ``sample_every``, ``options``, ``env``), which every engine takes.
+
+    Raises
+    ------
+    ConfigError
+        An unknown engine, or an input the chosen engine does not model (named).
+    """
+    engine_class(engine)  # an unknown engine is refused here, by name
+    built: Simulation | VectorSimulation = Simulation(graph, primitive, engine=engine, **kwargs)
+    return built
+
+
+def simpy_simulation(sim: SwarmAPI, what: str) -> Simulation:
+    """``sim`` as the SimPy engine's simulation, for what only that engine models.
+
+    Raises
+    ------
+    ConfigError
+        ``sim`` runs on another engine (naming ``what``, e.g. a moving primitive).
+    """
+    if not isinstance(sim, Simulation):
+        raise ConfigError(
+            f"experiment.engine: {what} needs engine 'simpy'", key="experiment.engine"
+        )
+    return sim
 
 
 def check_graph(graph: nx.Graph, primitive: Primitive) -> None:
@@ -103,7 +161,7 @@ def _quiet_gc() -> Iterator[None]:
             gc.unfreeze()
 
 
-class Simulation:
+class Simulation(metaclass=EngineChoice):
     """A WOSPP swarm on a graph, ready to run.
 
     Parameters
@@ -136,24 +194,21 @@ class Simulation:
         ``"simpy"`` (default, the reference) or ``"vector"``: the array engine of
         :mod:`wospp_des.engine.vector`, which gives the same result bit for bit for the
         inputs it supports and refuses the others with a
-        :class:`~wospp_des.errors.ConfigError` (it returns a
-        :class:`~wospp_des.engine.vector.VectorSimulation`).
+        :class:`~wospp_des.errors.ConfigError`. Another engine than ``"simpy"`` is built
+        by its own class (:func:`~wospp_des.engine.engines.engine_class`; here a
+        :class:`~wospp_des.engine.vector.VectorSimulation`): this class builds only the
+        SimPy engine.
     clock
         Local clocks of the agents (:class:`~wospp_des.engine.clock.ClockSpec`); default
         none: every agent on the model's ideal clock.
     """
 
-    def __new__(cls, *args: Any, engine: str = "simpy", **kwargs: Any) -> Any:
-        """Dispatch on ``engine``: ``"simpy"`` builds this class, ``"vector"`` the vectorised
-        engine's simulation.
-        """
-        if engine == "simpy" or cls is not Simulation:
-            return super().__new__(cls)
-        if engine == "vector":
-            from wospp_des.engine.vector import VectorSimulation
-
-            return VectorSimulation(*args, **kwargs)
-        raise ConfigError(f"experiment.engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+    #: Calling this class (not a subclass) with another ``engine`` builds that engine's
+    #: class (:class:`~wospp_des.engine.engines.EngineChoice`).
+    chooses_engine = True
+    #: The engine a simulation of this class runs on (the runs table records it under
+    #: ``engine = "auto"``).
+    engine = "simpy"
 
     def __init__(
         self,

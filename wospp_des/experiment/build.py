@@ -15,18 +15,22 @@ import importlib
 import re
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from wospp_des.engine.channel import ChannelSpec
 from wospp_des.engine.faults import apply_faults
 from wospp_des.engine.params import Params
 from wospp_des.engine.primitive import Primitive
+from wospp_des.engine.result import parse_horizon
 from wospp_des.engine.rng import topology_rng
-from wospp_des.engine.simulation import Simulation, parse_horizon
+from wospp_des.engine.simulation import Simulation, make_simulation
 from wospp_des.errors import ConfigError
 from wospp_des.experiment.physical import check_physical_primitive, clock_spec, prepare
 from wospp_des.primitives import primitive_class as registered_class
 from wospp_des.topology import build_topology
+
+if TYPE_CHECKING:
+    from wospp_des.engine.vector.simulation import VectorSimulation
 
 __all__ = [
     "PARAM_FIELDS",
@@ -128,7 +132,7 @@ def build_simulation(
     seed: int,
     *,
     base_dir: Path | None,
-) -> tuple[Simulation, float]:
+) -> tuple[Simulation | VectorSimulation, float]:
     """The simulation of one resolved config (one sweep point) and its horizon in steps.
 
     Parameters
@@ -153,6 +157,8 @@ def build_simulation(
     horizon = parse_horizon(experiment["horizon"], params.tp_max)
     graph = build_topology(config["topology"], rng=topology_rng(seed), base_dir=base_dir)
     engine = experiment.get("engine", "simpy")
+    if engine == "auto" and config.get("faults"):
+        engine = "simpy"  # faults are modelled by the SimPy engine only
     if engine != "simpy" and config.get("faults"):
         raise ConfigError(
             f"faults: the {engine} engine does not model faults (use engine 'simpy')",
@@ -161,7 +167,7 @@ def build_simulation(
     clock = clock_spec(config)
     check_physical_primitive(config, cls)
     physical: dict[str, Any] = {"clock": clock} if clock is not None else {}
-    sim = Simulation(
+    sim = make_simulation(
         graph,
         cls,
         params=params,
@@ -173,7 +179,7 @@ def build_simulation(
         engine=engine,
         **physical,
     )
-    if config.get("faults"):
+    if config.get("faults") and isinstance(sim, Simulation):  # other engines refused them
         apply_faults(sim, config["faults"])
     prepare(config, sim)
     return sim, horizon

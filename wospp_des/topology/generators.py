@@ -16,6 +16,7 @@ from scipy.spatial import cKDTree
 
 from wospp_des.engine.csr import CSRGraph, is_connected
 from wospp_des.errors import TopologyError
+from wospp_des.topology.density import expected_isolated_disc, hopeless
 
 __all__ = [
     "geometric_graph",
@@ -29,7 +30,7 @@ __all__ = [
 ]
 
 
-def _check_count(name: str, value: object, minimum: int = 1) -> int:
+def check_count(name: str, value: object, minimum: int = 1) -> int:
     """Return ``value`` as an int, or raise naming ``topology.<name>``."""
     if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
         raise TopologyError(
@@ -39,7 +40,7 @@ def _check_count(name: str, value: object, minimum: int = 1) -> int:
     return int(value)
 
 
-def _check_positive(name: str, value: object, *, allow_zero: bool = False) -> float:
+def check_positive(name: str, value: object, *, allow_zero: bool = False) -> float:
     """Return ``value`` as a finite positive float, or raise naming ``topology.<name>``."""
     ok = isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool)
     if ok:
@@ -132,13 +133,18 @@ def random_disc(
     rng: np.random.Generator,
     r: float = 1.0,
     max_tries: int = 1000,
+    connected: bool = True,
 ) -> nx.Graph:
     """The paper's swarm: ``n`` agents uniform in a disc of radius ``radius`` (units of r).
 
     Positions are resampled until the unit-disc graph is connected, as the paper does
     ("such that every agent is connected to at least one neighbor"; we ask for the
     stronger, usual condition that the whole swarm is one component). Connectivity is
-    read from the edge pairs, so the networkx dictionaries are not built.
+    read from the edge pairs, so the networkx dictionaries are not built. When the
+    expected number of isolated agents of a placement
+    (:func:`~wospp_des.topology.density.expected_isolated_disc`) makes a connected one
+    hopeless within ``max_tries`` draws, no placement is drawn: the error says the
+    density is too low.
 
     Parameters
     ----------
@@ -152,11 +158,14 @@ def random_disc(
         Perception range.
     max_tries
         Number of placements drawn before giving up.
+    connected
+        ``False``: the first placement, connected or not (a topology with
+        ``on_disconnected = "largest"`` or ``"keep"`` is built so).
 
     Returns
     -------
     networkx.Graph
-        Connected unit-disc graph on nodes ``0..n-1``.
+        Unit-disc graph on nodes ``0..n-1``, connected unless ``connected`` is false.
 
     Raises
     ------
@@ -164,18 +173,34 @@ def random_disc(
         If ``n`` or ``radius`` is invalid, or no connected sample is found within
         ``max_tries`` draws (the disc is too large for that many agents).
     """
-    n = _check_count("n", n)
-    radius = _check_positive("radius", radius)
-    r = _check_positive("r", r)
-    max_tries = _check_count("max_tries", max_tries)
+    n = check_count("n", n)
+    radius = check_positive("radius", radius)
+    r = check_positive("r", r)
+    max_tries = check_count("max_tries", max_tries)
+    name = f"random_disc(n={n}, radius={radius})"
+    if not connected:
+        g = geometric_graph(_disc_points(n, radius, rng), r)
+        g.graph["name"] = name
+        return g
+    isolated = expected_isolated_disc(n, radius, r)
+    advice = (
+        f"a placement leaves about {isolated:.3g} agents isolated on average (expected "
+        f"number), so the density is too low for a connected placement; use a smaller "
+        "radius, more agents, or on_disconnected = 'largest'"
+    )
+    if hopeless(isolated, max_tries):
+        raise TopologyError(
+            f"random_disc: no connected placement of n={n} agents in a disc of "
+            f"radius={radius} is to be expected in max_tries={max_tries} draws: {advice}"
+        )
     for _ in range(max_tries):
         g = geometric_graph(_disc_points(n, radius, rng), r)
         if is_connected(g):
-            g.graph["name"] = f"random_disc(n={n}, radius={radius})"
+            g.graph["name"] = name
             return g
     raise TopologyError(
         f"random_disc: no connected placement of n={n} agents in a disc of radius={radius} "
-        f"after max_tries={max_tries} draws; use a smaller radius or more agents"
+        f"after max_tries={max_tries} draws: {advice}"
     )
 
 
@@ -226,8 +251,8 @@ def random_geometric(
     when first read (:class:`~wospp_des.engine.csr.CSRGraph`); the vector engine reads
     the arrays, so a million agents with mean degree 10 take seconds, not a minute.
     """
-    n = _check_count("n", n)
-    r = _check_positive("r", r)
+    n = check_count("n", n)
+    r = check_positive("r", r)
     sizes = {"side": side, "density": density, "mean_degree": mean_degree}
     given = {k: v for k, v in sizes.items() if v is not None}
     if len(given) != 1:
@@ -237,7 +262,7 @@ def random_geometric(
             key="topology.side",
         )
     key, value = next(iter(given.items()))
-    value = _check_positive(key, value)
+    value = check_positive(key, value)
     if key == "side":
         length = value
     elif key == "density":
@@ -274,8 +299,8 @@ def grid(rows: int, cols: int) -> nx.Graph:
         Node ``row * cols + col`` at ``pos = (col, row)``, with attributes ``row`` and
         ``col``. It is the unit-disc graph of its positions (``range = 1``).
     """
-    rows = _check_count("rows", rows)
-    cols = _check_count("cols", cols)
+    rows = check_count("rows", rows)
+    cols = check_count("cols", cols)
     g = nx.Graph(range=1.0, name=f"grid({rows}x{cols})")
     for i in range(rows):
         for j in range(cols):
@@ -303,7 +328,7 @@ def line(n: int) -> nx.Graph:
     networkx.Graph
         Node ``i`` at ``pos = (i, 0)``, edges ``i - (i+1)``, ``range = 1``.
     """
-    n = _check_count("n", n)
+    n = check_count("n", n)
     g = nx.Graph(range=1.0, name=f"line({n})")
     g.add_nodes_from((i, {"pos": (float(i), 0.0)}) for i in range(n))
     g.add_edges_from((i, i + 1) for i in range(n - 1))
@@ -325,7 +350,7 @@ def ring(n: int) -> nx.Graph:
         centred on the origin, so neighbours are exactly 1 apart and every other pair
         is further than 1: the graph is the unit-disc graph of its positions.
     """
-    n = _check_count("n", n, minimum=3)
+    n = check_count("n", n, minimum=3)
     radius = 1.0 / (2.0 * math.sin(math.pi / n))
     g = nx.Graph(range=1.0, name=f"ring({n})")
     for i in range(n):
@@ -378,12 +403,12 @@ def two_clusters(
         Nodes ``0..n1-1`` (cluster 0) then ``n1..n1+n2-1`` (cluster 1), node attribute
         ``cluster`` in {0, 1}; ``G.graph["joined"]`` tells whether it is connected.
     """
-    n1 = _check_count("n1", n1)
-    n2 = _check_count("n2", n2)
-    radius = _check_positive("radius", radius)
-    distance = _check_positive("distance", distance, allow_zero=True)
-    r = _check_positive("r", r)
-    max_tries = _check_count("max_tries", max_tries)
+    n1 = check_count("n1", n1)
+    n2 = check_count("n2", n2)
+    radius = check_positive("radius", radius)
+    distance = check_positive("distance", distance, allow_zero=True)
+    r = check_positive("r", r)
+    max_tries = check_count("max_tries", max_tries)
     if require not in (None, "joined", "split"):
         raise TopologyError(
             f"topology.require must be 'joined', 'split' or absent, got {require!r}",

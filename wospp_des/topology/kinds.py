@@ -17,8 +17,8 @@ import numpy as np
 from wospp_des.errors import TopologyError
 from wospp_des.topology.datasets import DATASETS
 from wospp_des.topology.generators import (
-    _check_count,
-    _check_positive,
+    check_count,
+    check_positive,
     grid,
     line,
     random_disc,
@@ -77,11 +77,11 @@ GENERATOR_KINDS = tuple(k for k in KINDS if k not in FILE_KINDS and k not in DAT
 
 
 def _count(minimum: int = 1) -> Callable[[str, object], object]:
-    return lambda name, value: _check_count(name, value, minimum)
+    return lambda name, value: check_count(name, value, minimum)
 
 
 def _positive(*, allow_zero: bool = False) -> Callable[[str, object], object]:
-    return lambda name, value: _check_positive(name, value, allow_zero=allow_zero)
+    return lambda name, value: check_positive(name, value, allow_zero=allow_zero)
 
 
 _GEOMETRIC = {
@@ -128,6 +128,10 @@ COMMON_KEYS = ("kind", "on_disconnected", "seed")
 LINK_KEYS = ("link_model", *LOG_NORMAL_KEYS)
 
 _PATH_PARAMS = ("path", "positions")
+#: Parameters of a kind's function that :func:`build_topology` sets, not the spec: the
+#: generator and whether a generator redraws until its placement is connected (only
+#: with ``on_disconnected = "fail"``; else the first placement is validated as it is).
+_BUILT_IN = ("rng", "connected")
 
 
 def kind_parameters(kind: str) -> tuple[dict[str, object], list[str]]:
@@ -149,7 +153,7 @@ def kind_parameters(kind: str) -> tuple[dict[str, object], list[str]]:
     optional: dict[str, object] = {}
     required: list[str] = []
     for name, param in inspect.signature(func).parameters.items():
-        if name == "rng" or param.kind in (param.VAR_KEYWORD, param.VAR_POSITIONAL):
+        if name in _BUILT_IN or param.kind in (param.VAR_KEYWORD, param.VAR_POSITIONAL):
             continue
         if param.default is inspect.Parameter.empty:
             required.append(name)
@@ -363,8 +367,12 @@ def build_topology(
         if key in params and isinstance(params[key], str | os.PathLike):
             params[key] = _resolve(params[key], key, base_dir)
     func = KINDS[kind]
-    if "rng" in inspect.signature(func).parameters:
+    accepted = inspect.signature(func).parameters
+    if "rng" in accepted:
         params["rng"] = _needed(rng, f"kind {kind!r}")
+    on_disconnected = spec.get("on_disconnected", "fail")
+    if "connected" in accepted:
+        params["connected"] = on_disconnected == "fail"
     g = func(**params)
     source = str(params["path"]) if "path" in params else f"topology (kind {kind!r})"
     if "link_model" in spec or link_params:
@@ -372,7 +380,7 @@ def build_topology(
         g = apply_link_model(g, link_model, link_params, random)  # type: ignore[arg-type]
         if link_model == "log_normal":
             g.graph["range"] = float(params.get("r", link_params["d50"]))
-    g = validate_graph(g, on_disconnected=spec.get("on_disconnected", "fail"), source=source)
+    g = validate_graph(g, on_disconnected=on_disconnected, source=source)
     g.graph["kind"] = kind
     return g
 

@@ -8,32 +8,27 @@ and runs instants in the kernel's phase order (:mod:`.phases`) up to the horizon
 from __future__ import annotations
 
 import heapq
-import itertools
 import time as _time
-from collections.abc import Iterator
-from typing import Any, cast
+from collections.abc import Mapping
+from typing import Any
 
 import networkx as nx
 import numpy as np
 import pandas as pd
 
 from wospp_des.engine import rng as keyed
-from wospp_des.engine.channel import BLANK_PING, Channel, ChannelSpec, Ping
-from wospp_des.engine.csr import CSRGraph
+from wospp_des.engine.bursts import BurstArrays
+from wospp_des.engine.channel import BLANK_PING, ChannelSpec, Ping
 from wospp_des.engine.params import Params
 from wospp_des.engine.primitive import Primitive
 from wospp_des.engine.result import Result, parse_horizon, primitive_instance, sampling_interval
 from wospp_des.engine.vector import compiled
-from wospp_des.engine.vector.phases import _LIST_EDGES, Phases
-from wospp_des.engine.vector.support import _is_int, _refuse, check_supported
+from wospp_des.engine.vector.inputs import GraphInputs
+from wospp_des.engine.vector.phases import LIST_EDGES, Phases
+from wospp_des.engine.vector.support import check_supported, runs_per_agent
 from wospp_des.engine.vector.timers import make_timers
 from wospp_des.engine.vector.tracing import TraceRows
-from wospp_des.engine.vector.views import (
-    AgentView,
-    PingBatch,
-    _ChannelView,
-    _Counters,
-)
+from wospp_des.engine.vector.views import AgentView, PingBatch, RunCounts
 from wospp_des.engine.vector.waves import WaveTable
 from wospp_des.errors import ConfigError
 
@@ -47,7 +42,7 @@ _NO_F64 = np.zeros(0, dtype=np.float64)
 _FEW_DRAWS = 4
 
 
-class VectorSimulation(Phases, TraceRows):
+class VectorSimulation(GraphInputs, Phases, TraceRows):
     """A WOSPP swarm on a static graph, run with array operations per instant.
 
     Built by ``Simulation(..., engine="vector")`` with the same arguments; ``run``
@@ -95,6 +90,8 @@ class VectorSimulation(Phases, TraceRows):
         proto = primitive_instance(primitive, options or {})
         check_supported(proto, self.params, self.channel_spec)
         self._read_graph(graph)
+        ge = self.channel_spec.burst_model
+        self._bursts = BurstArrays(ge, self.keys.burst, self.indices.size) if ge else None
         self._start(proto, trace)
 
     def _start(self, proto: Primitive, trace: bool) -> None:
@@ -105,7 +102,7 @@ class VectorSimulation(Phases, TraceRows):
                 f"primitive {proto.name!r} needs direction of arrival, but the topology has "
                 "no node positions ('pos')"
             )
-        self.kernel = _Counters(n)
+        self.kernel = RunCounts(n)
         self.alive = np.ones(n, dtype=bool)
         self.active = np.zeros(n, dtype=bool)
         self.busy = np.zeros(n, dtype=np.int64)
@@ -128,10 +125,16 @@ class VectorSimulation(Phases, TraceRows):
         self._heap: list[int] = []
         self._trace = bool(trace)
         # pings heard the instant they are sent, without filing them (see _hear_direct)
-        self._direct = not self._trace and self._delay is None and self._d0 == 0
+        self._direct = (
+            not self._trace
+            and self._delay is None
+            and self._d0 == 0
+            and self._dist is None
+            and self._bursts is None
+        )
         # adjacency lists for instants with few broadcasts (see Phases._hear_few)
         self._nbrs: list[list[int]] | None = None
-        if self._direct and self._ploss is None and self.indices.size <= _LIST_EDGES:
+        if self._direct and self._ploss is None and self.indices.size <= LIST_EDGES:
             ip, flat = self.indptr.tolist(), self.indices.tolist()
             self._nbrs = [flat[ip[i] : ip[i + 1]] for i in range(n)]
         self._rows: list[tuple[np.ndarray, ...]] = []
@@ -140,7 +143,7 @@ class VectorSimulation(Phases, TraceRows):
         self._inactive_row = np.full(n, -1, dtype=np.int64)
         self._metric_rows: list[tuple[float, str, float]] = []
         self._ran = False
-        self._per_agent = bool(vars(type(proto)).get("vector_agents", False))
+        self._per_agent = runs_per_agent(proto)
         self.agents = (
             [AgentView(self, i, v) for i, v in enumerate(self.labels)] if self._per_agent else []
         )
@@ -153,76 +156,7 @@ class VectorSimulation(Phases, TraceRows):
             prim.vector_setup(self)
 
     def _bind(self, proto: Primitive) -> Primitive:
-        return proto.bind(cast(Any, self))
-
-    # -- inputs --------------------------------------------------------------------
-    def _read_graph(self, graph: nx.Graph) -> None:
-        """Labels, CSR adjacency, per-edge loss and delay and positions of ``graph``."""
-        csr = graph.csr() if isinstance(graph, CSRGraph) else None
-        if csr is not None:
-            # the generator's arrays: no networkx dictionaries are built
-            self.labels = list(range(graph.number_of_nodes()))
-            self.n = len(self.labels)
-            self._read_csr(graph, csr)
-        else:
-            self.labels = list(graph.nodes)
-            self.n = len(self.labels)
-            self._build_graph(graph, self.labels)
-
-    def _read_csr(self, graph: CSRGraph, csr: tuple[np.ndarray, np.ndarray]) -> None:
-        self.indptr, self.indices = csr
-        spec = self.channel_spec
-        self._ploss = float(spec.p_loss) if spec.p_loss > 0.0 else None
-        self._d0 = int(cast(int, spec.delay_model))
-        self._delay = None
-        pos = graph.positions()
-        self.channel = _ChannelView(pos[:, 0].tolist(), pos[:, 1].tolist(), spec, self.keys)
-
-    def _build_graph(self, graph: nx.Graph, labels: list) -> None:
-        # the graph's own dicts of neighbours: iterating them avoids networkx's views
-        raw = graph._succ if graph.is_directed() else graph._adj
-        adj = graph.succ if graph.is_directed() else graph.adj
-        n = len(labels)
-        lens = np.fromiter(map(len, (raw[v] for v in labels)), dtype=np.int64, count=n)
-        self.indptr = np.zeros(n + 1, dtype=np.int64)
-        np.cumsum(lens, out=self.indptr[1:])
-        flat_nbrs: Iterator[Any] = itertools.chain.from_iterable(raw[v] for v in labels)
-        if labels != list(range(n)):
-            flat_nbrs = map({v: i for i, v in enumerate(labels)}.__getitem__, flat_nbrs)
-        self.indices = np.fromiter(flat_nbrs, dtype=np.int64, count=int(lens.sum()))
-        attrs = set()
-        for nbrs in raw.values():
-            for d in nbrs.values():
-                if d:
-                    attrs.update(d)
-        spec = self.channel_spec
-        ploss = Channel._link_loss(graph, labels, adj, spec) if "p_loss" in attrs else None
-        if ploss is not None:
-            self._ploss = np.concatenate([np.asarray(r, dtype=float) for r in ploss] + [[]])
-        elif spec.p_loss > 0.0:
-            self._ploss = float(spec.p_loss)
-        else:
-            self._ploss = None
-        self._d0 = int(cast(int, spec.delay_model))
-        delays = (
-            Channel._edge_values(graph, labels, adj, "delay", None) if "delay" in attrs else None
-        )
-        self._delay = None
-        if delays is not None:
-            flat = []
-            for v, row in zip(labels, delays, strict=True):
-                for u, d in zip(adj[v], row, strict=True):
-                    if d is not None and not _is_int(d):
-                        raise _refuse("channel.delay", f"edge {v!r}->{u!r} has delay {d!r}")
-                    flat.append(self._d0 if d is None else int(d))
-            self._delay = np.asarray(flat, dtype=np.int64)
-        pos = nx.get_node_attributes(graph, "pos")
-        if len(pos) == len(labels) and labels:
-            x = [float(pos[v][0]) for v in labels]
-            y = [float(pos[v][1]) for v in labels]
-            self.channel = _ChannelView(x, y, spec, self.keys)
-        else:
-            self.channel = _ChannelView(None, None, spec, self.keys)
+        return proto.bind(self)
 
     # -- what code blocks use ------------------------------------------------------
     @property
@@ -288,6 +222,57 @@ class VectorSimulation(Phases, TraceRows):
         if self._trace:
             self._emit(self._now, agents, "silent", -1, self.wave_i[agents], self.wave_t[agents])
 
+    # -- what a batch of runs reads and drives (:mod:`.batch`) ---------------------------
+    @property
+    def has_run(self) -> bool:
+        """Whether this simulation has run (or been taken by a batch)."""
+        return self._ran
+
+    @property
+    def keeps_trace(self) -> bool:
+        """Whether this simulation records the event trace."""
+        return self._trace
+
+    @property
+    def link_arrays(self) -> tuple[float | np.ndarray | None, np.ndarray | None, int]:
+        """The links as the engine runs them: the loss (``None``: lossless, a float:
+        every link, or one per link in CSR order), the per-link delays (``None``: all
+        the constant delay) and the constant delay."""
+        return self._ploss, self._delay, self._d0
+
+    def take_for_batch(self) -> None:
+        """Mark this simulation as run by a batch, which gives its result."""
+        if self._ran:
+            raise RuntimeError("this Simulation has already run; build a new one")
+        self._ran = True
+        self._metric_rows = []
+
+    def add_sample(self, now: int | float, row: Mapping[str, float] | None) -> None:
+        """Record the metrics ``row`` sampled at ``now`` (a batch samples its runs);
+        ``None``: sample this run now with its primitive's ``vector_sample``."""
+        self._now = now
+        if row is None:
+            row = self.primitive.vector_sample(self)
+        for name, value in row.items():
+            self._metric_rows.append((now, name, float(value)))
+
+    def finish_at(self, end: float, counts: Mapping[str, int]) -> Result:
+        """The result of a run a batch ran to its horizon ``end``, with its ``counts``
+        (``broadcasts``, ``relays``, ``initiations``, ``reentries``,
+        ``waves_reentrant``, ``pings_sent``, ``pings_lost``)."""
+        self._now = end
+        self.horizon = end
+        k = self.kernel
+        k.n_broadcasts = counts["broadcasts"]
+        k.n_relays = counts["relays"]
+        k.n_initiations = counts["initiations"]
+        k.n_instants = 0  # not kept per run
+        k.waves.reentries = counts["reentries"]
+        k.waves.waves_reentrant = counts["waves_reentrant"]
+        self.channel.n_sent = counts["pings_sent"]
+        self.channel.n_lost = counts["pings_lost"]
+        return self._finish(0.0)
+
     # -- running -------------------------------------------------------------------
     def run(self, until: float | str) -> Result:
         """Simulate up to and including time ``until`` (steps, or e.g. ``"20 tp_max"``)."""
@@ -320,6 +305,8 @@ class VectorSimulation(Phases, TraceRows):
             raise RuntimeError("this Simulation has already run; build a new one")
         self._ran = True
         delay = int(self._delay.max()) if self._delay is not None and self._delay.size else 0
+        if self._dist is not None:
+            delay = max(delay, int(self._dist.high))
         self.kernel.waves = self._wave_table(int(self.params.t_activate) + max(self._d0, delay))
 
     def _next_instant(self) -> int | None:
@@ -390,12 +377,12 @@ class VectorSimulation(Phases, TraceRows):
         assert x is not None and y is not None  # needs_direction: checked when built
         now = self._now
         senders = pings.senders.tolist()
-        bearing = Channel.bearing
+        perceived = ch.bearings.perceived
         k = 0
         for i, c in zip(hearers.tolist(), counts, strict=True):
+            xi, yi = x[i], y[i]
             heard = [
-                Ping(bearing(cast(Any, ch), i, (s, None, x[s], y[s], None), now), None)
-                for s in senders[k : k + c]
+                Ping(perceived(i, xi, yi, s, x[s], y[s], now), None) for s in senders[k : k + c]
             ]
             k += c
             prim.relay(self.agents[i], heard)
