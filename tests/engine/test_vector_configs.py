@@ -39,6 +39,7 @@ SUPPORTED = {
     "resilience_dense",
     "reentry_intel_lab",
     "resilience_bursty",
+    "energy_intel_lab",
 }
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import tomllib
 from pathlib import Path
 
 import pandas as pd
@@ -122,8 +123,12 @@ def test_shipped_configs_keep_their_hash_and_run_ids(name):
     assert (exp.config_hash, next(exp.runs()).run_id) == PINNED[name]
 
 
-def test_no_shipped_config_has_physical_columns():
+def test_no_shipped_config_without_the_sections_has_physical_columns():
+    physical = ("energy", "clock")
     for path in sorted(EXPERIMENTS.glob("*.toml")):
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+        if any(k in raw for k in physical) or "time_unit" in raw["experiment"]:
+            continue  # the physical-time studies use the sections on purpose
         exp = load_config(path)
         cols = exp.points[0].columns
         assert not [c for c in cols if c.startswith(("energy.", "clock.", "experiment.time_"))]

@@ -68,6 +68,8 @@ def undocumented(columns, config: dict, prim: Primitive) -> list[str]:
             continue
         if head == "topology" and "topology.<key>" in names and rest in topology_keys:
             continue
+        if head in ("energy", "clock") and f"{head}.<key>" in names:
+            continue
         if head == "channel" and any(
             column.startswith(f.removesuffix("<key>")) for f in names if f.endswith(".<key>")
         ):
