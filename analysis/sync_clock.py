@@ -2,18 +2,20 @@
 
 Reads the results of ``experiments/sync_clock.toml`` (synchronization at
 ``time_unit = "1 ms"``, ``tp_max = 1000``, on the figure-5 swarm and on Intel Lab, drift
-sd 0 to 10,000 ppm, with and without jitter and a 32 kHz tick; traces on) and writes
+sd 0 to 10,000 ppm, ``t_activate`` 1 and 0.1, with and without jitter and a 32 kHz
+tick; traces on) and writes
 into ``OUT``:
 
-* ``sync_clock.csv`` and ``sync_clock.md``: per topology, timer model and drift the
+* ``sync_clock.csv`` and ``sync_clock.md``: per topology, ``t_activate``, timer model
+  and drift the
   spread of the firing times of the last complete wave (the last group of broadcasts,
   split at gaps over ``tp_max / 2``, that starts at least ``tp_max / 2`` before the
   horizon), in microseconds, mean over the seeds with a 95 % bootstrap interval; the
   share of runs whose last wave has every agent fire exactly once (Wilson interval);
   and the primitive's own ``dphi_max_final`` (the spread of the agents' timers at the
   last sample) converted to microseconds, ``dphi / (2 pi) * tp_max * time_unit``;
-* ``sync_clock.png``: the firing spread against the drift, one line per topology and
-  timer model, with the 100 µs of the Reachback Firefly Algorithm marked.
+* ``sync_clock.png``: the firing spread against the drift, one panel per
+  ``t_activate``, one line per topology and timer model, with the 100 µs of the Reachback Firefly Algorithm marked.
 
 Usage::
 
@@ -106,6 +108,7 @@ def per_run(runs: pd.DataFrame, traces: pd.DataFrame) -> pd.DataFrame:
         rows.append(
             {
                 "topology": r["topology.kind"],
+                "t_activate": float(r["params.t_activate"]),
                 "timers": "jitter + tick" if float(r[JITTER]) > 0 else "ideal",
                 "drift_ppm_sd": float(r[DRIFT]),
                 "spread_us": spread * unit * 1e6,
@@ -117,10 +120,10 @@ def per_run(runs: pd.DataFrame, traces: pd.DataFrame) -> pd.DataFrame:
 
 
 def summarize(table: pd.DataFrame) -> pd.DataFrame:
-    """Per topology, timer model and drift: means with 95 % intervals over the seeds."""
+    """Per topology, t_activate, timer model and drift: means and 95 % intervals."""
     rows = []
-    keys = ["topology", "timers", "drift_ppm_sd"]
-    for (topo, timers, drift), df in table.groupby(keys, sort=True):
+    keys = ["topology", "t_activate", "timers", "drift_ppm_sd"]
+    for (topo, t_act, timers, drift), df in table.groupby(keys, sort=True):
         spread = df["spread_us"].dropna().to_numpy()
         dphi = df["dphi_us"].dropna().to_numpy()
         lo, hi = bootstrap_mean_interval(spread)
@@ -130,6 +133,7 @@ def summarize(table: pd.DataFrame) -> pd.DataFrame:
         rows.append(
             {
                 "topology": topo,
+                "t_activate": t_act,
                 "timers": timers,
                 "drift_ppm_sd": drift,
                 "runs": n,
@@ -153,6 +157,7 @@ def write_markdown(table: pd.DataFrame, path: Path) -> None:
     shown = pd.DataFrame(
         {
             "topology": table["topology"],
+            "t_activate": table["t_activate"].map(lambda v: f"{v:g}"),
             "timers": table["timers"],
             "drift sd (ppm)": table["drift_ppm_sd"].map(lambda v: f"{v:g}"),
             "firing spread, last wave (µs)": [
@@ -183,25 +188,29 @@ def write_markdown(table: pd.DataFrame, path: Path) -> None:
 
 
 def plot(table: pd.DataFrame, path: Path) -> None:
-    """Firing spread against drift sd, one line per topology and timer model."""
+    """Firing spread against drift sd: a panel per t_activate, a line per topology and timers."""
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(7, 4), layout="constrained")
-    ax = fig.subplots()
-    for i, ((topo, timers), df) in enumerate(table.groupby(["topology", "timers"], sort=True)):
-        x = df["drift_ppm_sd"].to_numpy(dtype=float)
-        x = np.where(x > 0, x, 1.0)  # drift 0 drawn at 1 on the log axis
-        style = "-" if timers == "ideal" else "--"
-        ax.plot(x, df["spread_us"], "o" + style, color=f"C{i // 2}", label=f"{topo}, {timers}")
-        ax.fill_between(x, df["spread_lo"], df["spread_hi"], color=f"C{i // 2}", alpha=0.15)
-    ax.axhline(RFA_US, color="k", linestyle=":", linewidth=1, label="RFA on MicaZ (100 µs)")
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("drift sd (ppm; 0 drawn at 1)")
-    ax.set_ylabel("firing spread of the last wave (µs, 95 % band)")
-    ax.legend(fontsize=8)
-    ax.set_title("Synchronization, time unit 1 ms, tp_max = 1000")
-    fig.savefig(path, dpi=100)
+    acts = sorted(set(table["t_activate"]), reverse=True)
+    fig = Figure(figsize=(4.5 * len(acts) + 1, 4), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(1, len(acts), sharey=True))
+    for ax, t_act in zip(axes, acts, strict=True):
+        part = table[table["t_activate"] == t_act]
+        for i, ((topo, timers), df) in enumerate(part.groupby(["topology", "timers"], sort=True)):
+            x = df["drift_ppm_sd"].to_numpy(dtype=float)
+            x = np.where(x > 0, x, 1.0)  # drift 0 drawn at 1 on the log axis
+            style = "-" if timers == "ideal" else "--"
+            colour = f"C{i // 2}"
+            ax.plot(x, df["spread_us"], "o" + style, color=colour, label=f"{topo}, {timers}")
+            ax.fill_between(x, df["spread_lo"], df["spread_hi"], color=colour, alpha=0.15)
+        ax.axhline(RFA_US, color="k", linestyle=":", linewidth=1, label="RFA on MicaZ (100 µs)")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("drift sd (ppm; 0 drawn at 1)")
+        ax.set_title(f"t_activate = {t_act:g} (time unit 1 ms, tp_max = 1000)", fontsize=9)
+    axes[0].set_ylabel("firing spread of the last wave (µs, 95 % band)")
+    axes[0].legend(fontsize=7)
+    fig.savefig(path, dpi=90)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

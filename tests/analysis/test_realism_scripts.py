@@ -79,6 +79,7 @@ def test_sync_clock_reports_the_spread_in_microseconds(tmp_path: Path) -> None:
                 "clock.jitter": jitter,
                 "clock.tick": 0.0,
                 "params.tp_max": 1000,
+                "params.t_activate": 1.0,
                 "experiment.time_unit": "1 ms",
                 "horizon": 1800.0,
                 "n_agents": 3,
