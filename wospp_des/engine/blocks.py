@@ -10,6 +10,15 @@ what these protocols name runs on either engine; the vector engine's own stand-i
 (:class:`~wospp_des.engine.vector.views.RunCounts`,
 :class:`~wospp_des.engine.vector.views.ChannelReadout`) are checked against them by
 the type checker.
+
+The pings a Relay block gets. ``relay(agent, pings)`` receives one
+:class:`~wospp_des.engine.channel_spec.Ping` per heard ping (at least one). A ping's
+``bearing`` is a float (radians) or ``None``: ``None`` on graphs without positions, for
+primitives that do not use direction, and, with a ``[radio]`` whose collision rule is
+``"superpose"``, for a group of concurrent pings that no sender captured
+(:mod:`wospp_des.engine.radio`). A lost bearing is always ``None``, never NaN. A
+directional primitive ignores such a ping for direction and counts it for detection
+(it was heard: the relay runs and the ping counts among those heard).
 """
 
 from __future__ import annotations

@@ -155,6 +155,8 @@ class Channel:
         self._dl_time = -1.0
         self._dl: dict[int, list[tuple]] = {}
         self.carries_payloads = False
+        #: The run's radio (:mod:`wospp_des.engine.radio`), told of every broadcast.
+        self.radio: Any = None
         self.bearings = Bearings(spec, keys.noise)
         self._init_bursts(spec)
 
@@ -180,6 +182,8 @@ class Channel:
         ping = (sender, wave, x, y, payload, members)
         if payload is not None:
             self.carries_payloads = True
+        if self.radio is not None:
+            self.radio.transmitted(sender, now)
         # a static channel's targets are its adjacency lists (no method call)
         targets = self.out[sender] if self.static_targets else self.targets(sender)
         self.n_sent += len(targets)

@@ -314,7 +314,10 @@ class Ping:
     The protocol is 1-bit: a ping carries no sender id and no wave tag. ``bearing`` is
     the angle (radians, counter-clockwise from +x) from the receiver to the sender at
     broadcast time, after noise and quantisation; ``None`` when the graph has no
-    positions or the primitive does not use direction. ``payload`` is ``None`` for
+    positions, the primitive does not use direction, or the radio superposed the ping
+    with others and no sender captured it (:mod:`wospp_des.engine.radio`). A
+    directional primitive must skip a ``None`` bearing for direction and still count
+    the ping as heard (never NaN: a lost bearing is ``None``). ``payload`` is ``None`` for
     1-bit primitives. Treat pings as read-only: one object may be shared.
     """
 

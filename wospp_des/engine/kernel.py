@@ -227,6 +227,9 @@ class Kernel:
         self.n_relays = 0
         self.n_broadcasts = 0
         self.waves = WaveLedger()
+        #: The run's radio (:class:`~wospp_des.engine.radio.Radio`), or ``None``: with
+        #: one, the pings arriving at an instant go to it instead of to the agents.
+        self.radio: Any = None
 
     # -- scheduling -------------------------------------------------------------
     def instant(self, time: float) -> Instant:
@@ -285,8 +288,12 @@ class Kernel:
         if shuffle is not None:
             items = list(items)
             shuffle.shuffle(items)
-        for receiver, pings in items:
-            agents[receiver].hear(pings, now, ordered)
+        radio = self.radio
+        if radio is not None:
+            radio.deliver(now, items)
+        else:
+            for receiver, pings in items:
+                agents[receiver].hear(pings, now, ordered)
         self.current = None
 
     def _timer_phase(self, _event: simpy.Event) -> None:

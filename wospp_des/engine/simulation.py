@@ -26,6 +26,7 @@ from wospp_des.engine.engines import ENGINES, EngineChoice, engine_class
 from wospp_des.engine.kernel import Kernel, Phase
 from wospp_des.engine.params import Params
 from wospp_des.engine.primitive import Primitive
+from wospp_des.engine.radio import Radio, RadioSpec, link_powers
 from wospp_des.engine.result import Result, parse_horizon, sampling_interval
 from wospp_des.engine.result import primitive_instance as _instance
 from wospp_des.engine.trace import Recorder
@@ -201,6 +202,9 @@ class Simulation(metaclass=EngineChoice):
     clock
         Local clocks of the agents (:class:`~wospp_des.engine.clock.ClockSpec`); default
         none: every agent on the model's ideal clock.
+    radio
+        Airtime, collisions and half duplex (:class:`~wospp_des.engine.radio.RadioSpec`);
+        default none: the ideal radio, and no radio counters in the summary.
     """
 
     #: Calling this class (not a subclass) with another ``engine`` builds that engine's
@@ -224,6 +228,7 @@ class Simulation(metaclass=EngineChoice):
         env: simpy.Environment | None = None,
         engine: str = "simpy",
         clock: ClockSpec | None = None,
+        radio: RadioSpec | None = None,
     ) -> None:
         if graph.number_of_nodes() == 0:
             raise ConfigError("topology: the graph has no nodes", key="topology")
@@ -248,6 +253,11 @@ class Simulation(metaclass=EngineChoice):
         agent_class = Agent if self.clocks is None else ClockAgent
         self.agents = [agent_class(self, i, v) for i, v in enumerate(labels)]
         self.kernel.agents = self.agents
+        self.radio: Radio | None = None
+        if radio is not None:  # the radio (wospp_des.engine.radio) decides what is heard
+            powers = link_powers(graph, labels) if radio.collisions != "none" else {}
+            self.radio = Radio(radio, self.kernel, self.agents, powers, self.recorder)
+            self.kernel.radio = self.channel.radio = self.radio
         for agent in self.agents:
             self.primitive.setup(agent)
         self._rows: list[tuple[float, str, float]] = []
@@ -411,6 +421,8 @@ class Simulation(metaclass=EngineChoice):
             horizon=float(self.horizon),  # one type whatever the horizon was given as
             **self.primitive.counters(self),
         )
+        if self.radio is not None:
+            summary.update(self.radio.counters())
         agents = pd.DataFrame(
             {"agent": [a.label for a in self.agents], **self.primitive.agent_table(self)}
         )

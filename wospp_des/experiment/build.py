@@ -25,7 +25,12 @@ from wospp_des.engine.result import parse_horizon
 from wospp_des.engine.rng import topology_rng
 from wospp_des.engine.simulation import Simulation, make_simulation
 from wospp_des.errors import ConfigError
-from wospp_des.experiment.physical import check_physical_primitive, clock_spec, prepare
+from wospp_des.experiment.physical import (
+    check_physical_primitive,
+    clock_spec,
+    prepare,
+    radio_spec,
+)
 from wospp_des.primitives import primitive_class as registered_class
 from wospp_des.topology import build_topology
 
@@ -157,8 +162,8 @@ def build_simulation(
     horizon = parse_horizon(experiment["horizon"], params.tp_max)
     graph = build_topology(config["topology"], rng=topology_rng(seed), base_dir=base_dir)
     engine = experiment.get("engine", "simpy")
-    if engine == "auto" and config.get("faults"):
-        engine = "simpy"  # faults are modelled by the SimPy engine only
+    if engine == "auto" and (config.get("faults") or config.get("radio")):
+        engine = "simpy"  # faults and the radio are modelled by the SimPy engine only
     if engine != "simpy" and config.get("faults"):
         raise ConfigError(
             f"faults: the {engine} engine does not model faults (use engine 'simpy')",
@@ -167,6 +172,9 @@ def build_simulation(
     clock = clock_spec(config)
     check_physical_primitive(config, cls)
     physical: dict[str, Any] = {"clock": clock} if clock is not None else {}
+    radio = radio_spec(config)
+    if radio is not None:
+        physical["radio"] = radio
     sim = make_simulation(
         graph,
         cls,

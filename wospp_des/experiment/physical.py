@@ -1,7 +1,9 @@
-"""The physical sections of a config: ``experiment.time_unit``, ``[energy]``, ``[clock]``.
+"""The physical sections of a config: ``experiment.time_unit``, ``[energy]``, ``[clock]``,
+``[radio]``.
 
 :func:`check_physical` checks them on one resolved point (called by the point checker),
-:func:`clock_spec` gives the clocks a simulation is built with, :func:`prepare` readies
+:func:`clock_spec` and :func:`radio_spec` give the clocks and the radio a simulation is
+built with, :func:`prepare` readies
 a built simulation for them and :func:`complete` adds what they give to a finished
 run's result. With the sections absent the three do nothing, so a
 config without them runs exactly as before.
@@ -14,6 +16,7 @@ from typing import Any
 
 from wospp_des.engine.clock import ClockSpec
 from wospp_des.engine.energy import EnergySpec, add_energy, start_counting
+from wospp_des.engine.radio import RadioSpec
 from wospp_des.engine.result import Result
 from wospp_des.engine.time_unit import parse_time_unit
 from wospp_des.errors import ConfigError
@@ -26,6 +29,7 @@ __all__ = [
     "clock_spec",
     "complete",
     "prepare",
+    "radio_spec",
     "time_unit_of",
 ]
 
@@ -67,6 +71,41 @@ def clock_spec(config: Mapping[str, Mapping[str, Any]]) -> ClockSpec | None:
     return ClockSpec.from_dict(table)
 
 
+def radio_spec(config: Mapping[str, Mapping[str, Any]]) -> RadioSpec | None:
+    """The point's ``[radio]`` (``None`` without one, or an empty one).
+
+    The SimPy engine models it (``engine = "auto"`` runs such a point there); the
+    vector engine refuses it, naming the first key it does not model.
+
+    Raises
+    ------
+    ConfigError
+        A bad value (naming the key), or ``[radio]`` under ``engine = "vector"``.
+    """
+    table = config.get("radio")
+    if not table:
+        return None
+    spec = RadioSpec.from_dict(table, time_unit_of(config))
+    engine = config["experiment"].get("engine", "simpy")
+    if engine not in ("simpy", "auto"):
+        ideal = RadioSpec()
+        key = next(
+            (
+                k
+                for k in ("airtime", "collisions", "half_duplex")
+                if getattr(spec, k) != getattr(ideal, k)
+            ),
+            None,
+        )
+        what = f"radio.{key}" if key is not None else "radio"
+        raise ConfigError(
+            f"{what}: the {engine} engine does not model the radio (airtime, collisions, "
+            "half duplex, their counters; use engine 'simpy')",
+            key=what,
+        )
+    return spec
+
+
 def check_physical_primitive(config: Mapping[str, Mapping[str, Any]], cls: type) -> None:
     """Refuse a physical section for a primitive that runs simulations of its own.
 
@@ -83,7 +122,7 @@ def check_physical_primitive(config: Mapping[str, Mapping[str, Any]], cls: type)
 
     if not issubclass(cls, Interleaved):
         return
-    for section, what in (("clock", "local clocks"), ("energy", "energy")):
+    for section, what in (("clock", "local clocks"), ("energy", "energy"), ("radio", "radios")):
         if config.get(section):
             raise ConfigError(
                 f"{section}: {what} are not modelled for an interleaved composition (its "
@@ -103,6 +142,7 @@ def check_physical(config: Mapping[str, Mapping[str, Any]]) -> None:
     time_unit_of(config)
     _energy(config)
     clock_spec(config)
+    radio_spec(config)
 
 
 def prepare(config: Mapping[str, Mapping[str, Any]], sim: Any) -> None:

@@ -24,7 +24,7 @@ import numpy as np
 
 #: Optional sections that exist only when a config gives them: absent, they add no
 #: ``runs`` column and no entry to the config hash (runs without them are unchanged).
-PHYSICAL_SECTIONS = ("energy", "clock")
+PHYSICAL_SECTIONS = ("energy", "clock", "radio")
 
 __all__ = [
     "PHYSICAL_SECTIONS",

@@ -51,6 +51,7 @@ SECTIONS = (
     "faults",
     "energy",
     "clock",
+    "radio",
     "sweep",
     "output",
 )

@@ -74,14 +74,21 @@ class DirectionState:
         self.mx = 0.0
         self.my = 0.0
 
-    def record(self, bearing: float) -> None:
-        """Add one direction of arrival to the running sums."""
+    def record(self, bearing: float | None) -> None:
+        """Add one direction of arrival to the running sums.
+
+        A ping without a bearing (superposed by the radio, see
+        :mod:`wospp_des.engine.radio`) is counted in ``n_pings`` (it was detected) and
+        adds nothing to the direction (it is not known).
+        """
+        self.n_pings += 1
+        if bearing is None:
+            return
         c, s = math.cos(bearing), math.sin(bearing)
         self.sx += c
         self.sy += s
         self.cx += c
         self.cy += s
-        self.n_pings += 1
 
     @property
     def running(self) -> float:
@@ -113,9 +120,12 @@ class DirectionPrimitive(Primitive):
     def record_pings(self, agent: Agent, pings: list[Ping]) -> None:
         """Record every ping's direction and update the running estimate."""
         m = agent.mem
+        known = False
         for p in pings:
             m.record(p.bearing)
-        m.estimate = m.running
+            known = known or p.bearing is not None
+        if known:  # pings without a bearing leave the estimate as it was
+            m.estimate = m.running
 
     def estimates(self, sim: SwarmAPI) -> np.ndarray:
         """Current estimate of every agent (radians; NaN for failed agents)."""

@@ -15,8 +15,10 @@ packet reception ratio is::
 
 and over pairs at distance ``d`` its mean is ``Q(10 eta log10(d / d50) / sqrt(sigma^2 +
 sigma_f^2))``: ``d50`` is the distance at which half the pings get through on average.
-The result is a :class:`networkx.DiGraph` with edge ``prr`` and ``p_loss = 1 - prr``;
-links with ``PRR < prr_min`` are dropped.
+The result is a :class:`networkx.DiGraph` with edge ``prr``, ``p_loss = 1 - prr`` and
+``margin_db = X - 10 eta log10(d / d50)`` (the link's received power relative to the
+mean power at ``d50``, which ``[radio]`` compares for capture); links with
+``PRR < prr_min`` are dropped.
 
 Per-ping fading is represented by that static PRR: the channel loses each ping on the
 link independently with the edge's ``p_loss`` (the Bernoulli model), which has the same
@@ -176,8 +178,10 @@ def log_normal_links(g: nx.Graph, model: LogNormal, rng: np.random.Generator) ->
     Returns
     -------
     networkx.DiGraph
-        Same nodes and graph attributes; edge ``u -> v`` with ``prr`` and ``p_loss =
-        1 - prr`` for every ordered pair with ``prr >= prr_min``;
+        Same nodes and graph attributes; edge ``u -> v`` with ``prr``, ``p_loss =
+        1 - prr`` and ``margin_db`` (its received power above the mean power at ``d50``,
+        dB: the shadowing less the path loss beyond ``d50``; the radio's power) for every
+        ordered pair with ``prr >= prr_min``;
         ``G.graph["link_model"] = "log_normal"``.
 
     Raises
@@ -209,15 +213,20 @@ def log_normal_links(g: nx.Graph, model: LogNormal, rng: np.random.Generator) ->
     src = np.concatenate([a, b])
     dst = np.concatenate([b, a])
     prr = np.concatenate([model.prr(d, x_ab), model.prr(d, x_ba)])
+    loss_db = 10.0 * model.path_loss_exponent * np.log10(d / model.d50)
+    margin = np.concatenate([x_ab - loss_db, x_ba - loss_db])
     keep = prr >= model.prr_min if model.prr_min > 0 else prr > 0
     order = np.lexsort((dst[keep], src[keep]))
     src, dst, prr = src[keep][order], dst[keep][order], prr[keep][order]
+    margin = margin[keep][order]
     out = nx.DiGraph()
     out.graph.update(g.graph)
     out.add_nodes_from(g.nodes(data=True))
     out.add_edges_from(
-        (nodes[s], nodes[t], {"prr": p, "p_loss": 1.0 - p})
-        for s, t, p in zip(src.tolist(), dst.tolist(), prr.tolist(), strict=True)
+        (nodes[s], nodes[t], {"prr": p, "p_loss": 1.0 - p, "margin_db": m})
+        for s, t, p, m in zip(
+            src.tolist(), dst.tolist(), prr.tolist(), margin.tolist(), strict=True
+        )
     )
     out.graph["link_model"] = "log_normal"
     name = g.graph.get("name")
