@@ -62,6 +62,7 @@ MOBILE = "tests/engine/test_mobility.py"
 SIZE = "tests/primitives/test_size_estimation.py"
 SEEDS = "tests/experiment/test_seed_contract.py"
 GOLDEN = "tests/golden/test_golden.py"
+RADIO = "tests/engine/test_radio.py"
 GOLDEN_QUICK = f"{GOLDEN}::test_golden_tables_are_unchanged[quickstart-simpy]"
 COVERAGE = "tests/analysis/test_interval_coverage.py"
 FLAGS = "tests/primitives/test_outcome_flags.py"
@@ -698,6 +699,43 @@ MUTANTS: tuple[Mutant, ...] = (
             ),
         ),
         (f"{TIMERS}::test_timer_draws_are_uniform_on_one_to_tp_max",),
+    ),
+    # -- the radio ------------------------------------------------------------------
+    Mutant(
+        "capture_strictly_above",
+        "radio: a sender captures only when it exceeds the others by more than capture_db",
+        (
+            (
+                "engine/radio.py",
+                "if best - second >= self.spec.capture_db:",
+                "if best - second > self.spec.capture_db:",
+            ),
+        ),
+        (f"{RADIO}::test_capture_needs_the_3_db_margin",),
+    ),
+    Mutant(
+        "superpose_keeps_first_bearing",
+        "radio: an uncaptured superposed ping keeps its first sender's bearing",
+        (
+            (
+                "engine/radio.py",
+                "captor = (first[0], first[1], None, None, first[4], first[5])",
+                "captor = first",
+            ),
+        ),
+        (RADIO,),
+    ),
+    Mutant(
+        "overlap_closed_interval",
+        "radio: back-to-back pings (arrival at the other's end) counted as overlapping",
+        (("engine/radio.py", "joined = now < self._end[r]", "joined = now <= self._end[r]"),),
+        (f"{RADIO}::test_back_to_back_pings_are_not_concurrent",),
+    ),
+    Mutant(
+        "half_duplex_ignored",
+        "radio: an agent hears while it transmits",
+        (("engine/radio.py", "        if self.spec.half_duplex:\n", "        if False:\n"),),
+        (RADIO,),
     ),
 )
 
