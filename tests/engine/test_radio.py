@@ -139,6 +139,43 @@ def test_destroy_captured_keeps_only_the_captor():
     assert counts(summary) == (3, 0, 2)
 
 
+def test_destroyed_pings_are_lost_events_of_the_trace():
+    g = nx.DiGraph()
+    for s in (0, 1, 2):
+        g.add_node(s, pos=POS[s])
+    g.add_edges_from([(1, 0), (2, 0)])
+    spec = RadioSpec(airtime=1, collisions="destroy")
+    sim = Simulation(
+        g,
+        Listen(start={1: 1, 2: 1}),
+        params=Params(tp_max=100, t_activate=1),
+        trace=True,
+        radio=spec,
+    )
+    trace = sim.run(10).trace
+    lost = trace[trace.event == "lost"]
+    assert lost[["time", "agent"]].values.tolist() == [[3.0, 0], [3.0, 0]]
+    assert sorted(lost.sender.tolist()) == [1, 2]
+    assert not (trace.event == "hear").any()
+
+
+def test_a_directional_primitive_counts_a_ping_without_bearing_and_keeps_its_estimate():
+    from wospp_des.engine.channel_spec import Ping
+    from wospp_des.primitives import primitive_class
+    from wospp_des.primitives.swarm_center import DirectionState
+
+    state = DirectionState(1.25)
+    state.record(None)
+    assert state.n_pings == 1 and state.sx == state.sy == 0.0
+    agent = type("A", (), {})()
+    agent.mem = DirectionState(1.25)
+    prim = primitive_class("localize_object")()
+    prim.record_pings(agent, [Ping(None), Ping(None)])
+    assert agent.mem.n_pings == 2 and agent.mem.estimate == 1.25
+    prim.record_pings(agent, [Ping(None), Ping(0.5)])
+    assert agent.mem.n_pings == 4 and agent.mem.estimate == pytest.approx(0.5)
+
+
 def test_a_lone_ping_is_heard_at_the_end_of_its_airtime():
     heard, summary = run({1: 1}, {"collisions": "destroy", "airtime": 2.5})
     assert heard == [(4.5, [BEARING[1]])]

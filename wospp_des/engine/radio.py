@@ -29,7 +29,8 @@ decided ping only if it still listens when the group ends. Counters, in the runs
 table: ``pings_concurrent`` (pings that were part of a group of two or more),
 ``bearings_lost`` (heard pings whose bearing superposition destroyed: one per
 uncaptured ``superpose`` group) and ``pings_destroyed`` (pings a ``destroy`` group
-lost).
+lost). In a trace, a destroyed ping is a ``lost`` event of its receiver at the group's
+end, a ping half duplex drowned a ``busy`` one.
 
 Left out: interference from pings at receivers that do not listen, carrier sense and
 back-off, the noise floor and a sensitivity threshold, fading varying within a group.
@@ -276,10 +277,10 @@ class Radio:
         if self.spec.collisions == "destroy":
             if captor is None:
                 self.pings_destroyed += len(pings)
-                self._trace(now, r, pings, "destroyed")
+                self._trace(now, r, pings, "lost")
                 return
             self.pings_destroyed += len(pings) - 1
-            self._trace(now, r, [p for p in pings if p is not captor], "destroyed")
+            self._trace(now, r, [p for p in pings if p is not captor], "lost")
             self._hear(r, start, [captor], now)
             return
         if captor is None:  # superposed without a bearing: the first sender's wave
