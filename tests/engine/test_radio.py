@@ -44,7 +44,7 @@ def run(
     starts: dict[int, float],
     radio: dict | None,
     *,
-    rssi: dict[int, float] | None = None,
+    rssi: dict[int, float | None] | None = None,
     delay: dict[int, float] | None = None,
     t_ref: float = 3,
     horizon: float = 30,
@@ -56,7 +56,7 @@ def run(
         if s == 0:
             continue
         g.add_node(s, pos=POS[s])
-        attrs: dict[str, float] = {}
+        attrs: dict[str, float | None] = {}
         if rssi is not None:
             attrs["rssi"] = rssi[s]
         if delay is not None and s in delay:
@@ -124,6 +124,11 @@ def test_capture_must_beat_every_other_sender():
     heard, summary = run({1: 1, 2: 1, 3: 1}, {"collisions": "superpose"}, rssi=rssi)
     assert heard == [(2, [None])]
     assert counts(summary) == (3, 1, 0)
+
+
+def test_a_link_without_power_makes_the_group_equal():
+    heard, _ = run({1: 1, 2: 1}, {"collisions": "superpose"}, rssi={1: -50.0, 2: None})
+    assert heard == [(2, [None])]
 
 
 def test_destroy_equal_pings_are_all_lost():

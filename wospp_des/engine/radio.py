@@ -292,12 +292,12 @@ class Radio:
     def _captor(self, r: int, pings: list[tuple]) -> tuple | None:
         """The ping whose power exceeds every other's by ``capture_db``, if any."""
         powers = self.powers
-        levels = [powers.get((p[0], r)) for p in pings]
-        if any(level is None for level in levels):
+        levels = [powers[p[0], r] for p in pings if (p[0], r) in powers]
+        if len(levels) < len(pings):  # a power not known: equals, nobody captures
             return None
-        order = sorted(range(len(pings)), key=lambda j: (-levels[j], pings[j][0]))  # type: ignore[operator]
+        order = sorted(range(len(pings)), key=lambda j: (-levels[j], pings[j][0]))
         best, second = levels[order[0]], levels[order[1]]
-        if best - second >= self.spec.capture_db:  # type: ignore[operator]
+        if best - second >= self.spec.capture_db:
             return pings[order[0]]
         return None
 
