@@ -9,7 +9,10 @@ change the run, so the number of events differs).
 Variants: ``before`` (the package found under ``--before``, e.g. a checkout of an
 earlier version; left out without it), ``none`` (this tree, no clock), ``clock0``
 (``[clock]`` with every key 0), ``drift`` (drift normal, sd 20 ppm) and ``full`` (the
-same with ``jitter = 0.5`` and a 32.768 kHz tick at 1 ms).
+same with ``jitter = 0.5`` and a 32.768 kHz tick at 1 ms); for the radio (not in the
+default list) ``radio0`` (``[radio]`` with every key at its default), ``superpose``
+(``airtime = 0.5``, ``collisions = "superpose"``) and ``destroy`` (the same with
+``"destroy"`` and half duplex).
 
 Usage::
 
@@ -41,10 +44,18 @@ tables = {
     "drift": {"drift_ppm": {"dist": "normal", "sd": 20}},
     "full": {"drift_ppm": {"dist": "normal", "sd": 20}, "jitter": 0.5, "tick": 0.030517578125},
 }
+radios = {
+    "radio0": {},
+    "superpose": {"airtime": 0.5, "collisions": "superpose"},
+    "destroy": {"airtime": 0.5, "collisions": "destroy", "half_duplex": True},
+}
 kw = {}
 if sys.argv[3] in tables:
     from wospp_des.engine.clock import ClockSpec
     kw["clock"] = ClockSpec.from_dict(tables[sys.argv[3]])
+if sys.argv[3] in radios:
+    from wospp_des.engine.radio import RadioSpec
+    kw["radio"] = RadioSpec.from_dict(radios[sys.argv[3]], None)
 n = 1000
 side = math.sqrt(n * math.pi / 10)
 g = geometric_graph(np.random.default_rng(1).random((n, 2)) * side, 1.0)
