@@ -65,3 +65,24 @@ def test_building_the_command_line_parser_loads_neither_pandas_nor_the_engine():
 
 def test_import_wospp_des_loads_neither_pandas_nor_the_engine():
     assert _loaded_after("import wospp_des", ["pandas", "numpy", "wospp_des.engine"]) == []
+
+
+@pytest.mark.parametrize("engine", ["simpy", "vector", "auto"])
+def test_validating_a_config_loads_neither_numba_nor_the_vector_kernels(engine):
+    # The sweep driver validates every config (including the vector engine's support
+    # checks) but runs no simulation itself: numba, about 100 MiB, belongs to workers.
+    code = (
+        "from wospp_des.experiment.runner import run_experiment; "
+        "from wospp_des.experiment.validate import load_config; "
+        f"load_config('experiments/fig05_synchronization.toml', engine={engine!r})"
+    )
+    modules = ["numba", "wospp_des.engine.vector.compiled", "wospp_des.engine.vector.simulation"]
+    assert _loaded_after(code, modules) == []
+
+
+def test_the_vector_package_still_exports_its_engine_on_first_use():
+    code = "import wospp_des.engine.vector as v; v.VectorSimulation; v.check_supported"
+    assert _loaded_after(code, ["numba", "wospp_des.engine.vector.simulation"]) == [
+        "numba",
+        "wospp_des.engine.vector.simulation",
+    ]

@@ -27,7 +27,7 @@ from wospp_des.engine.faults import Faults
 from wospp_des.engine.primitive import Primitive, did_you_mean
 from wospp_des.engine.rng import topology_rng
 from wospp_des.engine.simulation import check_graph, parse_horizon
-from wospp_des.engine.vector import check_graph_supported, check_supported
+from wospp_des.engine.vector.support import check_graph_supported, check_supported
 from wospp_des.errors import ConfigError
 from wospp_des.experiment.build import (
     PARAM_FIELDS,

@@ -44,15 +44,32 @@ option) is refused with a :class:`~wospp_des.errors.ConfigError` that names it.
 
 from __future__ import annotations
 
-from wospp_des.engine.vector.simulation import VectorSimulation
-from wospp_des.engine.vector.support import (
-    VECTOR_METHODS,
-    check_graph_supported,
-    check_supported,
-    runs_per_agent,
-    vector_form_problem,
-)
-from wospp_des.engine.vector.views import AgentView, PingBatch
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from wospp_des.engine.vector.simulation import VectorSimulation
+    from wospp_des.engine.vector.support import (
+        VECTOR_METHODS,
+        check_graph_supported,
+        check_supported,
+        runs_per_agent,
+        vector_form_problem,
+    )
+    from wospp_des.engine.vector.views import AgentView, PingBatch
+
+# The names are loaded on first use (PEP 562): importing the package, or only its
+# support checks, loads neither the engine's compiled kernels nor numba.
+_HOMES = {
+    "VECTOR_METHODS": "support",
+    "AgentView": "views",
+    "PingBatch": "views",
+    "VectorSimulation": "simulation",
+    "check_graph_supported": "support",
+    "check_supported": "support",
+    "runs_per_agent": "support",
+    "vector_form_problem": "support",
+}
 
 __all__ = [
     "VECTOR_METHODS",
@@ -64,3 +81,13 @@ __all__ = [
     "runs_per_agent",
     "vector_form_problem",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    """Load an exported name from its module on first use."""
+    home = _HOMES.get(name)
+    if home is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{home}"), name)
+    globals()[name] = value
+    return value
