@@ -13,6 +13,7 @@ import networkx as nx
 import numpy as np
 import pytest
 
+from wospp_des.engine import rng as keyed
 from wospp_des.engine.channel import ChannelSpec
 from wospp_des.engine.clock import MAX_PPM, Clocks, ClockSpec
 from wospp_des.engine.params import Params
@@ -151,6 +152,24 @@ def test_jitter_within_bounds_and_roughly_uniform():
     # each fifth of [0, jitter] holds about a fifth of the delays
     counts = np.histogram(d, bins=5, range=(0, jitter))[0] / d.size
     assert np.abs(counts - 0.2).max() < 4 * math.sqrt(0.2 * 0.8 / d.size)
+
+
+def test_jitter_is_the_keyed_draw_of_the_agent_and_its_broadcast_number():
+    # the n-th broadcast of agent i waits jitter * uniform(key, i, 2, n) (the keys the
+    # module documents), whichever shortcut computes it
+    jitter, seed = 0.5, 4
+    times = lone_agent({"drift_ppm": 0, "jitter": jitter}, tp_max=20, horizon=400, seed=seed)
+    n = min(len(times["initiate"]), len(times["broadcast"]))
+    assert n > 10
+    key = Keys(seed).clock
+    want = [jitter * keyed.uniform(key, 0, 2, k) for k in range(n)]
+    got = times["broadcast"][:n] - (times["initiate"][:n] + 2)
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
+
+
+def test_uniform_next_continues_a_mixed_key():
+    for key, a, n in [(0, 0, 0), (12345, 7, 3), (2**64 - 1, 2**40, 2**63)]:
+        assert keyed.uniform_next(keyed.mix(key, a, 2), n) == keyed.uniform(key, a, 2, n)
 
 
 def test_tick_rounds_expiries_up_by_hand():

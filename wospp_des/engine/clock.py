@@ -216,9 +216,13 @@ class Clocks:
         step = spec.walk_ppm * (2.0 * keyed.uniform(self.key, i, 1, k) - 1.0)
         return min(max(ppm + step, -spec.max_ppm), spec.max_ppm)
 
-    def simple(self, i: int) -> bool:
-        """Whether agent ``i``'s clock has a constant drift other than 0 and no tick."""
-        return not self._walk and self.tick == 0 and not self._ideal[i]
+    def constant(self, i: int) -> bool:
+        """Whether agent ``i``'s clock is neither ideal nor walking: ``L = t * rate``."""
+        return not self._walk and not self._ideal[i]
+
+    def ideal(self, i: int) -> bool:
+        """Whether agent ``i``'s clock is the ideal one (no drift, no walk, no tick)."""
+        return self._ideal[i]
 
     def rate(self, i: int) -> float:
         """Agent ``i``'s starting rate ``1 + d_i·1e-6`` (its rate throughout without a walk)."""
@@ -284,15 +288,19 @@ class Clocks:
             return start + duration  # the ideal clock's arithmetic (and number types)
         if self._walk:
             self._commit(i, now)
-        target = self.local(i, start) + duration
-        tick = self.tick
-        if tick > 0:
-            x = target / tick
-            n = math.floor(x)
-            if x - n > _TICK_SLACK:
-                n += 1
-            target = n * tick
+        target = _on_tick(self.local(i, start) + duration, self.tick)
         return self._global(i, target)
+
+
+def _on_tick(target: float, tick: float) -> float:
+    """A local expiry rounded up to the next multiple of ``tick`` (unchanged if 0)."""
+    if tick > 0:
+        x = target / tick
+        n = math.floor(x)
+        if x - n > _TICK_SLACK:
+            n += 1
+        target = n * tick
+    return target
 
 
 class ClockAgent(Agent):
@@ -303,7 +311,18 @@ class ClockAgent(Agent):
     jitter) and its refractory end (``t_ref`` in local time after the broadcast).
     """
 
-    __slots__ = ("_bc_at", "_clock", "_jitter", "_rate", "_ref_end", "_sent_jitter", "_simple")
+    __slots__ = (
+        "_bc_at",
+        "_clock",
+        "_const",
+        "_ideal",
+        "_jitter",
+        "_jkey",
+        "_rate",
+        "_ref_end",
+        "_sent_jitter",
+        "_tick",
+    )
 
     def __init__(self, sim: Simulation, index: int, label: Any) -> None:
         clocks = sim.clocks
@@ -313,8 +332,14 @@ class ClockAgent(Agent):
         self._ref_end = 0.0
         self._sent_jitter = 0
         self._jitter = clocks.jitter
-        # a constant drift without a tick: local time is t * rate (computed inline)
-        self._simple = clocks.simple(index)
+        # the key of this agent's jitter draws less the draw's number: uniform_next(_jkey, n)
+        # is uniform(key, index, 2, n): one mixing step instead of three
+        self._jkey = keyed.mix(clocks.key, index, 2)
+        # an ideal clock adds durations; a constant drift (local time t * rate, then
+        # the tick) is computed inline; a walking drift asks the clocks
+        self._ideal = clocks.ideal(index)
+        self._const = clocks.constant(index)
+        self._tick = clocks.tick
         self._rate = clocks.rate(index)
         super().__init__(sim, index, label)
 
@@ -342,24 +367,25 @@ class ClockAgent(Agent):
                 self._bpending = inst.time  # the time the kernel runs it
                 inst.broadcasts.append(self)
 
+    def _expiry(self, now: float, start: float, duration: float) -> float:
+        """:meth:`Clocks.expiry` for this agent, its two common cases inline."""
+        if self._ideal:
+            return start + duration
+        if self._const:
+            r = self._rate
+            return _on_tick(start * r + duration, self._tick) / r
+        return self._clock.expiry(self.index, now, start, duration)
+
     def _plan(self, now: float) -> None:
         """Just activated: plan the broadcast and the refractory end after it."""
-        i = self.index
-        if self._simple:
-            r = self._rate
-            t = (now * r + self._t_act) / r
-        else:
-            t = self._clock.expiry(i, now, now, self._t_act)
+        t = self._expiry(now, now, self._t_act)
         if self._jitter > 0:
-            t += self._jitter * keyed.uniform(self._clock.key, i, 2, self._sent_jitter)
+            t += self._jitter * keyed.uniform_next(self._jkey, self._sent_jitter)
             self._sent_jitter += 1
         self._bc_at = t
-        if self._simple:
-            end = (t * r + self._t_ref) / r
-        else:
-            end = self._clock.expiry(i, now, t, self._t_ref)
+        end = self._expiry(now, t, self._t_ref)
         self._ref_end = end
-        self._busy[i] = end
+        self._busy[self.index] = end
 
     def hear(self, raw: list[tuple], now: float, ordered: bool) -> None:
         """As :meth:`Agent.hear`; an agent that becomes active plans its broadcast."""
@@ -397,10 +423,6 @@ class ClockAgent(Agent):
             raise ConfigError(f"timer must be set to a positive number of steps, got {steps!r}")
         self._gen += 1
         now = self.env.now
-        if self._simple:
-            r = self._rate
-            t = (now * r + steps) / r
-        else:
-            t = self._clock.expiry(self.index, now, now, steps)
+        t = self._expiry(now, now, steps)
         self.timer_at = t
         self._kernel.add_timer(t, self, self._gen)

@@ -136,16 +136,39 @@ class Instant:
     were sent. Each ping is a tuple ``(sender, wave, x, y, payload, members)`` (``members``:
     the wave's member set, see :class:`WaveLedger`) created once per
     broadcast and shared by all its receivers.
+
+    An instant is its own deliver-phase event: SimPy's event loop reads only an event's
+    ``callbacks`` and ``_ok``, so the kernel schedules the bucket itself rather than a
+    :class:`PhaseEvent` beside it. With drifting clocks almost every broadcast has an
+    instant of its own, and this halves what one costs.
     """
 
-    __slots__ = ("broadcasts", "deliveries", "mixed", "time")
+    __slots__ = ("_ok", "broadcasts", "callbacks", "deliveries", "mixed", "time")
 
-    def __init__(self, time: float) -> None:
+    def __init__(self, time: float, callbacks: list) -> None:
         self.time = time
         self.broadcasts: list[Any] = []
         self.deliveries: dict[int, list[tuple]] = {}
         #: True once pings sent at different times (or out of sender order) arrive here.
         self.mixed = False
+        #: The deliver phase (a list the kernel shares among its instants; SimPy sets
+        #: the attribute to ``None`` once the instant has been processed).
+        self.callbacks: list | None = callbacks
+        self._ok = True
+
+
+class _TimerBucket(list):
+    """The timers ``(agent, generation)`` expiring at one time; its own timer-phase event.
+
+    As :class:`Instant`, a bucket SimPy schedules and processes like an event.
+    """
+
+    __slots__ = ("_ok", "callbacks")
+
+    def __init__(self, callbacks: list) -> None:
+        super().__init__()
+        self.callbacks: list | None = callbacks
+        self._ok = True
 
 
 def at(env: simpy.Environment, delay: float, priority: int, callback: Callable) -> simpy.Event:
@@ -215,7 +238,10 @@ class Kernel:
     def __init__(self, env: simpy.Environment) -> None:
         self.env = env
         self._instants: dict[float, Instant] = {}
-        self._timers: dict[float, list[tuple[Any, int]]] = {}
+        self._timers: dict[float, _TimerBucket] = {}
+        # the callbacks of every instant and timer bucket (never changed by SimPy)
+        self._deliver_callbacks = [self._deliver_phase]
+        self._timer_callbacks = [self._timer_phase]
         self.current: Instant | None = None
         #: Test hook: a numpy Generator that shuffles simultaneous broadcasts, receivers
         #: and timer expiries, to check that results do not depend on that order.
@@ -231,16 +257,18 @@ class Kernel:
     # -- scheduling -------------------------------------------------------------
     def instant(self, time: float) -> Instant:
         """The bucket for ``time`` (now or later), created and scheduled if new."""
+        cur = self.current  # while it is delivered, no other bucket has its time
+        if cur is not None and cur.time == time:
+            return cur
         inst = self._instants.get(time)
         if inst is None:
-            cur = self.current
-            if cur is not None and cur.time == time:
-                return cur
-            delay = time - self.env.now
-            if self.env.now + delay != time:  # float rounding: the bucket of when it runs
-                return self.instant(self.env.now + delay)
-            inst = self._instants[time] = Instant(time)
-            PhaseEvent(self.env, delay, PRIO_DELIVER, self._deliver_phase)
+            env = self.env
+            delay = time - env.now
+            if env.now + delay != time:  # float rounding: the bucket of when it runs
+                return self.instant(env.now + delay)
+            inst = self._instants[time] = Instant(time, self._deliver_callbacks)
+            # the bucket is its own event (see Instant); simpy types it as an Event
+            env.schedule(inst, PRIO_DELIVER, delay)  # type: ignore[arg-type]
         return inst
 
     def schedule_broadcast(self, time: float, agent: Any) -> None:
@@ -254,18 +282,20 @@ class Kernel:
         """Register that ``agent``'s timer (generation ``gen``) expires at ``time``."""
         lst = self._timers.get(time)
         if lst is None:
-            delay = time - self.env.now
-            if self.env.now + delay != time:  # float rounding: the list of when it runs
-                self.add_timer(self.env.now + delay, agent, gen)
+            env = self.env
+            delay = time - env.now
+            if env.now + delay != time:  # float rounding: the list of when it runs
+                self.add_timer(env.now + delay, agent, gen)
                 return
-            lst = self._timers[time] = []
-            PhaseEvent(self.env, delay, PRIO_TIMER, self._timer_phase)
+            lst = self._timers[time] = _TimerBucket(self._timer_callbacks)
+            # the bucket is its own event (see _TimerBucket)
+            env.schedule(lst, PRIO_TIMER, delay)  # type: ignore[arg-type]
         lst.append((agent, gen))
 
     # -- phases -----------------------------------------------------------------
-    def _deliver_phase(self, _event: simpy.Event) -> None:
-        now = self.env.now
-        inst = self._instants.pop(now)
+    def _deliver_phase(self, inst: Instant) -> None:
+        now = self.env.now  # the time SimPy computed (inst.time may be an int)
+        del self._instants[now]
         self.current = inst
         # Broadcasts go out in agent-index order, so each receiver's pings of this
         # instant arrive sorted by sender: the canonical order, whatever the order in
@@ -289,8 +319,8 @@ class Kernel:
             agents[receiver].hear(pings, now, ordered)
         self.current = None
 
-    def _timer_phase(self, _event: simpy.Event) -> None:
-        due = self._timers.pop(self.env.now)
+    def _timer_phase(self, due: _TimerBucket) -> None:
+        del self._timers[self.env.now]
         if self.tie_shuffle is not None:
             self.tie_shuffle.shuffle(due)
         for agent, gen in due:

@@ -33,6 +33,7 @@ __all__ = [
     "uniform",
     "uniform_array",
     "uniform_arrays",
+    "uniform_next",
 ]
 
 _MASK = (1 << 64) - 1
@@ -71,6 +72,14 @@ def mix(key: int, *ints: int) -> int:
 def uniform(key: int, *ints: int) -> float:
     """A uniform number in [0, 1) that is a pure function of ``key`` and ``ints``."""
     return (mix(key, *ints) >> 11) * _INV53
+
+
+def uniform_next(key: int, i: int) -> float:
+    """``uniform(key, i)`` for one integer, without the tuple: for keys prefixed by :func:`mix`.
+
+    ``uniform_next(mix(key, a, b), i) == uniform(key, a, b, i)`` exactly.
+    """
+    return (_fmix((key + _GOLDEN + (i & _MASK)) & _MASK) >> 11) * _INV53
 
 
 def normal(key: int, *ints: int) -> float:
