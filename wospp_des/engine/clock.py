@@ -373,18 +373,22 @@ class ClockAgent(Agent):
             return start + duration
         if self._const:
             r = self._rate
-            return _on_tick(start * r + duration, self._tick) / r
+            target = start * r + duration
+            tick = self._tick
+            if tick > 0:
+                target = _on_tick(target, tick)
+            return target / r
         return self._clock.expiry(self.index, now, start, duration)
 
     def _plan(self, now: float) -> None:
         """Just activated: plan the broadcast and the refractory end after it."""
         t = self._expiry(now, now, self._t_act)
-        if self._jitter > 0:
-            t += self._jitter * keyed.uniform_next(self._jkey, self._sent_jitter)
+        jitter = self._jitter
+        if jitter > 0:
+            t += jitter * keyed.uniform_next(self._jkey, self._sent_jitter)
             self._sent_jitter += 1
         self._bc_at = t
-        end = self._expiry(now, t, self._t_ref)
-        self._ref_end = end
+        end = self._ref_end = self._expiry(now, t, self._t_ref)
         self._busy[self.index] = end
 
     def hear(self, raw: list[tuple], now: float, ordered: bool) -> None:

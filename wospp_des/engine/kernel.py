@@ -309,14 +309,16 @@ class Kernel:
             bl.sort(key=_index)
         for agent in bl:
             agent.broadcast_due(now)
-        agents = self.agents
-        ordered = not inst.mixed
-        items: Iterable[tuple[int, list[tuple]]] = inst.deliveries.items()
-        if shuffle is not None:
-            items = list(items)
-            shuffle.shuffle(items)
-        for receiver, pings in items:
-            agents[receiver].hear(pings, now, ordered)
+        deliveries = inst.deliveries
+        if deliveries:
+            agents = self.agents
+            ordered = not inst.mixed
+            items: Iterable[tuple[int, list[tuple]]] = deliveries.items()
+            if shuffle is not None:
+                items = list(items)
+                shuffle.shuffle(items)
+            for receiver, pings in items:
+                agents[receiver].hear(pings, now, ordered)
         self.current = None
 
     def _timer_phase(self, due: _TimerBucket) -> None:
