@@ -9,12 +9,14 @@ change the run, so the number of events differs).
 Variants: ``before`` (the package found under ``--before``, e.g. a checkout of an
 earlier version; left out without it), ``none`` (this tree, no clock), ``clock0``
 (``[clock]`` with every key 0), ``drift`` (drift normal, sd 20 ppm) and ``full`` (the
-same with ``jitter = 0.5`` and a 32.768 kHz tick at 1 ms).
+same with ``jitter = 0.5`` and a 32.768 kHz tick at 1 ms); ``before-clock0``,
+``before-drift`` and ``before-full`` run those clocks on the ``--before`` package.
 
 Usage::
 
     python benchmarks/clock.py --rounds 3
     python benchmarks/clock.py --before /path/to/old/checkout --variants before,none --jobs size --rounds 9
+    python benchmarks/clock.py --before /path/to/old/checkout --variants before,none,before-full,full
 """
 
 from __future__ import annotations
@@ -65,15 +67,17 @@ def main() -> None:
     parser.add_argument("--jobs", default="size,sync")
     parser.add_argument("--rounds", type=int, default=3)
     args = parser.parse_args()
-    variants = [v for v in args.variants.split(",") if v != "before" or args.before]
+    variants = [v for v in args.variants.split(",") if not v.startswith("before") or args.before]
     for job in args.jobs.split(","):
         cpu: dict[str, list[float]] = {v: [] for v in variants}
         events: dict[str, int] = {}
         for _ in range(args.rounds):
             for v in variants:
-                path = args.before if v == "before" else str(HERE)
+                earlier = v.startswith("before")
+                path = args.before if earlier else str(HERE)
+                clock = v.removeprefix("before").removeprefix("-") if earlier else v
                 out = subprocess.run(
-                    [sys.executable, "-c", CHILD, path, job, v],
+                    [sys.executable, "-c", CHILD, path, job, clock or "none"],
                     capture_output=True,
                     text=True,
                     check=True,
@@ -86,7 +90,7 @@ def main() -> None:
         for v in variants:
             med = statistics.median(cpu[v])
             print(
-                f"{job:5s} {v:7s} median CPU {med:.3f} s ({len(cpu[v])} runs), "
+                f"{job:5s} {v:13s} median CPU {med:.3f} s ({len(cpu[v])} runs), "
                 f"x{med / base:.2f}; events {events[v]}, x{med / events[v] / per_base:.2f} per event"
             )
 

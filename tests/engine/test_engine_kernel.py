@@ -19,6 +19,7 @@ from test_engine_traces import OneShot
 
 from wospp_des import Params, Simulation
 from wospp_des.engine import rng as keyed
+from wospp_des.engine.clock import ClockSpec
 from wospp_des.engine.faults import apply_faults
 from wospp_des.engine.kernel import Phase
 from wospp_des.engine.trace import EVENT_KINDS, EventKind
@@ -62,6 +63,41 @@ def test_phases_of_one_instant_run_in_the_documented_order():
         (4.0, "DELIVER", "active", "inactive"),
         (4.0, "TIMER", "refractory", "active"),
         (4.0, "SAMPLE", "refractory", "active"),
+    ]
+
+
+def test_lone_instants_of_a_drifting_clock_keep_the_phase_order():
+    # With drift every time is a lone one (no other agent shares it): the instant and
+    # the timer bucket at those times must still run in their phases, between the
+    # calls scheduled before and after them.
+    rate = 1.01
+    sim = _one_shot({0: 3}, clock=ClockSpec.from_dict({"drift_ppm": 10_000}))
+    t_timer = 3 / rate  # the local timer of 3 on a clock running 1% fast
+    t_send = (t_timer * rate + 1) / rate  # t_activate = 1, local
+    assert len({t_timer, t_send, 3.0, 4.0}) == 4
+    seen: list[tuple[str, str, str]] = []
+
+    def probe(phase: Phase):
+        def look():
+            seen.append((phase.name, sim.agents[0].phase, sim.agents[1].phase))
+
+        return look
+
+    for t in (t_timer, t_send):
+        for phase in (Phase.SAMPLE, Phase.TIMER, Phase.DELIVER, Phase.BEFORE):
+            sim.call_at(t, probe(phase), phase)
+    sim.run(6)
+    assert seen == [
+        ("BEFORE", "inactive", "inactive"),
+        ("DELIVER", "inactive", "inactive"),
+        ("TIMER", "active", "inactive"),
+        ("SAMPLE", "active", "inactive"),
+        # the broadcast's instant was created when agent 0 activated, after these calls
+        # were scheduled: its DELIVER call runs first, the hearing before TIMER
+        ("BEFORE", "active", "inactive"),
+        ("DELIVER", "active", "inactive"),
+        ("TIMER", "refractory", "active"),
+        ("SAMPLE", "refractory", "active"),
     ]
 
 

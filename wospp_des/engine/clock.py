@@ -394,14 +394,14 @@ class ClockAgent(Agent):
     def hear(self, raw: list[tuple], now: float, ordered: bool) -> None:
         """As :meth:`Agent.hear`; an agent that becomes active plans its broadcast."""
         was = self._active
-        super().hear(raw, now, ordered)
+        Agent.hear(self, raw, now, ordered)
         if self._active and not was:
             self._plan(now)
 
     def expire(self, gen: int) -> None:
         """As :meth:`Agent.expire`; an agent that becomes active plans its broadcast."""
         was = self._active
-        super().expire(gen)
+        Agent.expire(self, gen)
         if self._active and not was:
             self._plan(self.env.now)
 
@@ -409,7 +409,7 @@ class ClockAgent(Agent):
         """As :meth:`Agent.broadcast_due`, refractory until the planned end."""
         kernel = self._kernel
         sent = kernel.n_broadcasts
-        super().broadcast_due(now)
+        Agent.broadcast_due(self, now)
         if kernel.n_broadcasts == sent:
             return
         self.broadcasts += 1  # counted for energy accounting, as CountingAgent does
