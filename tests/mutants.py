@@ -692,7 +692,7 @@ MUTANTS: tuple[Mutant, ...] = (
         "vector engine: timer draws uniform in 1..tp_max - 1",
         (
             (
-                "engine/vector/simulation.py",
+                "engine/vector/core.py",
                 "np.floor(self.uniform(agents) * (high - low + 1))",
                 "np.floor(self.uniform(agents) * (high - low))",
             ),

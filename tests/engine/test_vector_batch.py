@@ -216,3 +216,21 @@ def test_a_subclass_with_its_own_sample_is_sampled_by_it_in_a_batch():
         assert "spread" in set(b.metrics["metric"])
     alone = Simulation(gs[0], _WithSpread, seed=1, **kw).run("5 tp_max")  # SimPy engine
     assert_same_result(alone, together[0])
+
+
+def test_a_batch_is_built_by_the_constructor_of_a_single_run():
+    """The batch is an array simulation built by the same constructor as a single run
+    (not a single run with its constructor skipped): every attribute a single run sets
+    when built, a batch has too, and a batch is not a single run. An attribute set only
+    by the single run's constructor and forgotten by a hand-made batch fails here."""
+    from wospp_des.engine.vector.batch import _Batch
+    from wospp_des.engine.vector.core import ArraySimulation
+    from wospp_des.engine.vector.simulation import VectorSimulation
+
+    gs = [random_disc(12, 1.0, rng=np.random.default_rng(s)) for s in (1, 2)]
+    one = _sims(gs[:1], [3], SizeEstimation)[0]
+    batch = _Batch(_sims(gs, [3, 4], SizeEstimation))
+    assert isinstance(batch, ArraySimulation) and not isinstance(batch, VectorSimulation)
+    own = set(vars(one)) - {"channel_spec", "seed"}  # a single run's inputs
+    assert own - set(vars(batch)) == set()
+    assert batch.n == sum(g.number_of_nodes() for g in gs)

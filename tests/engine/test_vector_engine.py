@@ -297,8 +297,8 @@ def test_small_instant_paths_match_the_array_paths(monkeypatch, name, expiry, fe
     swarm (delay 0, no loss, no trace), including the pings swarm_center's Relay reads,
     under every expiry rule.
     """
+    from wospp_des.engine.vector import core as vsim
     from wospp_des.engine.vector import phases
-    from wospp_des.engine.vector import simulation as vsim
     from wospp_des.primitives import get
 
     monkeypatch.setattr(phases, "_FEW_SENDERS", few)

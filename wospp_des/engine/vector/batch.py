@@ -35,6 +35,8 @@ from wospp_des.engine.params import Params
 from wospp_des.engine.primitive import Primitive
 from wospp_des.engine.result import Result, parse_horizon
 from wospp_des.engine.vector import compiled
+from wospp_des.engine.vector.core import ArraySimulation
+from wospp_des.engine.vector.inputs import LinkArrays
 from wospp_des.engine.vector.simulation import VectorSimulation
 from wospp_des.engine.vector.support import runs_per_agent
 from wospp_des.engine.vector.views import ChannelReadout
@@ -72,7 +74,7 @@ def batch_problem(simulations: Sequence[VectorSimulation]) -> str | None:
         return f"primitive {first.primitive.name or cls.__name__!r} runs its blocks agent by agent"
     varies = bool(vars(cls).get("vector_batch_tp_max", False))
     for i, sim in enumerate(simulations):
-        if not isinstance(sim, VectorSimulation) or isinstance(sim, _Batch):
+        if not isinstance(sim, VectorSimulation):
             return f"simulation {i} is not a vector simulation"
         if sim.has_run:
             return f"simulation {i} has already run"
@@ -131,6 +133,41 @@ def _merged_edges(values: list[Any], sizes: list[int], fill: Any, dtype: Any) ->
     return np.concatenate([np.asarray(p, dtype=dtype) for p in parts])
 
 
+def _union(members: Sequence[VectorSimulation], spec: Any, keys: keyed.Keys) -> LinkArrays:
+    """The links of the disjoint union of the members' graphs (agents renumbered by run)."""
+    sizes = [m.n for m in members]
+    offsets = np.concatenate(([0], np.cumsum(sizes))).astype(np.int64)
+    e_sizes = [m.indices.size for m in members]
+    e_off = np.concatenate(([0], np.cumsum(e_sizes))).astype(np.int64)
+    indptr = np.concatenate(
+        [m.indptr[:-1] + e_off[i] for i, m in enumerate(members)] + [e_off[-1:]]
+    )
+    indices = np.concatenate([m.indices + offsets[i] for i, m in enumerate(members)])
+    links = [m.link_arrays for m in members]
+    plosses = [loss for loss, _, _ in links]
+    ploss: float | np.ndarray | None
+    if all(isinstance(p, float) for p in plosses) and len(set(plosses)) == 1:
+        ploss = plosses[0]
+    else:
+        ploss = _merged_edges(plosses, e_sizes, 0.0, np.float64)
+    d0 = links[0][2]
+    return LinkArrays(
+        labels=list(range(int(offsets[-1]))),
+        indptr=indptr,
+        indices=indices,
+        ploss=ploss,
+        d0=d0,
+        delay=_merged_edges([d for _, d, _ in links], e_sizes, d0, np.int64),
+        # no random delays or Gilbert-Elliott chains in a batch (batch_problem)
+        dist=None,
+        edge_delay=None,
+        bursts=None,
+        # no directional primitive batches: positions stay with the members
+        channel=ChannelReadout(None, None, spec, keys),
+        n_edges=sum(m.n_edges for m in members),
+    )
+
+
 def _sample_at_once(primitive: Primitive) -> Any:
     """The primitive's ``vector_sample_runs``, if the class that gives its ``vector_sample``
     gives it too (a subclass with a sample of its own is sampled run by run), else None."""
@@ -144,58 +181,39 @@ def _sample_at_once(primitive: Primitive) -> Any:
     return None
 
 
-class _Batch(VectorSimulation):
+class _Batch(ArraySimulation):
     """The disjoint union of several vector simulations, run as one."""
 
     def __init__(self, members: Sequence[VectorSimulation]) -> None:
         first = members[0]
         self.members = list(members)
         self.graph = None
-        self.params = first.params
-        self.channel_spec = first.channel_spec
-        self.seed = first.seed
-        self.keys = first.keys
-        self.sample_every = first.sample_every
         sizes = [m.n for m in members]
         self._offsets = offsets = np.concatenate(([0], np.cumsum(sizes))).astype(np.int64)
         n = int(offsets[-1])
-        self.n = n
-        self.labels = list(range(n))
         self._run_of = np.repeat(np.arange(len(members), dtype=np.int64), sizes)
         self._loc = np.arange(n, dtype=np.int64) - offsets[self._run_of]
         self._kt = np.repeat(np.array([m.keys.timer for m in members], dtype=np.uint64), sizes)
         self._kl = np.repeat(np.array([m.keys.loss for m in members], dtype=np.uint64), sizes)
-        e_sizes = [m.indices.size for m in members]
-        e_off = np.concatenate(([0], np.cumsum(e_sizes))).astype(np.int64)
-        self.indptr = np.concatenate(
-            [m.indptr[:-1] + e_off[i] for i, m in enumerate(members)] + [e_off[-1:]]
-        )
-        self.indices = np.concatenate([m.indices + offsets[i] for i, m in enumerate(members)])
-        links = [m.link_arrays for m in members]
-        plosses = [loss for loss, _, _ in links]
-        if all(isinstance(p, float) for p in plosses) and len(set(plosses)) == 1:
-            self._ploss = plosses[0]
-        else:
-            self._ploss = _merged_edges(plosses, e_sizes, 0.0, np.float64)
-        self._d0 = links[0][2]
-        # no random delays or Gilbert-Elliott chains in a batch (batch_problem)
-        self._dist = None
-        self._edge_delay = None
-        self._bursts = None
-        self._delay = _merged_edges([d for _, d, _ in links], e_sizes, self._d0, np.int64)
-        # no directional primitive batches: positions stay with the members
-        self.channel = ChannelReadout(None, None, self.channel_spec, self.keys)
         self._tally = [np.zeros(n, dtype=np.int64) for _ in range(4)]
         self._tp = np.repeat(np.array([m.params.tp_max for m in members], dtype=np.int64), sizes)
         self._timer_state = keyed.mix_array(self._kt, self._loc)
-        self._start(first.primitive, False)
+        super().__init__(
+            _union(members, first.channel_spec, first.keys),
+            first.primitive,
+            params=first.params,
+            keys=first.keys,
+            sample_every=first.sample_every,
+            trace=False,
+        )
         self._loss_state = keyed.mix_array(self._kl, self._loc)
         self._slices: list[dict[str, np.ndarray]] = []
         for r, member in enumerate(self.members):
             lo, hi = int(offsets[r]), int(offsets[r + 1])
-            for name in _AGENT_ARRAYS:
-                setattr(member, name, getattr(self, name)[lo:hi])
-            member.primitive, taken = _sliced(member.primitive, self.primitive, n, lo, hi)
+            view, taken = _sliced(member.primitive, self.primitive, n, lo, hi)
+            member.use_batch_rows(
+                {name: getattr(self, name)[lo:hi] for name in _AGENT_ARRAYS}, view
+            )
             self._slices.append(taken)
 
     # -- what differs from one simulation: keys, local indices, counts per agent ---
@@ -275,7 +293,7 @@ class _Batch(VectorSimulation):
     def _run_loop(self, until: Any) -> float:
         """The instants of all the runs up to the last horizon; each run ends at its own.
 
-        As the single run's loop (:meth:`VectorSimulation._run_loop`), with a sample time
+        As the single run's loop (:meth:`ArraySimulation._run_loop`), with a sample time
         per run (a heap of them) and each run finished (:meth:`_retire`) before the
         first instant after its horizon.
         """

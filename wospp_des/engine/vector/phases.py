@@ -1,6 +1,6 @@
 """The phases of one instant of the vector engine: broadcasts, fan-out, delivery, timers.
 
-A mixin of :class:`~wospp_des.engine.vector.simulation.VectorSimulation`: scheduling
+A mixin of :class:`~wospp_des.engine.vector.core.ArraySimulation`: scheduling
 (the instant heap, pending broadcasts; the timers are kept by :mod:`.timers`), the CSR
 fan-out of broadcasts with keyed loss draws, the delivery of pings to receivers in the
 SimPy engine's order, and timer expiry under the ``defer``, ``literal`` and ``skip``

@@ -2,7 +2,7 @@
 
 :class:`~wospp_des.engine.vector.phases.Phases` and
 :class:`~wospp_des.engine.vector.tracing.TraceRows` are mix-ins of
-:class:`~wospp_des.engine.vector.simulation.VectorSimulation`; this base declares the
+:class:`~wospp_des.engine.vector.core.ArraySimulation`; this base declares the
 attributes and methods they use from it (annotations only: nothing is set here), so
 each mix-in is type-checked on its own.
 """
@@ -26,7 +26,7 @@ __all__: list[str] = []
 
 
 class ArrayState:
-    """Attributes of :class:`VectorSimulation` that its mix-ins read and write."""
+    """Attributes of :class:`ArraySimulation` that its mix-ins read and write."""
 
     n: int
     labels: list[Any]

@@ -1,6 +1,6 @@
 """Trace rows of the vector engine, in the order the SimPy engine's recorder writes them.
 
-A mixin of :class:`~wospp_des.engine.vector.simulation.VectorSimulation`: rows are
+A mixin of :class:`~wospp_des.engine.vector.core.ArraySimulation`: rows are
 appended as integer column arrays while the run goes and turned into the trace frame
 of :meth:`Recorder.to_frame` at the end.
 """

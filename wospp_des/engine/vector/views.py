@@ -1,6 +1,6 @@
 """Agent views of the vector engine: pings, counters, the channel and single agents.
 
-What primitives' code blocks read from a :class:`VectorSimulation`: the pings a batch
+What primitives' code blocks read from a vector simulation: the pings a batch
 of relaying agents heard (:class:`PingBatch`), the event counts ``Primitive.counters``
 reads, the channel's positions and ping counts, and
 :class:`AgentView`, one agent with the API of :class:`~wospp_des.engine.agent.Agent`
@@ -23,7 +23,7 @@ from wospp_des.engine.vector.waves import WaveTable
 from wospp_des.errors import ConfigError, TopologyError
 
 if TYPE_CHECKING:
-    from wospp_des.engine.vector.simulation import VectorSimulation
+    from wospp_des.engine.vector.core import ArraySimulation
 
 __all__ = ["AgentView", "ChannelReadout", "PingBatch", "RunCounts"]
 
@@ -147,7 +147,7 @@ class ChannelReadout:
 
 
 class AgentView:
-    """One agent of a :class:`VectorSimulation`, with the API of :class:`~wospp_des.engine.agent.Agent`.
+    """One agent of a vector simulation, with the API of :class:`~wospp_des.engine.agent.Agent`.
 
     For primitives that declare ``vector_agents = True``: the engine runs their own
     code blocks agent by agent (in the SimPy engine's order) on these views of its
@@ -156,7 +156,7 @@ class AgentView:
 
     __slots__ = ("_vs", "index", "label", "mem")
 
-    def __init__(self, vs: VectorSimulation, index: int, label: Any) -> None:
+    def __init__(self, vs: ArraySimulation, index: int, label: Any) -> None:
         self._vs = vs
         self.index = index
         self.label = label
