@@ -70,3 +70,24 @@ def test_a_sweep_of_small_swarms_under_auto_is_batched_on_the_vector_engine(tmp_
         auto.drop(columns=drop).reset_index(drop=True),
         simpy.drop(columns=[c for c in drop if c in simpy]).reset_index(drop=True),
     )
+
+
+def test_a_config_naming_no_engine_runs_under_auto_and_records_the_engine(tmp_path):
+    """The default engine of a config is "auto": a swarm large enough for the vector
+    engine runs there, a small one (alone) on the SimPy engine, each row says which; a
+    config asking for "simpy" records "simpy" for every run."""
+    n = AUTO_MIN_AGENTS["vector form"]
+    text = (
+        '[experiment]\nname = "default"\nseeds = 1\nhorizon = 300\n{engine}'
+        '[primitive]\nname = "size_estimation"\n[params]\ntp_max = 100\n'
+        '[topology]\nkind = "ring"\nn = 10\n'
+        f'[sweep]\n"topology.n" = [10, {n}]\n'
+    )
+    engines = {}
+    for given in ("", 'engine = "simpy"\n'):
+        out = tmp_path / str(len(given))
+        run_experiment(parse_config(text.format(engine=given)), out, batch=False)
+        runs = pd.read_parquet(out / "runs.parquet").sort_values("topology.n")
+        assert "experiment.engine" not in runs.columns  # no engine named or the default
+        engines[given] = runs["engine"].tolist()
+    assert engines == {"": ["simpy", "vector"], 'engine = "simpy"\n': ["simpy", "simpy"]}

@@ -56,8 +56,9 @@ def _with_engine(spec, engine: str):
 
 def _same_row(a: dict, b: dict) -> None:
     assert a["status"] == b["status"] == "ok", (a.get("error"), b.get("error"))
-    keys = [k for k in a if k != "wall_s"]
-    assert keys == [k for k in b if k != "wall_s"]
+    assert (a["engine"], b["engine"]) == ("simpy", "vector")  # the engines asked for
+    keys = [k for k in a if k not in ("wall_s", "engine")]
+    assert keys == [k for k in b if k not in ("wall_s", "engine")]
     for k in keys:
         x, y = a[k], b[k]
         assert type(x) is type(y), (k, x, y)
@@ -78,13 +79,13 @@ def test_shipped_config_runs_the_same_on_both_engines(path):
     picks = sorted({0, len(specs) // 2, len(specs) - 1})
     for i in picks:
         spec = _reduced(specs[i], 600)
-        a = run_one(spec)
+        a = run_one(_with_engine(spec, "simpy"))
         b = run_one(_with_engine(spec, "vector"))
         _same_row(a.row, b.row)
         pd.testing.assert_frame_equal(a.metrics, b.metrics)
 
 
-def test_results_tables_are_the_same_and_the_default_has_no_engine_column(tmp_path):
+def test_results_tables_are_the_same_and_record_the_engine_of_each_run(tmp_path):
     text = (EXPERIMENTS / "quickstart.toml").read_text()
     text = text.replace('horizon = "10 tp_max"', 'horizon = "3 tp_max"').replace(
         "seeds = 4", "seeds = 2"
@@ -99,10 +100,12 @@ def test_results_tables_are_the_same_and_the_default_has_no_engine_column(tmp_pa
         metrics = metrics.sort_values(["run_id", "time", "metric"], ignore_index=True)
         tables[engine] = (runs, metrics)
     (ra, ma), (rb, mb) = tables["simpy"], tables["vector"]
-    assert "experiment.engine" not in ra.columns
+    assert "experiment.engine" not in ra.columns  # the SimPy engine asked: no column
     assert set(rb["experiment.engine"]) == {"vector"}
+    assert set(ra["engine"]) == {"simpy"} and set(rb["engine"]) == {"vector"}
     pd.testing.assert_frame_equal(
-        ra.drop(columns="wall_s"), rb.drop(columns=["wall_s", "experiment.engine"])
+        ra.drop(columns=["wall_s", "engine"]),
+        rb.drop(columns=["wall_s", "experiment.engine", "engine"]),
     )
     pd.testing.assert_frame_equal(ma, mb)
 

@@ -66,7 +66,9 @@ def tables(out: Path) -> dict[str, pd.DataFrame]:
     """The runs and metrics tables without wall times and the engine column."""
     runs = read(out, "runs")
     return {
-        "runs": runs.drop(columns=[c for c in ("experiment.engine",) if c in runs.columns]),
+        "runs": runs.drop(
+            columns=[c for c in ("experiment.engine", "engine") if c in runs.columns]
+        ),
         "metrics": read(out, "metrics"),
     }
 

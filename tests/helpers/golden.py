@@ -49,8 +49,8 @@ AXIS_VALUES = 2
 #: Columns left out of the stored ``runs`` table: they differ from run to run of the same config.
 VOLATILE = ("wall_s", "version")
 #: Columns only a run on a chosen engine has (the engine is not part of the result).
-ENGINE_COLUMNS = ("experiment.engine",)
-ENGINES = ("simpy", "vector")
+ENGINE_COLUMNS = ("experiment.engine", "engine")
+ENGINES = ("simpy", "vector", "auto")
 
 
 def shipped() -> list[str]:

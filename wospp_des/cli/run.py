@@ -84,7 +84,7 @@ def register_cli(subparsers: argparse._SubParsersAction) -> argparse.ArgumentPar
         "--engine",
         choices=("simpy", "vector", "auto"),
         default=None,
-        help="engine of every run (overrides experiment.engine; default: simpy)",
+        help="engine of every run (overrides experiment.engine; default: auto)",
     )
     p.add_argument(
         "--worker-timeout",

@@ -14,12 +14,24 @@ from typing import Any
 
 from wospp_des.errors import ConfigError
 
-__all__ = ["AUTO_MIN_AGENTS", "ENGINES", "EngineChoice", "choose_engine", "engine_class"]
+__all__ = [
+    "AUTO_MIN_AGENTS",
+    "CONFIG_DEFAULT_ENGINE",
+    "ENGINES",
+    "EngineChoice",
+    "choose_engine",
+    "engine_class",
+]
 
 #: Engines a simulation can run on: the SimPy reference, the array engine of
 #: :mod:`wospp_des.engine.vector`, and ``"auto"``, which picks one per run
 #: (:func:`choose_engine`).
 ENGINES = ("simpy", "vector", "auto")
+
+#: The engine of a config that names none (``experiment.engine``; ``wospp run
+#: --engine``): ``"auto"``, which never changes a result, only the time it takes.
+#: ``Simulation(...)`` from Python keeps the SimPy reference as its default.
+CONFIG_DEFAULT_ENGINE = "auto"
 
 #: Under ``"auto"``, the vector engine runs swarms of at least this many agents: with
 #: the primitive's vector form, and with its code blocks run agent by agent. Measured

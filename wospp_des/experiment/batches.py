@@ -15,6 +15,7 @@ from __future__ import annotations
 from collections.abc import Hashable, Sequence
 from typing import Any
 
+from wospp_des.engine.engines import CONFIG_DEFAULT_ENGINE
 from wospp_des.engine.result import parse_horizon
 from wospp_des.errors import ConfigError
 from wospp_des.experiment.build import primitive_class
@@ -54,7 +55,7 @@ def _batch_key(spec: RunSpec) -> Hashable | None:
     config without the ``topology`` section, and its ``base_dir``.
     """
     config = spec.config
-    if config.get("experiment", {}).get("engine", "simpy") not in ("vector", "auto"):
+    if config.get("experiment", {}).get("engine", CONFIG_DEFAULT_ENGINE) not in ("vector", "auto"):
         return None
     if config.get("output", {}).get("traces", False) or config.get("faults"):
         return None

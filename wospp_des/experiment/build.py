@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from wospp_des.engine.channel import ChannelSpec
+from wospp_des.engine.engines import CONFIG_DEFAULT_ENGINE
 from wospp_des.engine.faults import apply_faults
 from wospp_des.engine.params import Params
 from wospp_des.engine.primitive import Primitive
@@ -156,7 +157,7 @@ def build_simulation(
     experiment = config["experiment"]
     horizon = parse_horizon(experiment["horizon"], params.tp_max)
     graph = build_topology(config["topology"], rng=topology_rng(seed), base_dir=base_dir)
-    engine = experiment.get("engine", "simpy")
+    engine = experiment.get("engine", CONFIG_DEFAULT_ENGINE)
     if engine == "auto" and config.get("faults"):
         engine = "simpy"  # faults are modelled by the SimPy engine only
     if engine != "simpy" and config.get("faults"):

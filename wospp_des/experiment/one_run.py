@@ -247,13 +247,12 @@ def _run_built(
             if isinstance(failed, OSError) and failed.errno in ENVIRONMENT_ERRNOS:
                 raise failed from None
         return _failed(spec, exc, t0)
-    return _with_engine(tabulate(spec, result, staged, time.perf_counter() - t0), spec, sim)
+    return _with_engine(tabulate(spec, result, staged, time.perf_counter() - t0), sim)
 
 
-def _with_engine(output: RunOutput, spec: RunSpec, sim: Any) -> RunOutput:
-    """Under ``engine = "auto"``, the row records the engine the run used (``engine``)."""
-    if spec.config["experiment"].get("engine") == "auto":
-        output.row["engine"] = getattr(sim, "engine", "simpy")
+def _with_engine(output: RunOutput, sim: Any) -> RunOutput:
+    """The row records the engine the run used (``engine``: ``"simpy"`` or ``"vector"``)."""
+    output.row["engine"] = getattr(sim, "engine", "simpy")
     return output
 
 
@@ -335,7 +334,7 @@ def run_group(specs: Sequence[RunSpec], trace_folder: str | None = None) -> list
         else:
             for (i, sim, _, spent), result in zip(built, results, strict=True):
                 output = tabulate(specs[i], result, None, spent + result.wall_s)
-                outputs[i] = _with_engine(output, specs[i], sim)
+                outputs[i] = _with_engine(output, sim)
     else:
         for i, sim, horizon, spent in built:
             started = time.perf_counter() - spent
