@@ -227,3 +227,34 @@ def test_size_estimate_follows_half_the_swarm_failing():
     assert max(k_win50) <= 2.0
     assert max(k_win90) <= 4.5
     assert min(k_full50) >= 6.0
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_the_schedule_follows_the_shared_fault_rule(seed):
+    """The SimPy schedule's choices are the engine-free rule's (``Selector.choose``,
+    ``rate_steps``), computed here from labels, node attributes and the fault key
+    alone: the subset a ``fail_at`` fraction fails, and each first ``fail_rate``
+    failure at the time its keyed lifetime gives. A schedule that draws otherwise (its
+    own ranking, another purpose or draw count) differs from the rule."""
+    from wospp_des.engine.faults import rate_steps
+
+    sim = _sim(n=30, seed=seed)
+    rate, at = 0.002, 150.0
+    spec = Faults.from_dict({"fail_at": {"time": at, "fraction": 0.4}, "fail_rate": rate})
+    schedule = spec.apply(sim)
+    sim.run(400)
+    log = schedule.table()
+    labels = [a.label for a in sim.agents]
+    key = sim.keys.fault
+    first = {i: rate_steps(rate, key, True, i, 0) for i in range(len(labels))}
+    before = sorted(i for i in first if first[i] < at)
+    pool = [i for i in range(len(labels)) if i not in before]
+    picked = spec.fail_at[0].select.choose(pool, labels, sim.graph.nodes, key, 1)
+    got = log[log["cause"] == "fail_at"]
+    assert got["time"].eq(at).all()
+    assert sorted(got["agent"]) == sorted(labels[i] for i in picked) and picked
+    rated = log[log["cause"] == "fail_rate"]
+    # no joins: every agent the fraction spared fails once, at its first lifetime
+    expected = {labels[i]: first[i] for i in range(len(labels)) if i not in picked}
+    expected = {a: t for a, t in expected.items() if t <= 400}
+    assert expected and dict(zip(rated["agent"], rated["time"], strict=True)) == expected

@@ -65,12 +65,14 @@ if TYPE_CHECKING:
     from wospp_des.engine.agent import Agent
     from wospp_des.engine.simulation import Simulation
 
-__all__ = ["FaultEvent", "FaultSchedule", "Faults", "Selector", "apply_faults"]
+__all__ = ["FaultEvent", "FaultSchedule", "Faults", "Selector", "apply_faults", "rate_steps"]
 
 _SELECT = 1
 _FAIL_LIFE = 2
 _JOIN_WAIT = 3
-_JOIN_EVENT_BASE = 1_000_000
+#: Event numbers of ``join_at`` entries start here (``fail_at`` ones at 1).
+JOIN_EVENT_BASE = 1_000_000
+_JOIN_EVENT_BASE = JOIN_EVENT_BASE
 
 _FAULT_KEYS = {"absent", "fail_at", "join_at", "fail_rate", "join_rate"}
 _SELECT_KEYS = {"fraction", "count", "agents", "attr", "value"}
@@ -155,22 +157,36 @@ class Selector:
 
     def pick(self, sim: Simulation, pool: list[Agent], event: int) -> list[Agent]:
         """The agents of ``pool`` this selector picks, for event number ``event``."""
+        by_index = {a.index: a for a in pool}
+        labels = [a.label for a in sim.agents]
+        chosen = self.choose(sorted(by_index), labels, sim.graph.nodes, sim.keys.fault, event)
+        return [by_index[i] for i in chosen]
+
+    def choose(
+        self, pool: Sequence[int], labels: Sequence[Any], nodes: Any, key: int, event: int
+    ) -> list[int]:
+        """The agent indices of ``pool`` (ascending) this selector picks for event
+        number ``event``: the rule every engine applies, whatever holds its agents.
+
+        ``labels[i]`` is agent ``i``'s node id, ``nodes[label]`` its node attributes,
+        ``key`` the run's fault key (``Keys.fault``). A random subset is the ``k``
+        agents of smallest keyed draw ``uniform(key, SELECT, event, agent)``; the
+        result is in ascending order.
+        """
         if self.agents is not None:
             wanted = set(self.agents)
-            pool = [a for a in pool if a.label in wanted]
+            pool = [i for i in pool if labels[i] in wanted]
         if self.attr is not None:
-            nodes = sim.graph.nodes
-            pool = [a for a in pool if nodes[a.label].get(self.attr) == self.value]
+            pool = [i for i in pool if nodes[labels[i]].get(self.attr) == self.value]
         if self.fraction is not None:
             k = round(self.fraction * len(pool))
         elif self.count is not None:
             k = self.count
         else:
-            return pool
+            return list(pool)
         k = min(k, len(pool))
-        key = sim.keys.fault
-        ranked = sorted(pool, key=lambda a: (keyed.uniform(key, _SELECT, event, a.index), a.index))
-        return sorted(ranked[:k], key=lambda a: a.index)
+        ranked = sorted(pool, key=lambda i: (keyed.uniform(key, _SELECT, event, i), i))
+        return sorted(ranked[:k])
 
 
 @dataclass(frozen=True)
@@ -322,8 +338,13 @@ class FaultSchedule:
             self._arm(agent)
 
     @staticmethod
-    def _time(t: float | str, tp_max: int) -> float:
-        return parse_horizon(t, tp_max) if isinstance(t, str) else float(t)
+    def event_time(t: float | str, tp_max: int) -> int | float:
+        """An event's time in steps (``"<k> tp_max"`` resolved with ``tp_max``); a
+        whole number is an ``int``, as the clock of a run without faults keeps."""
+        steps = parse_horizon(t, tp_max) if isinstance(t, str) else float(t)
+        return int(steps) if steps == int(steps) else steps
+
+    _time = event_time
 
     def _at(self, time: float, callback: Any) -> None:
         """Membership changes come first at their instant."""
@@ -354,10 +375,8 @@ class FaultSchedule:
         if rate <= 0.0:
             return
         i = agent.index
-        purpose = _FAIL_LIFE if agent.alive else _JOIN_WAIT
-        u = keyed.uniform(self.sim.keys.fault, purpose, i, self._draws[i])
+        steps = rate_steps(rate, self.sim.keys.fault, agent.alive, i, self._draws[i])
         self._draws[i] += 1
-        steps = 1.0 if rate >= 1.0 else max(1.0, math.ceil(-math.log1p(-u) / -math.log1p(-rate)))
         gen = self._gen[i]
         join = not agent.alive
         cause = "join_rate" if join else "fail_rate"
@@ -374,14 +393,31 @@ class FaultSchedule:
 
     def alive_table(self) -> pd.DataFrame:
         """Number of alive agents after each change: ``time, alive`` (from t = 0)."""
-        rows = [(0.0, self._alive0)]
-        n = self._alive0
-        for t, _agent, event, cause in self.log:
+        return self.alive_rows(self._alive0, self.log)
+
+    @staticmethod
+    def alive_rows(alive0: int, log: list[tuple[float, Any, str, str]]) -> pd.DataFrame:
+        """``time, alive`` from ``alive0`` agents at t = 0 and a schedule's ``log``."""
+        rows = [(0.0, alive0)]
+        n = alive0
+        for t, _agent, event, cause in log:
             if cause == "absent":
                 continue
             n += 1 if event == "join" else -1
             rows.append((t, n))
         return pd.DataFrame(rows, columns=["time", "alive"])
+
+
+def rate_steps(rate: float, key: int, alive: bool, agent: int, draw: int) -> int:
+    """Steps until ``agent``'s next rate-driven change: the rule every engine applies.
+
+    A geometric number of steps (at least one) at per-step probability ``rate``
+    (``fail_rate`` for an alive agent, ``join_rate`` for a failed or absent one), from
+    the keyed draw ``uniform(key, purpose, agent, draw)``, ``draw`` counting the
+    agent's earlier rate draws and ``purpose`` telling lifetimes from waits.
+    """
+    u = keyed.uniform(key, _FAIL_LIFE if alive else _JOIN_WAIT, agent, draw)
+    return 1 if rate >= 1.0 else max(1, math.ceil(-math.log1p(-u) / -math.log1p(-rate)))
 
 
 def apply_faults(sim: Simulation, faults: Faults | Mapping[str, Any] | None) -> FaultSchedule:

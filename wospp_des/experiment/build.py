@@ -160,11 +160,6 @@ def build_simulation(
     engine = experiment.get("engine", CONFIG_DEFAULT_ENGINE)
     if engine == "auto" and config.get("faults"):
         engine = "simpy"  # faults are modelled by the SimPy engine only
-    if engine != "simpy" and config.get("faults"):
-        raise ConfigError(
-            f"faults: the {engine} engine does not model faults (use engine 'simpy')",
-            key="faults",
-        )
     clock = clock_spec(config)
     check_physical_primitive(config, cls)
     physical: dict[str, Any] = {"clock": clock} if clock is not None else {}
@@ -180,7 +175,14 @@ def build_simulation(
         engine=engine,
         **physical,
     )
-    if config.get("faults") and isinstance(sim, Simulation):  # other engines refused them
+    if config.get("faults") and isinstance(sim, Simulation):
         apply_faults(sim, config["faults"])
+    elif config.get("faults"):  # the vector engine (validation refused what it cannot)
+        from wospp_des.engine.faults import Faults
+        from wospp_des.engine.vector.membership import VectorFaults
+        from wospp_des.engine.vector.simulation import VectorSimulation
+
+        assert isinstance(sim, VectorSimulation)  # the engines are these two
+        VectorFaults(sim, Faults.from_dict(config["faults"]))
     prepare(config, sim)
     return sim, horizon

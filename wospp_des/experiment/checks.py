@@ -28,6 +28,7 @@ from wospp_des.engine.primitive import Primitive, did_you_mean
 from wospp_des.engine.rng import topology_rng
 from wospp_des.engine.simulation import check_graph, parse_horizon
 from wospp_des.engine.vector import check_graph_supported, check_supported
+from wospp_des.engine.vector.membership import check_faults_supported
 from wospp_des.errors import ConfigError
 from wospp_des.experiment.build import (
     PARAM_FIELDS,
@@ -164,9 +165,11 @@ class PointChecker:
             if graph is not None:
                 check_graph_supported(graph)
             if config.get("faults"):
-                raise ConfigError(
-                    "faults: the vector engine does not model faults (use engine 'simpy')",
-                    key="faults",
+                check_faults_supported(
+                    Faults.from_dict(config["faults"]),
+                    params.tp_max,
+                    trace=bool(config["output"].get("traces", False)),
+                    energy=bool(config.get("energy")),
                 )
 
     @staticmethod

@@ -40,6 +40,8 @@ _NO_F64 = np.zeros(0, dtype=np.float64)
 
 #: Up to this many keyed draws at once are made one by one (:meth:`ArraySimulation.uniform`).
 _FEW_DRAWS = 4
+#: The refractory end of a failed agent: no instant reaches it (it hears nothing).
+_DEAF = np.iinfo(np.int64).max // 4
 
 
 class ArraySimulation(Phases, TraceRows):
@@ -101,9 +103,12 @@ class ArraySimulation(Phases, TraceRows):
         self.channel = links.channel
         self._start(proto, trace)
 
-    def _start(self, proto: Primitive, trace: bool) -> None:
-        """Agent state, scheduling and the bound primitive, on the graph read already."""
+    def _start(self, proto: Primitive, trace: bool, per_agent: bool = False) -> None:
+        """Agent state, scheduling and the bound primitive, on the graph read already
+        (the primitive's code blocks agent by agent if ``per_agent`` or it needs them)."""
         n = self.n
+        self._proto = proto
+        self._membership: Any = None
         if proto.needs_direction and self.channel.x is None:
             raise ConfigError(
                 f"primitive {proto.name!r} needs direction of arrival, but the topology has "
@@ -150,7 +155,7 @@ class ArraySimulation(Phases, TraceRows):
         self._inactive_row = np.full(n, -1, dtype=np.int64)
         self._metric_rows: list[tuple[float, str, float]] = []
         self._ran = False
-        self._per_agent = runs_per_agent(proto)
+        self._per_agent = per_agent or runs_per_agent(proto)
         self.agents = (
             [AgentView(self, i, v) for i, v in enumerate(self.labels)] if self._per_agent else []
         )
@@ -229,6 +234,35 @@ class ArraySimulation(Phases, TraceRows):
         if self._trace:
             self._emit(self._now, agents, "silent", -1, self.wave_i[agents], self.wave_t[agents])
 
+    # -- membership (:mod:`.membership`) ------------------------------------------------
+    def run_agent_by_agent(self) -> None:
+        """Set the simulation up afresh running the primitive's code blocks agent by
+        agent (a no-op if it does already); before ``run`` only."""
+        if self._ran:
+            raise RuntimeError("this Simulation has already run; build a new one")
+        if not self._per_agent:
+            self._start(self._proto, self._trace, per_agent=True)
+
+    def use_membership(self, schedule: Any) -> None:
+        """Apply ``schedule``'s membership changes first at their instants: it gives
+        ``next_time()`` (the next instant with one, or ``None``) and ``apply(t)``."""
+        self._membership = schedule
+
+    def fail_agent(self, i: int) -> None:
+        """Agent ``i`` stops taking part: no sending, no hearing, no timer."""
+        self.alive[i] = False
+        self.bpending[i] = -1
+        self.active[i] = False
+        self.deactivate_timer(np.array([i], dtype=np.int64))
+        self.busy[i] = _DEAF
+        self.primitive.leave(self.agents[i])
+
+    def join_agent(self, i: int) -> None:
+        """Agent ``i`` starts (or resumes) taking part; the primitive's ``setup`` runs."""
+        self.alive[i] = True
+        self.busy[i] = self._now
+        self.primitive.setup(self.agents[i])
+
     # -- running -------------------------------------------------------------------
     def _run_loop(self, until: float | str) -> float:
         """Visit every instant with work up to the horizon; returns the wall time."""
@@ -267,15 +301,21 @@ class ArraySimulation(Phases, TraceRows):
         while heap and not (heap[0] in self._bc or heap[0] in self._dl):
             heapq.heappop(heap)
         t = self._timers.next_time()
-        if not heap:
-            return t
-        return heap[0] if t is None or heap[0] < t else t
+        if heap and (t is None or heap[0] < t):
+            t = heap[0]
+        if self._membership is not None:
+            tm = self._membership.next_time()
+            if tm is not None and (t is None or tm < t):
+                t = tm
+        return t
 
     def _step(self, t: int) -> None:
         """The instant ``t`` (the first with work): deliveries, then timers."""
         if self._heap and self._heap[0] == t:
             heapq.heappop(self._heap)
         self._now = t
+        if self._membership is not None:
+            self._membership.apply(t)  # membership changes come first at an instant
         if t in self._bc or t in self._dl:
             self.kernel.n_instants += 1
         self._deliver(t)

@@ -162,7 +162,14 @@ class AgentView:
         self.label = label
         self.mem: Any = None
 
-    alive = True
+    @property
+    def alive(self) -> bool:
+        """Whether the agent takes part (faults: :mod:`.membership`)."""
+        return bool(self._vs.alive[self.index])
+
+    @alive.setter
+    def alive(self, value: bool) -> None:
+        self._vs.alive[self.index] = value
 
     @property
     def payload(self) -> None:
