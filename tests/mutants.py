@@ -170,9 +170,9 @@ MUTANTS: tuple[Mutant, ...] = (
         "per-link loss of a directed link read from the reverse link",
         (
             (
-                "engine/channel.py",
+                "engine/links.py",
                 "val = d.get(attr, default)",
-                "val = (graph.adj[_u].get(v, d) if attr == 'p_loss' else d).get(attr, default)",
+                "val = (graph.adj[u].get(v, d) if attr == 'p_loss' else d).get(attr, default)",
             ),
         ),
         (f"{INPUTS}::test_directed_link_loss_applies_to_its_own_direction",),
@@ -278,9 +278,9 @@ MUTANTS: tuple[Mutant, ...] = (
         "direction of arrival is the ping's direction of travel (sender to receiver), not turned 180 degrees to point at the sender",
         (
             (
-                "engine/channel.py",
-                "b = math.atan2(ping[3] - y[receiver], ping[2] - x[receiver])",
-                "b = math.atan2(y[receiver] - ping[3], x[receiver] - ping[2])",
+                "engine/bearings.py",
+                "b = math.atan2(sy - ry, sx - rx)",
+                "b = math.atan2(ry - sy, rx - sx)",
             ),
         ),
         (
@@ -535,7 +535,7 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant(
         "ge_chain_per_receiver",
         "Gilbert-Elliott: one chain per receiver instead of one per directed link",
-        (("engine/channel.py", "link = sender * n + r", "link = r"),),
+        (("engine/bursts.py", "link = sender * n + r", "link = r"),),
         (f"{LINKS}::test_gilbert_elliott_chains_are_per_link_not_per_receiver_or_sender",),
     ),
     Mutant(
@@ -553,7 +553,7 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant(
         "ge_starts_good",
         "Gilbert-Elliott: a link's chain starts in the good state, not the stationary distribution",
-        (("engine/channel.py", "bad = uniform(key, sender, r) < pi_bad", "bad = False"),),
+        (("engine/bursts.py", "bad = uniform(key, sender, r) < pi_bad", "bad = False"),),
         (f"{LINKS}::test_gilbert_elliott_loss_is_stationary_from_the_first_ping",),
     ),
     Mutant(
@@ -597,9 +597,9 @@ MUTANTS: tuple[Mutant, ...] = (
         "angular noise keyed by receiver and time only: every sender heard then gets one error",
         (
             (
-                "engine/channel.py",
-                "keyed.normal(self.keys.noise, receiver, ping[0], keyed.time_key(now))",
-                "keyed.normal(self.keys.noise, receiver, keyed.time_key(now))",
+                "engine/bearings.py",
+                "keyed.normal(self.noise_key, receiver, sender, keyed.time_key(now))",
+                "keyed.normal(self.noise_key, receiver, keyed.time_key(now))",
             ),
         ),
         (f"{LINKS}::test_angular_noise_and_sectors_per_receiver_sender_and_time",),
