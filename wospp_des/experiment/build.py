@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from wospp_des.engine.channel import ChannelSpec
+from wospp_des.engine.engines import CONFIG_DEFAULT_ENGINE
 from wospp_des.engine.faults import apply_faults
 from wospp_des.engine.params import Params
 from wospp_des.engine.primitive import Primitive
@@ -161,14 +162,9 @@ def build_simulation(
     experiment = config["experiment"]
     horizon = parse_horizon(experiment["horizon"], params.tp_max)
     graph = build_topology(config["topology"], rng=topology_rng(seed), base_dir=base_dir)
-    engine = experiment.get("engine", "simpy")
-    if engine == "auto" and (config.get("faults") or config.get("radio")):
-        engine = "simpy"  # faults and the radio are modelled by the SimPy engine only
-    if engine != "simpy" and config.get("faults"):
-        raise ConfigError(
-            f"faults: the {engine} engine does not model faults (use engine 'simpy')",
-            key="faults",
-        )
+    engine = experiment.get("engine", CONFIG_DEFAULT_ENGINE)
+    if engine == "auto" and any(config.get(k) for k in ("faults", "radio", "clock")):
+        engine = "simpy"  # faults (by auto's choice), the radio and clocks: the SimPy engine
     clock = clock_spec(config)
     check_physical_primitive(config, cls)
     physical: dict[str, Any] = {"clock": clock} if clock is not None else {}
@@ -187,7 +183,14 @@ def build_simulation(
         engine=engine,
         **physical,
     )
-    if config.get("faults") and isinstance(sim, Simulation):  # other engines refused them
+    if config.get("faults") and isinstance(sim, Simulation):
         apply_faults(sim, config["faults"])
+    elif config.get("faults"):  # the vector engine (validation refused what it cannot)
+        from wospp_des.engine.faults import Faults
+        from wospp_des.engine.vector.membership import VectorFaults
+        from wospp_des.engine.vector.simulation import VectorSimulation
+
+        assert isinstance(sim, VectorSimulation)  # the engines are these two
+        VectorFaults(sim, Faults.from_dict(config["faults"]))
     prepare(config, sim)
     return sim, horizon
