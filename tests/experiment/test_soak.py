@@ -56,7 +56,8 @@ def _start(config: Path, out: Path) -> subprocess.Popen:
 
 @pytest.mark.slow
 def test_a_sweep_killed_again_and_again_ends_equal_to_an_undisturbed_one(tmp_path):
-    config = write_small(tmp_path, seeds=RUNS // 2, topology=TINY)
+    # run by run, so that workers have runs to die in (under "auto" they come in batches)
+    config = write_small(tmp_path, seeds=RUNS // 2, topology=TINY, engine="simpy")
     out = tmp_path / "soak"
     rng = random.Random(20261216)
     schedule = ["driver"] * DRIVER_KILLS + ["worker"] * WORKER_KILLS

@@ -171,7 +171,8 @@ def test_in_process_runs_leave_no_simulation_behind(tmp_path, monkeypatch):
         return sum(issubclass(type(o), Simulation) for o in gc.get_objects())
 
     alive = []
-    exp = load_config(write_small(tmp_path, seeds=10))
+    # the SimPy engine, run by run (under "auto" a sweep of tiny swarms is one batch)
+    exp = load_config(write_small(tmp_path, seeds=10, engine="simpy"))
     gc.collect()
     # every collection is affordable: the finished runs' simulations never pile up
     monkeypatch.setattr(executors, "GC_SHARE", 1e9)

@@ -21,7 +21,7 @@ name = "small"
 seeds = {seeds}
 horizon = "5 tp_max"
 sample_every = 5
-
+{engine}
 [primitive]
 name = "synchronization"
 
@@ -43,10 +43,22 @@ DISC = 'kind = "random_disc"\nn = 8\nradius = 1.2'
 
 
 def small_text(
-    *, seeds: int = 2, traces: bool = False, topology: str = DISC, losses: str = "[0.0, 0.3]"
+    *,
+    seeds: int = 2,
+    traces: bool = False,
+    topology: str = DISC,
+    losses: str = "[0.0, 0.3]",
+    engine: str | None = None,
 ) -> str:
-    """A sweep of the synchronization primitive over ``losses`` on a tiny graph."""
-    return SMALL.format(seeds=seeds, traces=str(traces).lower(), topology=topology, losses=losses)
+    """A sweep of the synchronization primitive over ``losses`` on a tiny graph.
+
+    ``engine`` sets ``experiment.engine`` (left out: the config default, ``"auto"``,
+    which runs a sweep of tiny swarms as batches on the vector engine).
+    """
+    line = f'engine = "{engine}"\n' if engine is not None else ""
+    return SMALL.format(
+        seeds=seeds, traces=str(traces).lower(), topology=topology, losses=losses, engine=line
+    )
 
 
 def write_small(folder: Path, name: str = "small.toml", **kwargs) -> Path:
