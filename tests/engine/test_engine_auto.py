@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import networkx as nx
 import pandas as pd
+import pytest
 
 from wospp_des.engine.channel import ChannelSpec
 from wospp_des.engine.engines import AUTO_MIN_AGENTS, choose_engine
@@ -51,6 +52,7 @@ def test_the_runs_table_records_the_engine_auto_chose(tmp_path):
     assert set(runs["experiment.engine"]) == {"auto"}
 
 
+@pytest.mark.slow
 def test_a_sweep_of_small_swarms_under_auto_is_batched_on_the_vector_engine(tmp_path):
     text = (
         '[experiment]\nname = "auto_small"\nseeds = 3\nhorizon = "4 tp_max"\nengine = "{e}"\n'
@@ -72,6 +74,7 @@ def test_a_sweep_of_small_swarms_under_auto_is_batched_on_the_vector_engine(tmp_
     )
 
 
+@pytest.mark.slow
 def test_a_config_naming_no_engine_runs_under_auto_and_records_the_engine(tmp_path):
     """The default engine of a config is "auto": a swarm large enough for the vector
     engine runs there, a small one (alone) on the SimPy engine, each row says which; a

@@ -107,6 +107,7 @@ def test_what_the_vector_engine_cannot_do_with_faults_is_refused():
         VectorFaults(sim, Faults.from_dict({"fail_at": {"time": "0.5 tp_max", "count": 1}}))
 
 
+@pytest.mark.slow
 def test_a_config_with_faults_runs_the_same_on_the_vector_engine(tmp_path):
     """Through validation and the runner: the rows and series of both engines agree,
     and a trace with faults is refused at validation, naming the section."""

@@ -85,6 +85,7 @@ def wospp_run(config: Path, out: Path, *args: str, timeout: float = 240) -> tupl
     return proc.returncode, stdout, stderr
 
 
+@pytest.mark.slow
 def test_a_worker_stopped_once_is_killed_and_its_run_retried(tmp_path):
     marker = tmp_path / "stopped-once"
     config = stalling_config(tmp_path, "stop", str(marker))
@@ -100,6 +101,7 @@ def test_a_worker_stopped_once_is_killed_and_its_run_retried(tmp_path):
     assert_same_results(tmp_path / "out", tmp_path / "whole")
 
 
+@pytest.mark.slow
 def test_a_run_whose_worker_stops_every_time_is_recorded_failed(tmp_path):
     config = stalling_config(tmp_path, "stop", seeds=1)
     code, _, stderr = wospp_run(config, tmp_path / "out", "--workers", "2", "--worker-timeout", "2")
@@ -111,6 +113,7 @@ def test_a_run_whose_worker_stops_every_time_is_recorded_failed(tmp_path):
     assert (runs.loc[~runs["params.die"], "status"] == "ok").all()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("engine", "workers", "limit"),
     [("simpy", 1, 1), ("simpy", 2, 1), pytest.param("vector", 2, 4, marks=pytest.mark.slow)],
@@ -172,6 +175,7 @@ def test_a_bad_worker_timeout_is_refused(tmp_path, value):
         run_experiment(exp, tmp_path / "out", worker_timeout=value, progress=False)
 
 
+@pytest.mark.slow
 def test_a_dask_run_past_its_run_timeout_is_recorded_timeout(tmp_path):
     pytest.importorskip("distributed")
     # a Python loop that never ends: stopped inside the task, between two bytecodes

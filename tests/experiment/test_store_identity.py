@@ -203,6 +203,7 @@ def edit_graph(tmp_path: Path) -> None:
     graph.write_text("\n".join(line for line in lines if not line.startswith("0 ")) + "\n")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("damage", ["delete", "garble"])
 def test_a_changed_topology_file_is_found_without_the_manifest(tmp_path, damage):
     out = tmp_path / "out"

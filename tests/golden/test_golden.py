@@ -38,6 +38,7 @@ def test_golden_cut_is_the_cut_of_the_shipped_config(name):
     assert meta["engines"] == engines, f"{name}: engines that run it are now {engines}"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("name", "engine"), CASES)
 def test_golden_tables_are_unchanged(name, engine, tmp_path):
     _, stored = golden.load(name)
