@@ -84,7 +84,12 @@ class Page:
 def doc_pages(root: Path = ROOT) -> list[Path]:
     """Every page of the documentation: README.md, docs/**/*.md, and each folder's README.md."""
     pages = [root / "README.md", *sorted((root / "docs").rglob("*.md"))]
-    pages += sorted(p for p in root.glob("*/README.md") if p.parent.name != "docs")
+    # hidden folders (a tool's cache such as .pytest_cache) are not documentation
+    pages += sorted(
+        p
+        for p in root.glob("*/README.md")
+        if p.parent.name != "docs" and not p.parent.name.startswith(".")
+    )
     return [p for p in pages if p.is_file()]
 
 
