@@ -134,6 +134,7 @@ class Agent:
         prim = self.primitive
         channel = self._channel
         direction = prim.needs_direction
+        file_broadcast = self._file_broadcast  # bound once: the hook subclasses change
         while True:
             cause = yield self._wake
             self._wake = PhaseEvent(env)
@@ -147,9 +148,13 @@ class Agent:
             else:
                 prim.initiate(self)
             if self._active and self._bpending is None:
-                t = env.now + self._t_act
-                self._bpending = t
-                self._kernel.schedule_broadcast(t, self)
+                file_broadcast(env.now)
+
+    def _file_broadcast(self, now: float) -> None:
+        """Schedule the broadcast of the activation that began at ``now``."""
+        t = now + self._t_act
+        self._bpending = t
+        self._kernel.schedule_broadcast(t, self)
 
     def _activate(self, now: float) -> None:
         self._active = True

@@ -34,8 +34,6 @@ from typing import TYPE_CHECKING, Any
 
 from wospp_des.engine import rng as keyed
 from wospp_des.engine.agent import Agent
-from wospp_des.engine.channel import BLANK_PING
-from wospp_des.engine.kernel import PhaseEvent
 from wospp_des.engine.primitive import did_you_mean
 from wospp_des.errors import ConfigError
 
@@ -49,8 +47,6 @@ CLOCK_KEYS = ("drift_ppm", "walk_ppm", "walk_every", "max_ppm", "jitter", "tick"
 #: Largest drift (ppm) a clock may have: RC oscillators of small robots drift by percents.
 MAX_PPM = 100_000.0
 _DISTS = {"normal": ("dist", "sd", "mean"), "uniform": ("dist", "low", "high")}
-#: The wake-up cause of a relay (as in :mod:`wospp_des.engine.agent`).
-_RELAY = 1
 #: A local expiry within this fraction of a tick above a tick counts as on it.
 _TICK_SLACK = 1e-9
 
@@ -343,29 +339,11 @@ class ClockAgent(Agent):
         self._rate = clocks.rate(index)
         super().__init__(sim, index, label)
 
-    def _loop(self):
-        """As :meth:`Agent._loop`, the broadcast at the planned time."""
-        env = self.env
-        prim = self.primitive
-        channel = self._channel
-        direction = prim.needs_direction
-        while True:
-            cause = yield self._wake
-            self._wake = PhaseEvent(env)
-            if cause == _RELAY:
-                raw = self._raw
-                self._raw = None
-                assert raw is not None
-                if direction or channel.carries_payloads:
-                    prim.relay(self, channel.pings(self.index, raw, env.now, direction))
-                else:
-                    prim.relay(self, [BLANK_PING] * len(raw))
-            else:
-                prim.initiate(self)
-            if self._active and self._bpending is None:
-                inst = self._kernel.instant(self._bc_at)
-                self._bpending = inst.time  # the time the kernel runs it
-                inst.broadcasts.append(self)
+    def _file_broadcast(self, now: float) -> None:
+        """The broadcast at the time :meth:`_plan` computed on the local clock."""
+        inst = self._kernel.instant(self._bc_at)
+        self._bpending = inst.time  # the time the kernel runs it
+        inst.broadcasts.append(self)
 
     def _expiry(self, now: float, start: float, duration: float) -> float:
         """:meth:`Clocks.expiry` for this agent, its two common cases inline."""
